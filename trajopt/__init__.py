@@ -1,0 +1,3 @@
+"""trajopt: design and optimise jumps for legged robots with closed-chain legs."""
+
+__version__ = "0.1.0"

@@ -1,0 +1,1 @@
+"""Robot description: parametric URDF generation, loading with loop closures, kinematics."""

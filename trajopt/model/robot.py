@@ -1,0 +1,154 @@
+"""The robot as every layer sees it: a Pinocchio model plus what URDF cannot say.
+
+`RobotModel` is built only by :func:`trajopt.model.load.load_robot` from a URDF file, so the
+simulator, the OCP and the viewer all see the same robot. Following Crocoddyl's split, the
+model holds constants; `data` is a Pinocchio data buffer for numerical calls.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+
+@dataclass(frozen=True)
+class LoopClosure:
+    """Two frames whose origins must coincide (the calf tips meeting at the paw).
+
+    `plane_frame` names a frame whose x-z plane contains the closed chain: for a planar
+    mechanism only the two in-plane rows of the 3D point constraint are independent, the
+    out-of-plane row is identically zero and would make the KKT system singular.
+    """
+
+    name: str
+    frame1: str
+    frame2: str
+    type: str = "point"
+    plane_frame: str | None = None
+    frame1_id: int = -1
+    frame2_id: int = -1
+    plane_frame_id: int = -1
+    joint1_id: int = -1
+    joint2_id: int = -1
+    placement1: pin.SE3 = field(default_factory=pin.SE3.Identity)
+    placement2: pin.SE3 = field(default_factory=pin.SE3.Identity)
+
+    @property
+    def rows(self) -> int:
+        """Independent constraint rows: 2 for a planar point closure, 3 otherwise."""
+        return 2 if self.plane_frame is not None else 3
+
+
+@dataclass(frozen=True)
+class Spring:
+    """A linear spring between two frame origins (the cord spring between the knees).
+
+    Tension only: it pulls when longer than `natural_length_m` and is slack when shorter.
+    """
+
+    name: str
+    frame1: str
+    frame2: str
+    stiffness_n_per_m: float
+    natural_length_m: float
+    damping_ns_per_m: float = 0.0
+    tension_only: bool = True
+    frame1_id: int = -1
+    frame2_id: int = -1
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """A geared motor driving one joint (output-side quantities unless named `rotor`).
+
+    Torque-speed envelope: full `peak_torque_nm` up to `full_torque_speed_rad_s`, falling
+    linearly to zero at `no_load_speed_rad_s` (output side).
+    """
+
+    name: str
+    joint: str
+    peak_torque_nm: float
+    gear_ratio: float
+    rotor_inertia_kg_m2: float
+    full_torque_speed_rad_s: float
+    no_load_speed_rad_s: float
+    torque_constant_nm_per_a: float
+    phase_resistance_ohm: float
+    joint_id: int = -1
+    idx_q: int = -1
+    idx_v: int = -1
+
+    @property
+    def armature_kg_m2(self) -> float:
+        """Rotor inertia reflected to the output: I_rotor * N^2."""
+        return self.rotor_inertia_kg_m2 * self.gear_ratio**2
+
+    def torque_bound(self, speed_rad_s):
+        """Largest torque magnitude available at output speed `speed_rad_s` (vectorised)."""
+        w = np.abs(np.asarray(speed_rad_s, dtype=float))
+        taper = (self.no_load_speed_rad_s - w) / (
+            self.no_load_speed_rad_s - self.full_torque_speed_rad_s
+        )
+        return self.peak_torque_nm * np.clip(taper, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class JointLimit:
+    name: str
+    lower: float
+    upper: float
+    velocity: float
+    effort: float
+    idx_q: int
+    idx_v: int
+
+
+@dataclass
+class RobotModel:
+    """Everything the layers above need about one robot, from one URDF file."""
+
+    name: str
+    urdf_path: Path | None
+    urdf_text: str
+    model: pin.Model
+    data: pin.Data
+    base_type: str
+    closures: list[LoopClosure]
+    springs: list[Spring]
+    actuators: list[Actuator]
+    joint_limits: dict[str, JointLimit]
+    frames: dict[str, int]
+    legs: list[dict]
+    parameters: dict
+    visual_model: pin.GeometryModel | None = None
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    @property
+    def total_mass_kg(self) -> float:
+        return float(sum(inertia.mass for inertia in self.model.inertias))
+
+    def frame_id(self, name: str) -> int:
+        if not self.model.existFrame(name):
+            raise KeyError(f"robot {self.name!r} has no frame {name!r}")
+        return self.model.getFrameId(name)
+
+    def joint_id(self, name: str) -> int:
+        if not self.model.existJointName(name):
+            raise KeyError(f"robot {self.name!r} has no joint {name!r}")
+        return self.model.getJointId(name)
+
+    def idx_q(self, joint: str) -> int:
+        return self.model.joints[self.joint_id(joint)].idx_q
+
+    def idx_v(self, joint: str) -> int:
+        return self.model.joints[self.joint_id(joint)].idx_v
