@@ -1,0 +1,163 @@
+"""The one trajectory format shared by the simulator, the OCP, the viewer and the plots.
+
+A `Trajectory` is time series (t, q, v, tau, contact forces, anything else as named arrays),
+phase labels, events, metrics and metadata. It is saved as `NAME.npz` (arrays) plus
+`NAME.json` (everything else, human readable). Files carry `format_version`; loading a newer
+major version, or a file missing required arrays, raises with the reason.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+FORMAT_VERSION = "1.0"
+REQUIRED_ARRAYS = ("t", "q", "v")
+
+
+class TrajectoryFormatError(ValueError):
+    """A trajectory file that cannot be read, with the reason."""
+
+
+@dataclass
+class Trajectory:
+    """Time series of one jump (simulated or planned) with what is known about it.
+
+    `t` has shape (N,), `q` (N, nq), `v` (N, nv); `series` holds further named arrays whose
+    first dimension is N (e.g. `tau` (N, nv), `contact_force` (N, n_paws, 3), `body_height_m`).
+    `phases` is a list of (name, t_start, t_end); `events` maps names (`liftoff`, `apex`,
+    `touchdown`) to times; `metrics` holds scalars such as `apex_body_height_m`.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    series: dict[str, np.ndarray] = field(default_factory=dict)
+    phases: list[tuple[str, float, float]] = field(default_factory=list)
+    events: dict[str, float] = field(default_factory=dict)
+    metrics: dict[str, float] = field(default_factory=dict)
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.t = np.asarray(self.t, dtype=float)
+        self.q = np.atleast_2d(np.asarray(self.q, dtype=float))
+        self.v = np.atleast_2d(np.asarray(self.v, dtype=float))
+        n = self.t.shape[0]
+        for name, arr in [("q", self.q), ("v", self.v), *self.series.items()]:
+            if np.asarray(arr).shape[0] != n:
+                raise TrajectoryFormatError(
+                    f"series {name!r} has {np.asarray(arr).shape[0]} samples, t has {n}"
+                )
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t[-1] - self.t[0]) if len(self) else 0.0
+
+    def phase_at(self, time: float) -> str | None:
+        for name, start, end in self.phases:
+            if start <= time <= end:
+                return name
+        return None
+
+    def save(self, path: str | Path) -> Path:
+        """Write `path.npz` and `path.json` (the suffix of `path` is ignored); returns the npz."""
+        base = Path(path)
+        base = base.with_suffix("") if base.suffix in (".npz", ".json") else base
+        base.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {"t": self.t, "q": self.q, "v": self.v}
+        for name, arr in self.series.items():
+            if name in arrays:
+                raise TrajectoryFormatError(f"series name {name!r} is reserved")
+            arrays[f"series/{name}"] = np.asarray(arr)
+        npz = base.with_suffix(".npz")
+        tmp = npz.with_name(npz.stem + ".tmp.npz")
+        np.savez_compressed(tmp, **arrays)
+        tmp.replace(npz)
+        meta = {
+            "format_version": FORMAT_VERSION,
+            "arrays": sorted(arrays),
+            "phases": [[n, float(a), float(b)] for n, a, b in self.phases],
+            "events": {k: float(x) for k, x in self.events.items()},
+            "metrics": _jsonable(self.metrics),
+            "metadata": _jsonable(self.metadata),
+        }
+        base.with_suffix(".json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        return npz
+
+    @classmethod
+    def load(cls, path: str | Path) -> Trajectory:
+        base = Path(path)
+        base = base.with_suffix("") if base.suffix in (".npz", ".json") else base
+        npz, side = base.with_suffix(".npz"), base.with_suffix(".json")
+        for f in (npz, side):
+            if not f.is_file():
+                raise TrajectoryFormatError(f"{f}: no such trajectory file")
+        try:
+            meta = json.loads(side.read_text())
+        except json.JSONDecodeError as exc:
+            raise TrajectoryFormatError(f"{side}: not valid JSON ({exc})") from None
+        version = str(meta.get("format_version", "0"))
+        if version.split(".")[0] != FORMAT_VERSION.split(".")[0]:
+            raise TrajectoryFormatError(
+                f"{side}: format_version {version} cannot be read by this trajopt "
+                f"(reads {FORMAT_VERSION.split('.')[0]}.x)"
+            )
+        with np.load(npz) as data:
+            missing = [k for k in REQUIRED_ARRAYS if k not in data]
+            if missing:
+                raise TrajectoryFormatError(f"{npz}: missing arrays {missing}")
+            series = {k[len("series/") :]: data[k] for k in data.files if k.startswith("series/")}
+            t, q, v = data["t"], data["q"], data["v"]
+        return cls(
+            t=t,
+            q=q,
+            v=v,
+            series=series,
+            phases=[(n, a, b) for n, a, b in meta.get("phases", [])],
+            events=dict(meta.get("events", {})),
+            metrics=dict(meta.get("metrics", {})),
+            metadata=dict(meta.get("metadata", {})),
+        )
+
+
+def provenance(urdf_text: str | None = None, **extra) -> dict:
+    """Metadata every saved result carries: versions, command line, robot hash."""
+    import casadi
+    import pinocchio
+
+    from trajopt import __version__
+
+    meta = {
+        "trajopt_version": __version__,
+        "pinocchio_version": pinocchio.__version__,
+        "casadi_version": casadi.__version__,
+        "python_version": platform.python_version(),
+        "command_line": " ".join(sys.argv),
+    }
+    if urdf_text is not None:
+        meta["robot_sha256"] = hashlib.sha256(urdf_text.encode()).hexdigest()
+    meta.update(extra)
+    return meta
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
