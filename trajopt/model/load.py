@@ -258,6 +258,9 @@ def load_robot(source: str | Path, *, text: str | None = None) -> RobotModel:
         }
         frame(el, "frame")
         for key in ("hip_joint", "motor_front", "motor_rear", "knee_front", "knee_rear"):
+            if key == "hip_joint" and not el.get(key):
+                leg[key] = None  # hips locked: the hip is a fixed joint
+                continue
             joint(el, key)
             leg[key] = el.get(key)
         for key in ("l0", "l1", "l2", "l3", "l4"):

@@ -129,6 +129,7 @@ class OlympusParams:
     ranges: JointRanges = field(default_factory=JointRanges)
     legs: int = 2  # 1: test rig, 2: biped, 4: quadruped
     base: str = "free_flyer"  # fixed | rail | planar | free_flyer
+    lock_hips: bool = False  # hips as fixed joints (the paper's rail simulations locked them)
     hip_lateral_offset_m: float = 0.12  # hip axes at y = +-0.12 m from the body centre
     hip_longitudinal_offset_m: float = 0.25  # quadruped only: front/rear hips at x = +-0.25
     paw_radius_m: float = 0.015  # TPU paw tip radius; the paw point is the sphere's centre
@@ -448,7 +449,8 @@ def generate_urdf(p: OlympusParams | None = None) -> str:
 
     # Motors: one <actuator> per driven joint.
     for name, _fx, _fy in legs:
-        for joint in (f"{name}_hip", f"{name}_motor_front", f"{name}_motor_rear"):
+        driven = (f"{name}_motor_front", f"{name}_motor_rear")
+        for joint in driven if p.lock_hips else (f"{name}_hip", *driven):
             u.custom(
                 "actuator",
                 name=f"{joint}_actuator",
@@ -509,16 +511,19 @@ def _leg(
     speed = rpm_to_rad_s(mo.no_load_speed_rpm)
     motor_dyn = {"damping": r.motor_damping_nms_per_rad, "friction": r.motor_friction_nm}
     knee_dyn = {"damping": r.knee_damping_nms_per_rad, "friction": r.knee_friction_nm}
-    u.joint(
-        f"{name}_hip",
-        "revolute",
-        "body",
-        f"{name}_hip_link",
-        xyz=(hx, hy, 0.0),
-        axis=(side, 0, 0),
-        limit={"lower": hip_lo, "upper": hip_hi, "effort": effort, "velocity": speed},
-        dynamics=motor_dyn,
-    )
+    if p.lock_hips:
+        u.joint(f"{name}_hip", "fixed", "body", f"{name}_hip_link", xyz=(hx, hy, 0.0))
+    else:
+        u.joint(
+            f"{name}_hip",
+            "revolute",
+            "body",
+            f"{name}_hip_link",
+            xyz=(hx, hy, 0.0),
+            axis=(side, 0, 0),
+            limit={"lower": hip_lo, "upper": hip_hi, "effort": effort, "velocity": speed},
+            dynamics=motor_dyn,
+        )
 
     for end, x0, lt, lc, mt, mc, rng in (
         (
@@ -635,7 +640,7 @@ def _leg(
         frame=f"{name}_paw_front",
         radius_m=p.paw_radius_m,
         leg=name,
-        hip_joint=f"{name}_hip",
+        hip_joint="" if p.lock_hips else f"{name}_hip",
         motor_front=f"{name}_motor_front",
         motor_rear=f"{name}_motor_rear",
         knee_front=f"{name}_knee_front",
