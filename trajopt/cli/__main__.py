@@ -1,0 +1,5 @@
+import sys
+
+from trajopt.cli import main
+
+sys.exit(main())
