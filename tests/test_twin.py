@@ -113,7 +113,8 @@ MODELS = _models()
 
 
 def random_state(model: pin.Model, rng: np.random.Generator):
-    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    """Seeded random (q, v, a); q = neutral (+) uniform(-1.5, 1.5) in every direction."""
+    q = pin.integrate(model, pin.neutral(model), rng.uniform(-1.5, 1.5, model.nv))
     return q, rng.normal(size=model.nv), rng.normal(size=model.nv)
 
 
@@ -229,7 +230,7 @@ def test_integrate_near_zero_rotation_is_smooth() -> None:
     """Taylor branches of the exponential maps: exact values and finite derivatives at 0."""
     model = MODELS["planar_spherical"]
     twin = CasadiTwin(model)
-    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    q = pin.integrate(model, pin.neutral(model), np.linspace(-1.0, 2.0, model.nv))
     f = twin.function("integrate")
     qs, vs = ca.SX.sym("q", model.nq), ca.SX.sym("v", model.nv)
     jac = ca.Function("j", [qs, vs], [ca.jacobian(f(qs, vs), vs)])
