@@ -1,0 +1,161 @@
+"""Loop-closure projection for any RobotModel: solve the passive joints so the loops close.
+
+The unknowns are the *passive* joints: the joints on a closure's loop (between the two closure
+frames and their common ancestor) that no actuator drives, the knees of the 5-bar. Actuated
+joints and base coordinates are kept as given. Residuals are Pinocchio frame positions
+p1 - p2 in the world, reduced to the two in-plane rows (x, z of `plane_frame`) for a planar
+closure. The closed-form 5-bar solution (:mod:`trajopt.model.fivebar`) seeds a damped
+Gauss-Newton iteration on those residuals, so any closure the closed form does not know still
+converges from the current passive angles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from trajopt.model.fivebar import FiveBar
+from trajopt.model.robot import LoopClosure, RobotModel
+
+
+class ClosureError(ValueError):
+    """The loops cannot be closed for these actuated joint angles."""
+
+
+def _ancestors(model: pin.Model, joint_id: int) -> list[int]:
+    chain = []
+    while joint_id > 0:
+        chain.append(joint_id)
+        joint_id = model.parents[joint_id]
+    return chain
+
+
+def loop_joints(robot: RobotModel, closure: LoopClosure) -> list[int]:
+    """Joint ids on the closure's loop, below the common ancestor of its two frames."""
+    model = robot.model
+    a = _ancestors(model, model.frames[robot.frame_id(closure.frame1)].parentJoint)
+    b = _ancestors(model, model.frames[robot.frame_id(closure.frame2)].parentJoint)
+    return sorted(set(a) ^ set(b))
+
+
+def passive_joints(robot: RobotModel) -> list[int]:
+    """Joint ids of the unactuated joints on any loop (the knees)."""
+    actuated = {a.joint_id if a.joint_id >= 0 else robot.joint_id(a.joint) for a in robot.actuators}
+    loops = {j for c in robot.closures for j in loop_joints(robot, c)}
+    return sorted(loops - actuated)
+
+
+def _passive_v(robot: RobotModel) -> np.ndarray:
+    idx = []
+    for j in passive_joints(robot):
+        jm = robot.model.joints[j]
+        idx.extend(range(jm.idx_v, jm.idx_v + jm.nv))
+    return np.array(idx, dtype=int)
+
+
+def _rows(robot: RobotModel, closure: LoopClosure, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
+    """(residual, Jacobian rows) of one closure; kinematics and Jacobians already computed."""
+    model = robot.model
+    f1, f2 = robot.frame_id(closure.frame1), robot.frame_id(closure.frame2)
+    r = data.oMf[f1].translation - data.oMf[f2].translation
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    J = (pin.getFrameJacobian(model, data, f1, lwa) - pin.getFrameJacobian(model, data, f2, lwa))[:3]
+    if closure.plane_frame is not None:
+        S = data.oMf[robot.frame_id(closure.plane_frame)].rotation[:, [0, 2]]
+        return S.T @ r, S.T @ J
+    return r, J
+
+
+def closure_terms(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Stacked closure residuals (m) and their Jacobian (rows x nv) at q."""
+    data = robot.data
+    pin.computeJointJacobians(robot.model, data, q)
+    pin.updateFramePlacements(robot.model, data)
+    rows = [_rows(robot, c, data) for c in robot.closures]
+    if not rows:
+        return np.zeros(0), np.zeros((0, robot.nv))
+    return np.concatenate([r for r, _ in rows]), np.vstack([J for _, J in rows])
+
+
+def closure_residual(robot: RobotModel, q: np.ndarray) -> np.ndarray:
+    """Stacked closure residuals at q (2 rows per planar closure, 3 otherwise), in m."""
+    return closure_terms(robot, q)[0]
+
+
+def closed_form_guess(robot: RobotModel, q: np.ndarray, branch: int = 1) -> np.ndarray:
+    """q with every 5-bar leg's knees set by the closed form from its motor angles."""
+    q = np.array(q, dtype=float, copy=True)
+    for leg in robot.legs:
+        g = FiveBar.from_leg(leg)
+        q_front, q_rear = q[robot.idx_q(leg["motor_front"])], q[robot.idx_q(leg["motor_rear"])]
+        try:
+            pose = g.fk(q_front, q_rear, branch)
+        except ValueError as exc:
+            names = [c.name for c in robot.closures if leg["paw_frame"] in (c.frame1, c.frame2)]
+            raise ClosureError(f"closure {names or leg['name']!r} of leg {leg['name']!r}: {exc}") from None
+        q[robot.idx_q(leg["knee_front"])] = pose.knee_front_angle
+        q[robot.idx_q(leg["knee_rear"])] = pose.knee_rear_angle
+    return q
+
+
+def project_closure(
+    robot: RobotModel,
+    q: np.ndarray,
+    branch: int = 1,
+    closed_form: bool = True,
+    tol: float = 1e-12,
+    max_iter: int = 50,
+) -> np.ndarray:
+    """q with the passive joints solved so that every loop closes (residual < `tol` m).
+
+    Starts from the closed form (assembly `branch`, see fivebar) when `closed_form` and the
+    robot has 5-bar legs, else from q's own passive angles (Gauss-Newton then keeps the
+    nearest assembly mode). Raises ClosureError naming the closures that stay open.
+    """
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f"q must be finite, got {q}")
+    q = closed_form_guess(robot, q, branch) if closed_form else np.array(q, dtype=float)
+    vp = _passive_v(robot)
+    r, J = closure_terms(robot, q)
+    for _ in range(max_iter):
+        if r.size == 0 or np.max(np.abs(r)) < tol:
+            return q
+        step = np.zeros(robot.nv)
+        step[vp] = -np.linalg.lstsq(J[:, vp], r, rcond=None)[0]
+        norm = np.linalg.norm(r)
+        for alpha in 0.5 ** np.arange(12):  # backtracking on |r|
+            q_try = pin.integrate(robot.model, q, alpha * step)
+            r_try, J_try = closure_terms(robot, q_try)
+            if np.linalg.norm(r_try) < norm:
+                q, r, J = q_try, r_try, J_try
+                break
+        else:
+            break
+    if r.size and np.max(np.abs(r)) < tol:
+        return q
+    raise ClosureError(_open_message(robot, r, tol))
+
+
+def _open_message(robot: RobotModel, r: np.ndarray, tol: float) -> str:
+    parts, i = [], 0
+    for c in robot.closures:
+        n = np.linalg.norm(r[i : i + c.rows])
+        i += c.rows
+        if n >= tol:
+            parts.append(f"{c.name!r} ({c.frame1} - {c.frame2}: {n:.3g} m)")
+    return "cannot close " + ", ".join(parts) + f" (tolerance {tol:g} m)"
+
+
+def project_velocity(robot: RobotModel, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """v with the passive joint velocities solved so that J_closure v = 0 (q must be closed)."""
+    v = np.array(v, dtype=float, copy=True)
+    _, J = closure_terms(robot, q)
+    if J.shape[0] == 0:
+        return v
+    vp = _passive_v(robot)
+    other = np.setdiff1d(np.arange(robot.nv), vp)
+    v[vp] = -np.linalg.lstsq(J[:, vp], J[:, other] @ v[other], rcond=None)[0]
+    err = np.linalg.norm(J @ v)
+    if err > 1e-9 * max(1.0, np.linalg.norm(v)):
+        raise ClosureError(f"closure Jacobian is singular here: |J v| = {err:.3g} after projection")
+    return v
