@@ -1,0 +1,78 @@
+"""Export a robot URDF to MJCF for MuJoCo (closures as site connects, knee springs as tendons)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from trajopt.cli import UsageError
+
+HELP = "export a robot URDF to MuJoCo MJCF (same bodies, inertias, closures, springs, motors)"
+DEFAULT_URDF = Path(__file__).resolve().parents[2] / "urdf" / "olympus_biped.urdf"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "urdf", nargs="?", default=str(DEFAULT_URDF), help="robot URDF (default: the biped)"
+    )
+    parser.add_argument("--out", required=True, help="MJCF file to write (FILE.xml)")
+    parser.add_argument("--timestep", type=float, default=5e-4, help="MuJoCo time step in s")
+    parser.add_argument(
+        "--integrator",
+        default="implicitfast",
+        choices=("Euler", "implicit", "implicitfast", "RK4"),
+        help="MuJoCo integrator",
+    )
+    parser.add_argument(
+        "--friction", type=float, default=1.0, help="paw-ground friction coefficient"
+    )
+    parser.add_argument(
+        "--contact-timeconst", type=float, default=0.005, help="contact solref time constant in s"
+    )
+    parser.add_argument("--no-ground", action="store_true", help="omit the ground plane")
+    parser.add_argument("--json", action="store_true", help="print a JSON summary")
+
+
+def run(args: argparse.Namespace) -> int:
+    from trajopt.model.load import load_robot
+    from trajopt.model.mjcf import MjcfContact, MjcfOptions, to_mjcf
+
+    if not args.out.endswith(".xml"):
+        raise UsageError(f"--out must name an .xml file, got {args.out!r}")
+    if not (0.0 < args.timestep <= 0.05):
+        raise UsageError(f"--timestep must be in (0, 0.05] s, got {args.timestep}")
+    if args.friction < 0.0:
+        raise UsageError(f"--friction must be >= 0, got {args.friction}")
+    if not (0.0 < args.contact_timeconst <= 1.0):
+        raise UsageError(f"--contact-timeconst must be in (0, 1] s, got {args.contact_timeconst}")
+    robot = load_robot(args.urdf)
+    options = MjcfOptions(
+        timestep_s=args.timestep,
+        integrator=args.integrator,
+        contact=MjcfContact(friction_coefficient=args.friction, timeconst_s=args.contact_timeconst),
+        ground=not args.no_ground,
+    )
+    text = to_mjcf(robot, options)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    summary = {
+        "robot": robot.name,
+        "urdf": str(args.urdf),
+        "mjcf": str(out),
+        "base_type": robot.base_type,
+        "total_mass_kg": robot.total_mass_kg,
+        "closures": [c.name for c in robot.closures],
+        "springs": [s.name for s in robot.springs],
+        "actuators": [a.name for a in robot.actuators],
+    }
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(
+            f"wrote {out}: {robot.name} ({robot.base_type}), {robot.total_mass_kg:.3f} kg, "
+            f"{len(robot.closures)} closures, {len(robot.springs)} springs, "
+            f"{len(robot.actuators)} motors"
+        )
+    return 0
