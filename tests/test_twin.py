@@ -469,3 +469,21 @@ def test_olympus_committed_urdf_loads_into_twin() -> None:
     q, v, a = random_state(robot.model, np.random.default_rng(23))
     data = robot.model.createData()
     close(twin.function("rnea")(q, v, a), pin.rnea(robot.model, data, q, v, a))
+
+
+def test_mx_overrides_and_errors() -> None:
+    model = MODELS["fixed_chain"]
+    length = ca.MX.sym("length")
+    with pytest.raises(ValueError, match="parameters"):
+        CasadiTwin(model, placements={1: (None, ca.vertcat(length, 0, 0))})
+    twin = CasadiTwin(model, placements={1: (None, ca.vertcat(length, 0, 0))}, parameters=length)
+    edited = model.copy()
+    edited.jointPlacements[1] = pin.SE3(model.jointPlacements[1].rotation, np.array([0.2, 0, 0]))
+    q = random_state(model, np.random.default_rng(0))[0]
+    close(twin.function("com")(q, 0.2), pin.centerOfMass(edited, edited.createData(), q))
+    helical = pin.Model()
+    helical.addJoint(0, pin.JointModelHX(0.1), pin.SE3.Identity(), "screw")
+    with pytest.raises(NotImplementedError, match="screw"):
+        CasadiTwin(helical)
+    with pytest.raises(ValueError, match="backend"):
+        make_twin(model, "nope")

@@ -76,12 +76,10 @@ def _act_force(m: Transform, f: Expr) -> Expr:
     return ca.vertcat(lin, ca.mtimes(m[0], f[3:]) + ca.cross(m[1], lin))
 
 
-def _force_matrix(m: Transform) -> Expr:
-    """6x6 matrix of `_act_force` (also the transpose of the inverse motion action)."""
-    rot = m[0]
-    return ca.vertcat(
-        ca.horzcat(rot, ca.DM.zeros(3, 3)), ca.horzcat(ca.mtimes(_skew(m[1]), rot), rot)
-    )
+def _act_forces(m: Transform, f: Expr) -> Expr:
+    """`_act_force` applied to each column of a 6 x k matrix."""
+    lin = ca.mtimes(m[0], f[:3, :])
+    return ca.vertcat(lin, ca.mtimes(m[0], f[3:, :]) + ca.mtimes(_skew(m[1]), lin))
 
 
 def _cross_motion(v: Expr, m: Expr) -> Expr:
@@ -247,13 +245,32 @@ def _joint_integrate(j: _Joint, qj: Expr, vj: Expr) -> Expr:
     )
 
 
-def _inertia_matrix(mass: Expr, lever: Expr, inertia: Expr) -> Expr:
-    """6x6 spatial inertia from mass, centre of mass and rotational inertia about it."""
+# A spatial inertia is kept as (m, h, J): mass, first moment h = m c and rotational inertia J
+# about the frame origin (J = I_c - m [c]x [c]x), i.e. the 6x6 matrix [[m, -[h]x], [[h]x, J]].
+# This is linear in the bodies, so composite inertias are sums, and cheaper than 6x6 products.
+def _inertia_about_origin(mass: Expr, lever: Expr, inertia: Expr) -> tuple[Expr, Expr, Expr]:
     cx = _skew(lever)
+    return mass, mass * lever, inertia - mass * ca.mtimes(cx, cx)
+
+
+def _inertia_times(y: tuple[Expr, Expr, Expr], m: Expr) -> Expr:
+    """Spatial inertia times motion(s) (6 x k): the momentum / force [m v - h x w; h x v + J w]."""
+    mass, h, rot_inertia = y
+    hx = _skew(h)
     return ca.vertcat(
-        ca.horzcat(mass * ca.DM.eye(3), -mass * cx),
-        ca.horzcat(mass * cx, inertia - mass * ca.mtimes(cx, cx)),
+        mass * m[:3, :] - ca.mtimes(hx, m[3:, :]),
+        ca.mtimes(hx, m[:3, :]) + ca.mtimes(rot_inertia, m[3:, :]),
     )
+
+
+def _inertia_to_parent(t: Transform, y: tuple[Expr, Expr, Expr]) -> tuple[Expr, Expr, Expr]:
+    """Express a spatial inertia in the parent frame of transform t (Pinocchio `SE3.act`)."""
+    mass, h, rot_inertia = y
+    rot, p = t
+    rh = ca.mtimes(rot, h)
+    px, rhx = _skew(p), _skew(rh)
+    j = ca.mtimes([rot, rot_inertia, rot.T]) - ca.mtimes(rhx, px) - ca.mtimes(px, rhx)
+    return mass, rh + mass * p, j - mass * ca.mtimes(px, px)
 
 
 def _se3(m: pin.SE3) -> Transform:
@@ -455,7 +472,11 @@ class CasadiTwin:
         return ca.mtimes(rot, af[:3] + ca.cross(vf[3:], vf[:3]))
 
     def com(self, q: Expr) -> Expr:
-        """Centre of mass of the whole robot in the world frame (bodies of joints 1..n)."""
+        """Centre of mass in the world frame, like `pin.centerOfMass`.
+
+        Sums the bodies of joints 1..n: mass lumped on the universe (links welded to the world)
+        does not move and is left out, as Pinocchio does.
+        """
         world = self._forward(q)[1]
         total, moment = 0, 0
         for i in range(1, self.model.njoints):
@@ -497,9 +518,9 @@ class CasadiTwin:
             if i == 0:
                 force.append(ca.DM.zeros(6, 1))
                 continue
-            inertia = _inertia_matrix(*self._inertias[i])
-            h = ca.mtimes(inertia, vel[i])
-            force.append(ca.mtimes(inertia, acc[i]) + _cross_force(vel[i], h))
+            inertia = _inertia_about_origin(*self._inertias[i])
+            h = _inertia_times(inertia, vel[i])
+            force.append(_inertia_times(inertia, acc[i]) + _cross_force(vel[i], h))
         for frame, f_world in point_forces:
             i, fmi = self._frame_in_joint(frame)
             f_local = ca.mtimes(world[i][0].T, _dm(f_world))
@@ -531,22 +552,24 @@ class CasadiTwin:
         """Full symmetric joint-space inertia matrix (CRBA, armature on the diagonal)."""
         local = self._forward(q)[0]
         n = self.model.njoints
-        composite = [None] + [_inertia_matrix(*self._inertias[i]) for i in range(1, n)]
+        composite = [None] + [_inertia_about_origin(*self._inertias[i]) for i in range(1, n)]
         for i in range(n - 1, 0, -1):
             parent = self.joints[i].parent
             if parent > 0:
-                x = _force_matrix(local[i])
-                composite[parent] = composite[parent] + ca.mtimes([x, composite[i], x.T])
+                moved = _inertia_to_parent(local[i], composite[i])
+                composite[parent] = tuple(
+                    a + b for a, b in zip(composite[parent], moved, strict=True)
+                )
         blocks: dict[tuple[int, int], Expr] = {}
         for i in range(1, n):
             ji = self.joints[i]
-            f = ca.mtimes(composite[i], ca.DM(ji.subspace))
+            f = _inertia_times(composite[i], ca.DM(ji.subspace))
             j = i
             while j > 0:
                 jj = self.joints[j]
                 blocks[jj.idx_v, ji.idx_v] = ca.mtimes(ca.DM(jj.subspace).T, f)
                 if jj.parent > 0:
-                    f = ca.mtimes(_force_matrix(local[j]), f)
+                    f = _act_forces(local[j], f)
                 j = jj.parent
         order = sorted((jt.idx_v, jt.nv) for jt in self.joints[1:])
         rows = []
