@@ -1,0 +1,103 @@
+"""The evaluation interface of design studies: a function of (design, protocol) -> record.
+
+An evaluator returns a dict with the heights in `METRICS` (metres above the ground plane, the
+body at its reference on the 5-bar motor axes, the paw at its lowest point), the booleans in
+`FLAGS` and `status` ("ok" or the failure's reason). A failed design carries NaN, never zero,
+in the heights it could not measure. Evaluators are named in `EVALUATORS` so that worker
+processes and Dask workers resolve them by name (nothing but names and dataclasses is pickled).
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+from trajopt.design.space import Design
+from trajopt.units import gravity_m_s2
+
+METRICS = ("body_max_m", "body_min_m", "body_nominal_m", "paw_max_m", "paw_min_m")
+FLAGS = ("squatted", "lifted_off", "landed")
+
+
+@dataclass(frozen=True)
+class JumpProtocol:
+    """The paper's PID jump protocol: squat to `squat_deg`, push back to nominal saturated.
+
+    Defaults: the authors' data (21.6 Nm, 120 deg); the paper's text says 22.5 Nm.
+    """
+
+    gravity: str = "earth"  # earth | mars | moon | a number in m/s^2
+    torque_limit_nm: float = 21.6
+    squat_deg: float = 120.0
+    nominal_deg: float = 17.5
+
+    def __post_init__(self) -> None:
+        gravity_m_s2(self.gravity)  # validates
+        if not (0.0 < self.torque_limit_nm <= 24.8):
+            raise ValueError(
+                f"torque_limit_nm must be in (0, 24.8] Nm (AK70-10 peak), got {self.torque_limit_nm}"
+            )
+        if not (self.nominal_deg < self.squat_deg < 180.0):
+            raise ValueError(
+                f"squat_deg must be in ({self.nominal_deg}, 180) deg, got {self.squat_deg}"
+            )
+        if not (0.0 <= self.nominal_deg < 90.0):
+            raise ValueError(f"nominal_deg must be in [0, 90) deg, got {self.nominal_deg}")
+
+    @property
+    def gravity_m_s2(self) -> float:
+        return gravity_m_s2(self.gravity)
+
+    @property
+    def gravity_name(self) -> str:
+        g = str(self.gravity).strip().lower()
+        return g if g.isalpha() else f"g{self.gravity_m_s2:g}"
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+Evaluator = Callable[[Design, JumpProtocol], dict]
+
+EVALUATORS = {
+    "sim": "trajopt.design.sim_jump:simulated_jump",
+    "energy-bound": "trajopt.design.energy_bound:energy_bound_jump",
+}
+
+
+def resolve_evaluator(name: str) -> Evaluator:
+    """The evaluator registered as `name` (see `EVALUATORS`)."""
+    if name not in EVALUATORS:
+        raise ValueError(f"unknown evaluator {name!r}: use one of {sorted(EVALUATORS)}")
+    module, func = EVALUATORS[name].split(":")
+    return getattr(importlib.import_module(module), func)
+
+
+def failed(status: str, **known) -> dict:
+    """A record of a design that failed for `status`; unknown heights are NaN."""
+    rec = {m: math.nan for m in METRICS}
+    rec.update({f: False for f in FLAGS})
+    rec.update(known)
+    rec["status"] = status
+    return rec
+
+
+def check_record(rec: dict) -> dict:
+    """Complete and validate an evaluator's record (missing keys are a bug, named)."""
+    missing = [k for k in (*METRICS, *FLAGS, "status") if k not in rec]
+    if missing:
+        raise KeyError(f"evaluator record lacks {missing}")
+    status = str(rec["status"])
+    if not status or "," in status or "\n" in status:
+        raise ValueError(f"status must be one word without commas or newlines, got {status!r}")
+    out = {m: float(rec[m]) for m in METRICS}
+    out.update({f: bool(rec[f]) for f in FLAGS})
+    out["status"] = status
+    if status == "ok":
+        bad = [m for m in METRICS if not math.isfinite(out[m])]
+        if bad:
+            raise ValueError(f"record with status ok has non-finite {bad}")
+    out["jump_height_m"] = out["body_max_m"] - out["body_nominal_m"]
+    return out

@@ -1,0 +1,185 @@
+"""Streaming, resumable result files of a design sweep.
+
+Three files per sweep, for `results/grid_earth.csv`:
+
+* ``grid_earth.csv``: one row per design (`COLUMNS`), appended and flushed as each design
+  finishes; when the sweep completes it is rewritten (atomically) in design order, so two
+  runs of the same grid give byte-identical files whatever the completion order.
+* ``grid_earth.wall_time.csv``: the design key and its evaluation wall time, kept apart
+  because wall times differ between runs (the main file's identity must not depend on them).
+* ``grid_earth.meta.json``: the grid, protocol and evaluator; a resume with different ones is
+  refused (it would mix two studies in one table).
+
+Resuming reads the existing rows, drops a truncated last line (a run killed mid-write) by
+truncating the file there, and skips the designs already done.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+from trajopt.design.evaluate import FLAGS, METRICS
+from trajopt.design.space import KEY_COLUMNS, Design, design_key
+
+COLUMNS = (*KEY_COLUMNS, *METRICS, "jump_height_m", *FLAGS, "status")
+WALL_COLUMNS = (*KEY_COLUMNS, "wall_time_s")
+N_KEY = len(KEY_COLUMNS)
+
+
+class StoreError(ValueError):
+    """A result file that does not belong to this sweep or is corrupt (named, with the line)."""
+
+
+def _num(x: float) -> str:
+    return "" if not math.isfinite(x) else f"{x:.6f}"
+
+
+def format_row(design: Design, record: dict) -> str:
+    """One CSV line (with newline) of a checked record (see `evaluate.check_record`)."""
+    fields = [
+        *design_key(design),
+        *(_num(record[m]) for m in METRICS),
+        _num(record["jump_height_m"]),
+        *("1" if record[f] else "0" for f in FLAGS),
+        record["status"],
+    ]
+    return ",".join(fields) + "\n"
+
+
+def _read_valid(path: Path, header: tuple[str, ...]) -> tuple[list[list[str]], int]:
+    """Rows of `path` and the byte length of its valid part (a truncated last line dropped)."""
+    data = path.read_bytes()
+    lines = data.split(b"\n")
+    # The piece after the last newline is a line cut by a kill (or empty): drop it.
+    complete, valid_len = lines[:-1], len(data) - len(lines[-1])
+    if not complete:
+        return [], 0
+    got = tuple(complete[0].decode().split(","))
+    if got != header:
+        raise StoreError(f"{path}: header {','.join(got)!r} is not {','.join(header)!r}")
+    rows = []
+    for i, raw in enumerate(complete[1:], start=2):
+        fields = raw.decode().split(",")
+        if len(fields) != len(header):
+            if i == len(complete):  # a short last row: dropped like a cut one
+                valid_len -= len(raw) + 1
+                break
+            raise StoreError(f"{path}: line {i} has {len(fields)} fields, expected {len(header)}")
+        rows.append(fields)
+    return rows, valid_len
+
+
+class _Stream:
+    """An append-only CSV with a header written once; resumable."""
+
+    def __init__(self, path: Path, header: tuple[str, ...]):
+        self.path, self.header = path, header
+        self.rows: dict[tuple[str, ...], list[str]] = {}
+        if path.exists() and path.stat().st_size > 0:
+            rows, valid_len = _read_valid(path, header)
+            with open(path, "r+b") as f:
+                f.truncate(valid_len)
+            for r in rows:
+                self.rows[tuple(r[:N_KEY])] = r
+            if valid_len == 0:
+                path.write_text(",".join(header) + "\n")
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(",".join(header) + "\n")
+        self.file = open(path, "a", encoding="utf-8")  # noqa: SIM115 (closed by close())
+
+    def append(self, line: str) -> None:
+        self.file.write(line)
+        self.file.flush()
+        self.rows[tuple(line.rstrip("\n").split(",")[:N_KEY])] = line.rstrip("\n").split(",")
+
+    def close(self) -> None:
+        if not self.file.closed:
+            self.file.close()
+
+    def rewrite_in_order(self, keys: list[tuple[str, ...]]) -> None:
+        """Rewrite atomically with the rows of `keys` in that order (others are dropped)."""
+        self.close()
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(",".join(self.header) + "\n")
+            for k in keys:
+                if k in self.rows:
+                    f.write(",".join(self.rows[k]) + "\n")
+        os.replace(tmp, self.path)
+
+
+def sidecar(path: Path, suffix: str) -> Path:
+    return path.with_name(path.stem + suffix)
+
+
+class GridStore:
+    """The result files of one sweep (see the module doc)."""
+
+    def __init__(self, path: str | Path, meta: dict, restart: bool = False):
+        self.path = Path(path)
+        self.meta_path = sidecar(self.path, ".meta.json")
+        self.wall_path = sidecar(self.path, ".wall_time.csv")
+        if restart:
+            for p in (self.path, self.meta_path, self.wall_path):
+                p.unlink(missing_ok=True)
+        if self.meta_path.exists():
+            old = json.loads(self.meta_path.read_text())
+            if old != meta:
+                diff = sorted(k for k in set(old) | set(meta) if old.get(k) != meta.get(k))
+                raise StoreError(
+                    f"{self.path} holds another sweep (differs in {', '.join(diff)}):"
+                    " pass --restart to overwrite it or choose another --out"
+                )
+        elif self.path.exists() and self.path.stat().st_size > 0:
+            raise StoreError(
+                f"{self.path} exists without {self.meta_path.name}: pass --restart to overwrite it"
+            )
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.meta_path.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        self.main = _Stream(self.path, COLUMNS)
+        self.wall = _Stream(self.wall_path, WALL_COLUMNS)
+
+    @property
+    def done(self) -> set[tuple[str, ...]]:
+        return set(self.main.rows)
+
+    def append(self, design: Design, record: dict, wall_time_s: float) -> None:
+        self.main.append(format_row(design, record))
+        self.wall.append(",".join((*design_key(design), f"{wall_time_s:.4f}")) + "\n")
+
+    def finalize(self, designs: list[Design]) -> None:
+        """Rewrite both files in design order (called once every design is done)."""
+        keys = [design_key(d) for d in designs]
+        self.main.rewrite_in_order(keys)
+        self.wall.rewrite_in_order(keys)
+
+    def close(self) -> None:
+        self.main.close()
+        self.wall.close()
+
+    def rows(self) -> list[dict]:
+        """Rows as dicts of text fields, in file order."""
+        return [dict(zip(COLUMNS, r, strict=True)) for r in self.main.rows.values()]
+
+
+def read_grid_csv(path: str | Path) -> list[dict]:
+    """Rows of a result file as dicts: numbers as floats (NaN where empty), flags as bools."""
+    rows, _ = _read_valid(Path(path), COLUMNS)
+    out = []
+    for r in rows:
+        d: dict = dict(zip(COLUMNS, r, strict=True))
+        for c in COLUMNS[1:N_KEY] + (*METRICS, "jump_height_m"):
+            d[c] = float(d[c]) if d[c] != "" else math.nan
+        for f in FLAGS:
+            d[f] = d[f] == "1"
+        out.append(d)
+    return out
+
+
+def read_wall_times(path: str | Path) -> dict[tuple[str, ...], float]:
+    rows, _ = _read_valid(Path(path), WALL_COLUMNS)
+    return {tuple(r[:N_KEY]): float(r[-1]) for r in rows}
