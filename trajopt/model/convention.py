@@ -29,11 +29,15 @@ The paper uses three other conventions, each mapped here:
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from trajopt.model.fivebar import FiveBar, Num
+
+if TYPE_CHECKING:
+    from trajopt.model.robot import RobotModel
 
 NOMINAL_THETA_DEG = 17.5  # paper: end of jump / stance setpoint, spring engages
 MAX_SQUAT_DEG = 120.0  # paper: deepest squat
@@ -135,7 +139,7 @@ def nominal_knee_distance(geometry: FiveBar) -> float:
 
 
 def posture_q(
-    robot, theta_rad: float, hip_rad: float = 0.0, q: np.ndarray | None = None, branch: int = 1
+    robot: RobotModel, theta_rad: float, hip_rad: float = 0.0, q: np.ndarray | None = None, branch: int = 1
 ) -> np.ndarray:
     """Configuration of `robot` (a RobotModel) with every leg at squat `theta_rad`, hip `hip_rad`.
 

@@ -60,7 +60,7 @@ def _matrix(rows: list[list[Num]], m: SimpleNamespace) -> Num:
     return np.array([[np.asarray(v, dtype=float) for v in row] for row in rows])
 
 
-def _cross(ux: Num, uz: Num, vx: Num, vz: Num) -> Num:
+def cross2(ux: Num, uz: Num, vx: Num, vz: Num) -> Num:
     """z-free 2-D cross product in the leg plane, u_x v_z - u_z v_x."""
     return ux * vz - uz * vx
 
@@ -95,7 +95,7 @@ def _link_angle(dx: Num, dz: Num, m: SimpleNamespace) -> Num:
 
 def _relative_angle(tx: Num, tz: Num, cx: Num, cz: Num, m: SimpleNamespace) -> Num:
     """Joint angle in (-pi, pi] taking link direction t to link direction c (about +y)."""
-    return m.atan2(_cross(cx, cz, tx, tz), tx * cx + tz * cz)
+    return m.atan2(cross2(cx, cz, tx, tz), tx * cx + tz * cz)
 
 
 def _fmt(x: Any) -> str:
@@ -236,7 +236,7 @@ class FiveBar:
         e1x, e1z, e2x, e2z = px - kfx, pz - kfz, px - krx, pz - krz
         b1 = e1x * (-self.l1 * m.cos(q_front)) + e1z * (self.l1 * m.sin(q_front))
         b2 = e2x * (-self.l2 * m.cos(q_rear)) + e2z * (self.l2 * m.sin(q_rear))
-        det = _cross(e1x, e1z, e2x, e2z)
+        det = cross2(e1x, e1z, e2x, e2z)
         return _matrix(
             [[b1 * e2z / det, -b2 * e1z / det], [-b1 * e2x / det, b2 * e1x / det]], m
         )
@@ -274,8 +274,8 @@ class FiveBar:
         pose = self.fk(q_front, q_rear, branch)
         (px, pz), (kfx, kfz), (krx, krz) = pose.paw, pose.knee_front, pose.knee_rear
         (mfx, mfz), (mrx, mrz) = self.motor_front, self.motor_rear
-        front = np.sign(_cross(px - mfx, pz - mfz, kfx - mfx, kfz - mfz))
-        rear = -np.sign(_cross(px - mrx, pz - mrz, krx - mrx, krz - mrz))
+        front = np.sign(cross2(px - mfx, pz - mfz, kfx - mfx, kfz - mfz))
+        rear = -np.sign(cross2(px - mrx, pz - mrz, krx - mrx, krz - mrz))
         return front, rear
 
 

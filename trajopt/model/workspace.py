@@ -10,11 +10,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+import pinocchio as pin
 
 from trajopt.model.convention import joint_ranges
-from trajopt.model.fivebar import FiveBar, LegPose, _cross
+from trajopt.model.fivebar import FiveBar, LegPose, cross2
+
+if TYPE_CHECKING:
+    from trajopt.model.robot import RobotModel
 
 RULE = (
     "1. the motors are inside their ranges (the paper's workspace ranges through the "
@@ -46,7 +51,7 @@ class LegLimits:
         return cls(r["motor_front"], r["motor_rear"], knee, knee, r["hip"])
 
     @classmethod
-    def from_robot(cls, robot, leg: dict) -> LegLimits:
+    def from_robot(cls, robot: RobotModel, leg: dict) -> LegLimits:
         """The URDF joint limits of one leg of a RobotModel."""
 
         def lim(role: str) -> tuple[float, float]:
@@ -65,7 +70,7 @@ def _segments_cross(a, b, c, d) -> np.ndarray:
     """Proper crossing of segments ab and cd (points as (x, z) pairs of arrays)."""
 
     def orient(p, q, r):
-        return _cross(q[0] - p[0], q[1] - p[1], r[0] - p[0], r[1] - p[1])
+        return cross2(q[0] - p[0], q[1] - p[1], r[0] - p[0], r[1] - p[1])
 
     return (orient(a, b, c) * orient(a, b, d) < 0) & (orient(c, d, a) * orient(c, d, b) < 0)
 
@@ -209,10 +214,10 @@ def swept_volume(s: Slice, hip: tuple[float, float]) -> float:
     return float(np.sum(r * per_cell) * s.cell**2)
 
 
-def leg_plane_to_frame(robot, leg: dict, hip_rad: float, frame: str = "body"):
+def leg_plane_to_frame(
+    robot: RobotModel, leg: dict, hip_rad: float, frame: str = "body"
+) -> pin.SE3:
     """`frame`_M_leg-plane (a pin.SE3) with the leg's hip at `hip_rad`, from Pinocchio."""
-    import pinocchio as pin
-
     plane = next(
         (c.plane_frame for c in robot.closures if leg["paw_frame"] in (c.frame1, c.frame2)),
         None,
@@ -224,7 +229,7 @@ def leg_plane_to_frame(robot, leg: dict, hip_rad: float, frame: str = "body"):
     return oMf[robot.frame_id(frame)].actInv(oMf[robot.frame_id(plane)])
 
 
-def plane_points_3d(M, xz: np.ndarray) -> np.ndarray:
+def plane_points_3d(M: pin.SE3, xz: np.ndarray) -> np.ndarray:
     """Leg-plane points (n x 2, x and z) as 3-D points (n x 3) through the placement M."""
     pts = np.column_stack([xz[:, 0], np.zeros(len(xz)), xz[:, 1]])
     return pts @ M.rotation.T + M.translation
