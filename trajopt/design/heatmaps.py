@@ -47,8 +47,7 @@ def plot_heatmaps(rows: list[dict], path: str | Path, title: str, value_label: s
     vmin, vmax = float(finite.min()), float(finite.max())
     n = len(ks)
     fig, axes = plt.subplots(1, n, figsize=(3.2 * n + 1.2, 3.8), squeeze=False, sharey=True)
-    cmap = matplotlib.colormaps["viridis"].copy()
-    cmap.set_bad("0.8")
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.8")
 
     def edges(v: np.ndarray) -> np.ndarray:
         if len(v) == 1:
