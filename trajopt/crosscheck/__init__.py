@@ -1,0 +1,1 @@
+"""Cross-checks against other engines (MuJoCo); their dependencies are imported lazily."""
