@@ -159,3 +159,15 @@ def test_one_leg_rig_is_half_the_biped():
     rig = load_robot(ROOT / "urdf" / "olympus_leg.urdf")
     assert rig.total_mass_kg == pytest.approx(7.9 / 2, abs=1e-9)
     assert len(rig.closures) == 1 and rig.base_type == "rail"
+
+
+def test_locked_hips_posture():
+    from trajopt.model.closure import closure_residual
+    from trajopt.model.convention import NOMINAL_THETA, posture_q
+
+    robot = build_robot(OlympusParams(base="rail", lock_hips=True))
+    assert robot.nq == 9 and len(robot.actuators) == 4
+    q = posture_q(robot, NOMINAL_THETA)
+    assert np.max(np.abs(closure_residual(robot, q))) < 1e-10
+    with pytest.raises(ValueError, match="locked hip"):
+        posture_q(robot, NOMINAL_THETA, hip_rad=0.1)

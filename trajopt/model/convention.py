@@ -148,7 +148,10 @@ def posture_q(
     q = pin.neutral(robot.model) if q is None else np.array(q, dtype=float, copy=True)
     for leg in robot.legs:
         angles = leg_joint_angles(theta_rad, FiveBar.from_leg(leg), branch, leg)
-        angles[leg["hip_joint"]] = hip_rad
+        if leg["hip_joint"] is not None:
+            angles[leg["hip_joint"]] = hip_rad
+        elif hip_rad != 0.0:
+            raise ValueError(f"leg {leg['name']!r} has a locked hip: hip_rad must be 0, got {hip_rad}")
         for name, value in angles.items():
             q[robot.idx_q(name)] = float(value)
     return q
