@@ -1,0 +1,325 @@
+"""Controllers for the simulator, all with one interface (see `simulator.Controller`).
+
+Each is called once per control period (500 Hz, zero-order hold) with (t, q, v, contact) and
+returns the commanded torque of every actuator (order of `robot.actuators`). The simulator
+then applies the motors' physics (peak torque and torque-speed envelope).
+
+* `JointPD`: PD(+I) to fixed joint targets, torque-saturated (standing, statics checks).
+* `PaperProtocol`: the paper's jump: PID to nominal 17.5 deg, squat over 1.3 s, hold 0.5 s,
+  setpoint back to nominal with the torque saturated at the chosen limit; in flight the legs
+  hold nominal (the same setpoint).
+* `MaxEffort`: the same squat, then full torque towards the nominal posture until lift-off,
+  then PD hold of nominal.
+* `TorqueReplay`: open-loop replay of a Trajectory's `tau` series (zero-order hold on its grid).
+* `FeedforwardPD`: a Trajectory's torques plus PD tracking of its q, v.
+
+Gains (the paper gives none): kp = 85 Nm/rad, kd = 2 Nms/rad, the authors' later simulators.
+No integral term by default (ki = 0): during the saturated push an integrator only winds up,
+and the squat error it would remove is part of what the four experiments calibrate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from trajopt.model.convention import MAX_SQUAT_DEG, NOMINAL_THETA_DEG
+from trajopt.model.fivebar import FiveBar
+from trajopt.trajectory import Trajectory
+
+KP_NM_PER_RAD = 85.0
+KD_NMS_PER_RAD = 2.0
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Joint-space PID gains, the same on every motor."""
+
+    kp_nm_per_rad: float = KP_NM_PER_RAD
+    kd_nms_per_rad: float = KD_NMS_PER_RAD
+    ki_nm_per_rad_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            if not value >= 0.0:
+                raise ValueError(f"Gains.{name} must be >= 0, got {value}")
+
+
+class _JointController:
+    """Shared plumbing: actuator indices, saturated PD(+I) law."""
+
+    def __init__(self, gains: Gains, torque_limit_nm: float):
+        if not (torque_limit_nm > 0.0 and math.isfinite(torque_limit_nm)):
+            raise ValueError(f"torque_limit_nm must be a positive number, got {torque_limit_nm}")
+        self.gains = gains
+        self.torque_limit_nm = float(torque_limit_nm)
+        self._iq = self._iv = np.zeros(0, dtype=int)
+        self._integral = np.zeros(0)
+        self._t_last = 0.0
+
+    def _bind(self, sim) -> None:
+        acts = sim.robot.actuators
+        self._iq = np.array([a.idx_q for a in acts], dtype=int)
+        self._iv = np.array([a.idx_v for a in acts], dtype=int)
+        self._integral = np.zeros(len(acts))
+        self._t_last = 0.0
+        self.robot = sim.robot
+
+    def _pid(self, t, q, v, q_ref, v_ref) -> np.ndarray:
+        g = self.gains
+        err = q_ref - q[self._iq]
+        tau = g.kp_nm_per_rad * err + g.kd_nms_per_rad * (v_ref - v[self._iv])
+        if g.ki_nm_per_rad_s > 0.0:
+            dt = t - self._t_last
+            tau_i = tau + g.ki_nm_per_rad_s * self._integral
+            # conditional integration (anti-windup): integrate only while not saturated
+            free = np.abs(tau_i) < self.torque_limit_nm
+            self._integral[free] += err[free] * dt
+            tau = tau + g.ki_nm_per_rad_s * self._integral
+        self._t_last = t
+        lim = self.torque_limit_nm
+        return np.clip(tau, -lim, lim)
+
+    def settings(self) -> dict:
+        return {"torque_limit_nm": self.torque_limit_nm, **asdict(self.gains)}
+
+
+class JointPD(_JointController):
+    """Hold fixed joint targets `q_target` (full configuration vector) with saturated PD."""
+
+    def __init__(self, q_target, gains: Gains = Gains(), torque_limit_nm: float = 24.8):
+        super().__init__(gains, torque_limit_nm)
+        self.q_target = np.asarray(q_target, dtype=float)
+
+    def reset(self, sim, q0, v0) -> None:
+        self._bind(sim)
+
+    def __call__(self, t, q, v, contact) -> np.ndarray:
+        return self._pid(t, q, v, self.q_target[self._iq], 0.0)
+
+
+@dataclass(frozen=True)
+class JumpTiming:
+    """The paper's protocol times (s) and angles (deg)."""
+
+    settle_s: float = 0.5  # at nominal after the start (paper: not given)
+    squat_s: float = 1.3  # paper
+    hold_s: float = 0.5  # paper
+    nominal_deg: float = NOMINAL_THETA_DEG
+
+    @property
+    def jump_time_s(self) -> float:
+        return self.settle_s + self.squat_s + self.hold_s
+
+
+def check_squat_deg(squat_deg: float, nominal_deg: float = NOMINAL_THETA_DEG) -> None:
+    if not (nominal_deg < squat_deg <= MAX_SQUAT_DEG):
+        raise ValueError(
+            f"squat angle must be in ({nominal_deg:g}, {MAX_SQUAT_DEG:g}] deg, got {squat_deg}"
+        )
+
+
+class LegSetpoints:
+    """Motor setpoints (q_front, q_rear) of a 5-bar leg for a squat angle theta.
+
+    Vertical (`forward_deg` = 0): the paper's symmetric opening, q_front = -theta, q_rear =
+    +theta. Forward jump: the paw is placed at the same distance from the body reference as
+    the symmetric pose at theta, but on a line tilted `forward_deg` behind the vertical, so
+    squatting and extending move the paw along that line and the leg pushes the body along
+    it (inverse kinematics of the 5-bar, tabulated).
+    """
+
+    def __init__(self, leg: dict, forward_deg: float = 0.0):
+        self.geometry = FiveBar.from_leg(leg)
+        self.forward_rad = math.radians(forward_deg)
+        self._grid = np.radians(np.linspace(0.0, MAX_SQUAT_DEG + 5.0, 501))
+        if forward_deg != 0.0:
+            px, pz = self.geometry.paw(-self._grid, self._grid)
+            rho = np.hypot(px, pz)
+            s, c = math.sin(self.forward_rad), math.cos(self.forward_rad)
+            self._front, self._rear = self.geometry.ik(-rho * s, -rho * c)
+            self._front, self._rear = np.unwrap(self._front), np.unwrap(self._rear)
+
+    def __call__(self, theta_rad: float) -> tuple[float, float]:
+        if self.forward_rad == 0.0:
+            return -theta_rad, theta_rad
+        return (
+            float(np.interp(theta_rad, self._grid, self._front)),
+            float(np.interp(theta_rad, self._grid, self._rear)),
+        )
+
+
+class PaperProtocol(_JointController):
+    """The paper's jump: squat, hold, then setpoint back to nominal at saturated torque."""
+
+    def __init__(
+        self,
+        torque_limit_nm: float,
+        squat_deg: float,
+        gains: Gains = Gains(),
+        timing: JumpTiming = JumpTiming(),
+        forward_deg: float = 0.0,
+    ):
+        super().__init__(gains, torque_limit_nm)
+        check_squat_deg(squat_deg, timing.nominal_deg)
+        if not (0.0 <= forward_deg < 60.0):
+            raise ValueError(f"forward_deg must be in [0, 60) deg, got {forward_deg}")
+        self.squat_deg = float(squat_deg)
+        self.timing = timing
+        self.forward_deg = float(forward_deg)
+        self.jump_time_s = timing.jump_time_s
+        tm = timing
+        t1 = tm.settle_s
+        t2 = t1 + tm.squat_s
+        self.phases = [
+            ("settle", 0.0, t1),
+            ("squat", t1, t2),
+            ("hold", t2, tm.jump_time_s),
+            ("jump", tm.jump_time_s, math.inf),
+        ]
+
+    def reset(self, sim, q0, v0) -> None:
+        self._bind(sim)
+        self._legs = [
+            (
+                LegSetpoints(leg, self.forward_deg),
+                self.robot.idx_q(leg["motor_front"]),
+                self.robot.idx_q(leg["motor_rear"]),
+            )
+            for leg in self.robot.legs
+        ]
+        self._slot = {int(i): k for k, i in enumerate(self._iq)}
+
+    def theta_ref(self, t: float) -> tuple[float, float]:
+        """Squat-angle setpoint (rad) and its rate (rad/s) at time t."""
+        tm = self.timing
+        nominal, squat = math.radians(tm.nominal_deg), math.radians(self.squat_deg)
+        if t < tm.settle_s or t >= tm.jump_time_s:
+            return nominal, 0.0
+        s = (t - tm.settle_s) / tm.squat_s
+        if s >= 1.0:
+            return squat, 0.0
+        rate = (squat - nominal) / tm.squat_s
+        return nominal + s * (squat - nominal), rate
+
+    def _refs(self, theta: float, rate: float) -> tuple[np.ndarray, np.ndarray]:
+        q_ref = np.zeros(len(self._iq))
+        v_ref = np.zeros(len(self._iq))
+        h = 1e-4
+        for setpoints, iqf, iqr in self._legs:
+            front, rear = setpoints(theta)
+            q_ref[self._slot[iqf]], q_ref[self._slot[iqr]] = front, rear
+            if rate != 0.0:
+                f2, r2 = setpoints(theta + h)
+                v_ref[self._slot[iqf]] = (f2 - front) / h * rate
+                v_ref[self._slot[iqr]] = (r2 - rear) / h * rate
+        return q_ref, v_ref
+
+    def __call__(self, t, q, v, contact) -> np.ndarray:
+        theta, rate = self.theta_ref(t)
+        q_ref, v_ref = self._refs(theta, rate)
+        return self._pid(t, q, v, q_ref, v_ref)
+
+    def settings(self) -> dict:
+        return {
+            **super().settings(),
+            "squat_deg": self.squat_deg,
+            "forward_deg": self.forward_deg,
+            **asdict(self.timing),
+        }
+
+
+class MaxEffort(PaperProtocol):
+    """Paper squat, then full torque towards nominal until lift-off, then hold nominal.
+
+    "Full torque" is the torque limit in the direction that extends the leg (the sign of each
+    motor's error to the nominal setpoint at the jump command); the motors' torque-speed
+    envelope is applied by the simulator. The push also ends if a motor reaches its nominal
+    angle before the paws leave the ground.
+    """
+
+    def reset(self, sim, q0, v0) -> None:
+        super().reset(sim, q0, v0)
+        self._pushing: bool | None = None  # None: jump command not yet given
+
+    def __call__(self, t, q, v, contact) -> np.ndarray:
+        if t < self.jump_time_s or self._pushing is False:
+            return super().__call__(t, q, v, contact)
+        q_nom, _ = self._refs(math.radians(self.timing.nominal_deg), 0.0)
+        err = q_nom - q[self._iq]
+        if self._pushing is None:
+            self._sign0 = np.sign(err)
+            self._pushing = True
+        if not np.any(contact) or np.any(err * self._sign0 <= 0.0):
+            self._pushing = False
+            return super().__call__(t, q, v, contact)
+        return self.torque_limit_nm * self._sign0
+
+
+def _actuated_columns(traj: Trajectory, key: str, sim) -> np.ndarray:
+    arr = np.asarray(traj.series[key], dtype=float)
+    n_act = len(sim.robot.actuators)
+    if arr.ndim != 2:
+        raise ValueError(f"trajectory series {key!r} must be 2-D, got shape {arr.shape}")
+    if arr.shape[1] == n_act:
+        return arr
+    if arr.shape[1] == sim.model.nv:
+        return arr[:, sim.actuated_v]
+    raise ValueError(
+        f"trajectory series {key!r} has {arr.shape[1]} columns; expected {n_act} (actuators) "
+        f"or {sim.model.nv} (nv)"
+    )
+
+
+class TorqueReplay:
+    """Open-loop torques from a Trajectory's `tau` series, zero-order hold on its time grid."""
+
+    def __init__(self, trajectory: Trajectory, time_offset_s: float = 0.0):
+        if "tau" not in trajectory.series:
+            raise ValueError("trajectory has no 'tau' series to replay")
+        self.trajectory = trajectory
+        self.time_offset_s = float(time_offset_s)
+
+    def reset(self, sim, q0, v0) -> None:
+        self._tau = _actuated_columns(self.trajectory, "tau", sim)
+        self._t = self.trajectory.t
+
+    def __call__(self, t, q, v, contact) -> np.ndarray:
+        k = int(np.searchsorted(self._t, t - self.time_offset_s + 1e-12, side="right")) - 1
+        return self._tau[min(max(k, 0), len(self._t) - 1)]
+
+    def settings(self) -> dict:
+        return {"time_offset_s": self.time_offset_s, "samples": len(self.trajectory)}
+
+
+class FeedforwardPD(_JointController):
+    """Trajectory torques plus PD tracking of its actuated q and v (linear interpolation)."""
+
+    def __init__(self, trajectory: Trajectory, gains: Gains = Gains(), torque_limit_nm=24.8):
+        super().__init__(gains, torque_limit_nm)
+        self.trajectory = trajectory
+
+    def reset(self, sim, q0, v0) -> None:
+        self._bind(sim)
+        tr = self.trajectory
+        if tr.q.shape[1] != sim.model.nq:
+            raise ValueError(
+                f"reference q has {tr.q.shape[1]} columns, the robot nq={sim.model.nq}"
+            )
+        self._ff = (
+            _actuated_columns(tr, "tau", sim)
+            if "tau" in tr.series
+            else np.zeros((len(tr), len(self._iq)))
+        )
+        self._qr, self._vr = tr.q[:, self._iq], tr.v[:, self._iv]
+
+    def __call__(self, t, q, v, contact) -> np.ndarray:
+        tr = self.trajectory
+        k = min(max(int(np.searchsorted(tr.t, t, side="right")) - 1, 0), len(tr) - 1)
+        q_ref = np.array([np.interp(t, tr.t, self._qr[:, j]) for j in range(self._qr.shape[1])])
+        v_ref = np.array([np.interp(t, tr.t, self._vr[:, j]) for j in range(self._vr.shape[1])])
+        pd = self._pid(t, q, v, q_ref, v_ref)
+        lim = self.torque_limit_nm
+        return np.clip(self._ff[k] + pd, -lim, lim)

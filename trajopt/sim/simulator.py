@@ -1,0 +1,497 @@
+"""Forward simulation of a closed-chain legged robot: Pinocchio constrained dynamics + contact.
+
+Dynamics: ``pin.constraintDynamics`` with one legacy CONTACT_3D constraint per loop closure
+(the two calf tips at the paw), proximal regularisation mu (default 1e-8) so the all-zero
+out-of-plane row of a planar 5-bar is harmless, and Baumgarte stabilisation of the closure
+drift. Everything else enters as a generalised force: the motors' torques (saturated by the
+AK70-10 torque-speed envelope), joint friction and damping (:class:`~trajopt.sim.losses.
+LossModel`), the tension-only knee springs (:func:`trajopt.dynamics.forces.spring_law`) and
+the compliant paw-ground contact (:mod:`trajopt.sim.contact`) through the paw Jacobian.
+Lift-off and touchdown emerge from the contact law; they are detected as events afterwards.
+
+Integration: classical RK4 on (q, v) (``pin.integrate`` for the configuration), the control
+torque held constant over each 2 ms control period (zero-order hold, as on the robot's 500 Hz
+controller). A period is one RK4 step in flight and `contact_substeps` steps when a paw is
+within `contact_margin_m` of the ground. A run that produces NaN, lets a closure drift beyond
+`max_closure_residual_m` or a paw penetrate beyond the contact model's bound raises
+:class:`SimulationError`; it never returns numbers.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from trajopt.dynamics.forces import spring_law
+from trajopt.model.robot import RobotModel
+from trajopt.sim.contact import anchor_after_slip, friction_force, normal_force
+from trajopt.sim.losses import LossModel
+from trajopt.trajectory import Trajectory, provenance
+from trajopt.units import gravity_m_s2
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class SimulationError(RuntimeError):
+    """The simulation diverged or violated a constraint; the message says where and how."""
+
+
+class Controller(Protocol):
+    """What the simulator calls every control period (500 Hz by default).
+
+    `reset(sim, q0, v0)` is called once before the run. `__call__(t, q, v, contact)` returns
+    the commanded torque of every actuator, in the order of `robot.actuators`; `contact` is a
+    bool per paw (normal force > 0 at the previous period, as a contact sensor would say).
+    A controller may expose `jump_time_s` (the jump command) and `phases` [(name, t0, t1)].
+    """
+
+    def reset(self, sim: Simulator, q0: np.ndarray, v0: np.ndarray) -> None: ...
+
+    def __call__(
+        self, t: float, q: np.ndarray, v: np.ndarray, contact: np.ndarray
+    ) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Integrator and safety settings."""
+
+    control_period_s: float = 0.002  # the robot's 500 Hz controller
+    contact_substeps: int = 2  # RK4 steps per control period near the ground
+    flight_substeps: int = 1
+    contact_margin_m: float = 0.02  # "near the ground": lowest paw point below this height
+    baumgarte_kp: float = 400.0  # closure drift correction (1/s^2)
+    baumgarte_kd: float = 40.0  # (1/s)
+    proximal_mu: float = 1e-8
+    proximal_accuracy: float = 1e-12
+    proximal_max_iter: int = 10
+    max_closure_residual_m: float = 1e-4  # beyond this the run raises
+    ground_height_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.control_period_s > 0.0:
+            raise ValueError(f"control_period_s must be > 0, got {self.control_period_s}")
+        for name in ("contact_substeps", "flight_substeps"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+
+
+@dataclass
+class _Paw:
+    name: str
+    frame_id: int
+    radius_m: float
+    anchor: np.ndarray | None = None  # stick point (x, y) of the elasto-plastic friction
+
+
+@dataclass
+class _Closure:
+    name: str
+    frame1_id: int
+    frame2_id: int
+    plane_frame_id: int
+
+
+@dataclass
+class _Record:
+    """Per-control-period samples filled during the run."""
+
+    n: int
+    nq: int
+    nv: int
+    n_act: int
+    n_paws: int
+    t: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        n = self.n
+        self.t = np.zeros(n)
+        self.q = np.zeros((n, self.nq))
+        self.v = np.zeros((n, self.nv))
+        self.tau = np.zeros((n, self.n_act))
+        self.force = np.zeros((n, self.n_paws, 3))
+        self.paw_z = np.zeros((n, self.n_paws))  # lowest point of each paw sphere
+        self.body = np.zeros((n, 3))
+        self.closure = np.zeros(n)
+
+
+class Simulator:
+    """A robot, its losses and a gravity: runs controllers and returns Trajectories."""
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        loss: LossModel | None = None,
+        gravity: str | float = "earth",
+        options: SimOptions | None = None,
+    ):
+        self.robot = robot
+        self.loss = loss if loss is not None else LossModel()
+        self.options = options or SimOptions()
+        self.gravity_m_s2 = gravity_m_s2(gravity)
+        model = pin.Model(robot.model)
+        model.gravity.linear = np.array([0.0, 0.0, -self.gravity_m_s2])
+        self.model, self.data = model, model.createData()
+        nv = model.nv
+        self.body_frame_id = robot.frame_id("body")
+
+        # Joint losses: motors and knees from the LossModel (the URDF's <dynamics> values are
+        # not added on top: the LossModel is the one description of the losses).
+        self._damping = np.zeros(nv)
+        self._coulomb = np.zeros(nv)
+        self.actuated_v = np.array([a.idx_v for a in robot.actuators], dtype=int)
+        knees = [robot.idx_v(leg[k]) for leg in robot.legs for k in ("knee_front", "knee_rear")]
+        self.knee_v = np.array(knees, dtype=int)
+        self.motor_5bar_v = np.array(
+            [robot.idx_v(leg[k]) for leg in robot.legs for k in ("motor_front", "motor_rear")],
+            dtype=int,
+        )
+        self._damping[self.actuated_v] = self.loss.motor_damping_nms_per_rad
+        self._coulomb[self.actuated_v] = self.loss.motor_friction_nm
+        self._damping[self.knee_v] = self.loss.knee_damping_nms_per_rad
+        self._coulomb[self.knee_v] = self.loss.knee_friction_nm
+        self._veps = self.loss.coulomb_velocity_rad_s
+        self._has_coulomb = bool(np.any(self._coulomb > 0.0))
+
+        acts = robot.actuators
+        self._peak = np.array([a.peak_torque_nm for a in acts])
+        self._w_full = np.array([a.full_torque_speed_rad_s for a in acts])
+        self._w_free = np.array([a.no_load_speed_rad_s for a in acts])
+
+        self.springs = [
+            (
+                s,
+                s.frame1_id if s.frame1_id >= 0 else robot.frame_id(s.frame1),
+                s.frame2_id if s.frame2_id >= 0 else robot.frame_id(s.frame2),
+            )
+            for s in robot.springs
+        ]
+        self.paws = [
+            _Paw(leg["name"], robot.frame_id(leg["paw_frame"]), leg["paw_radius_m"])
+            for leg in robot.legs
+        ]
+        self.closures = [
+            _Closure(c.name, c.frame1_id, c.frame2_id, c.plane_frame_id) for c in robot.closures
+        ]
+        o = self.options
+        self._cmodels = pin.StdVec_RigidConstraintModel()
+        for c in robot.closures:
+            cm = pin.RigidConstraintModel(
+                pin.ContactType.CONTACT_3D,
+                model,
+                c.joint1_id,
+                c.placement1,
+                c.joint2_id,
+                c.placement2,
+                pin.ReferenceFrame.LOCAL,
+            )
+            cm.setBaumgarteCorrectorParameters(
+                pin.BaumgarteCorrectorParameters(o.baumgarte_kp, o.baumgarte_kd)
+            )
+            self._cmodels.append(cm)
+        self._cdatas = pin.StdVec_RigidConstraintData()
+        for cm in self._cmodels:
+            self._cdatas.append(cm.createData())
+        pin.initConstraintDynamics(model, self.data, self._cmodels, self._cdatas)
+        self._prox = pin.ProximalSettings(o.proximal_accuracy, o.proximal_mu, o.proximal_max_iter)
+        self._ground = o.ground_height_m
+        self._contact = self.loss.contact
+        self._info: tuple | None = None
+
+    # ------------------------------------------------------------------ forces and dynamics
+    def motor_torque(self, tau_cmd: np.ndarray, speed: np.ndarray) -> np.ndarray:
+        """Torque the motors deliver: peak-limited, and within the torque-speed envelope when
+        motoring (torque and speed of the same sign). Braking is limited by the peak only: the
+        taper comes from back-EMF against the battery voltage, which helps when braking."""
+        taper = np.clip((self._w_free - np.abs(speed)) / (self._w_free - self._w_full), 0.0, 1.0)
+        bound = np.where(tau_cmd * speed > 0.0, self._peak * taper, self._peak)
+        return np.clip(tau_cmd, -bound, bound)
+
+    def passive_torque(self, v: np.ndarray) -> np.ndarray:
+        """Joint friction and damping at motors and knees (generalised force, nv)."""
+        tau = -self._damping * v
+        if self._has_coulomb:
+            tau -= self._coulomb * np.tanh(v / self._veps)
+        return tau
+
+    def _rhs(self, q, v, tau_cmd, record: bool = False):
+        """Acceleration at (q, v) under the commanded actuator torques; `record` also
+        updates the friction anchors (start of a step) and keeps the forces for the record."""
+        m, d = self.model, self.data
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        tau = self.passive_torque(v)
+        tau_act = self.motor_torque(tau_cmd, v[self.actuated_v])
+        tau[self.actuated_v] += tau_act
+        for spring, f1, f2 in self.springs:
+            delta = d.oMf[f1].translation - d.oMf[f2].translation
+            length = math.sqrt(delta @ delta)
+            if spring.tension_only and length <= spring.natural_length_m:
+                continue
+            jac = (delta / length) @ (
+                pin.getFrameJacobian(m, d, f1, LWA)[:3] - pin.getFrameJacobian(m, d, f2, LWA)[:3]
+            )
+            tension = spring_law(length, float(jac @ v), spring, None, np)[1]
+            tau -= jac * tension
+        forces = None
+        contact = self._contact
+        for i, paw in enumerate(self.paws):
+            pos = d.oMf[paw.frame_id].translation
+            pen = paw.radius_m - (pos[2] - self._ground)
+            if pen <= 0.0:
+                if record:
+                    paw.anchor = None
+                continue
+            if paw.anchor is None:
+                paw.anchor = pos[:2].copy()
+            jac = pin.getFrameJacobian(m, d, paw.frame_id, LWA)[:3]
+            vel = jac @ v
+            fn = normal_force(contact, pen, -vel[2])
+            fx, _ = friction_force(contact, fn, pos[0] - paw.anchor[0], vel[0])
+            fy, _ = friction_force(contact, fn, pos[1] - paw.anchor[1], vel[1])
+            f = np.array([fx, fy, fn])
+            tau += jac.T @ f
+            if record:
+                for k in (0, 1):
+                    paw.anchor[k] = anchor_after_slip(contact, fn, pos[k], paw.anchor[k])
+                if forces is None:
+                    forces = np.zeros((len(self.paws), 3))
+                forces[i] = f
+        a = pin.constraintDynamics(m, d, q, v, tau, self._cmodels, self._cdatas, self._prox)
+        if record:
+            self._info = (tau_act, forces)
+        return a
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, tau_cmd: np.ndarray) -> np.ndarray:
+        """Constrained acceleration for commanded actuator torques (no anchor update)."""
+        return np.array(self._rhs(np.asarray(q, float), np.asarray(v, float), tau_cmd))
+
+    # ------------------------------------------------------------------ kinematics helpers
+    def paw_heights(self, q: np.ndarray) -> np.ndarray:
+        """Height above the ground of each paw's lowest point (sphere centre minus radius)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return np.array(
+            [
+                self.data.oMf[p.frame_id].translation[2] - p.radius_m - self._ground
+                for p in self.paws
+            ]
+        )
+
+    def closure_residual(self, q: np.ndarray) -> float:
+        """Largest distance between the two calf tips of any closure (m)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self._closure_now()
+
+    def _closure_now(self) -> float:
+        d = self.data
+        worst = 0.0
+        for c in self.closures:
+            r = d.oMf[c.frame1_id].translation - d.oMf[c.frame2_id].translation
+            worst = max(worst, math.sqrt(r @ r))
+        return worst
+
+    def energies(self, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
+        """Kinetic, gravitational, knee-spring and paw-contact elastic energies (J)."""
+        m, d = self.model, self.data
+        kinetic = float(pin.computeKineticEnergy(m, d, q, v))  # armature included below
+        kinetic += 0.5 * float(np.sum(m.armature * v * v))
+        potential = float(pin.computePotentialEnergy(m, d, q))
+        pin.updateFramePlacements(m, d)
+        elastic = 0.0
+        for spring, f1, f2 in self.springs:
+            length = float(np.linalg.norm(d.oMf[f1].translation - d.oMf[f2].translation))
+            elastic += float(spring_law(length, 0.0, spring, None, np)[0])
+        contact = 0.0
+        for paw in self.paws:
+            pen = paw.radius_m - (d.oMf[paw.frame_id].translation[2] - self._ground)
+            if pen > 0.0:
+                contact += 0.5 * self._contact.stiffness_n_per_m * pen * pen
+        return {
+            "kinetic_j": kinetic,
+            "gravity_j": potential,
+            "spring_j": elastic,
+            "contact_j": contact,
+            "total_j": kinetic + potential + elastic + contact,
+        }
+
+    # ------------------------------------------------------------------ the run
+    def run(
+        self,
+        controller: Controller,
+        q0: np.ndarray,
+        v0: np.ndarray | None = None,
+        duration_s: float = 1.0,
+        stop_after_touchdown_s: float | None = None,
+        liftoff_deadline_s: float | None = None,
+        full_series: bool = True,
+        progress=None,
+    ) -> Trajectory:
+        """Simulate `duration_s` from (q0, v0) under `controller`; returns a Trajectory.
+
+        With `stop_after_touchdown_s`, the run ends that long after the first touchdown that
+        follows a lift-off (after the controller's `jump_time_s`, if it has one); with
+        `liftoff_deadline_s` it ends at that time if the robot has not lifted off by then.
+        `full_series` adds energies and spring forces (post-processing, slower).
+        `progress` is called as progress(t, duration_s) every simulated 0.1 s.
+        """
+        if not duration_s > 0.0:
+            raise ValueError(f"duration_s must be > 0, got {duration_s}")
+        wall0 = time.perf_counter()
+        m, o = self.model, self.options
+        q = np.array(q0, dtype=float)
+        v = np.zeros(m.nv) if v0 is None else np.array(v0, dtype=float)
+        if q.shape != (m.nq,) or v.shape != (m.nv,):
+            raise ValueError(f"q0 must have shape ({m.nq},) and v0 ({m.nv},)")
+        for paw in self.paws:
+            paw.anchor = None
+        controller.reset(self, q, v)
+        period = o.control_period_s
+        n_steps = int(math.ceil(duration_s / period - 1e-9))
+        rec = _Record(n_steps + 1, m.nq, m.nv, len(self.robot.actuators), len(self.paws))
+        jump_time = getattr(controller, "jump_time_s", None)
+        contact_flags = np.zeros(len(self.paws), dtype=bool)
+        had_contact, lifted, touchdown_t = False, False, None
+        integrate = pin.integrate
+        max_pen = self._contact.max_penetration_m
+        margin = o.contact_margin_m
+        d = self.data
+        next_report = 0.1
+        k = 0
+        t = 0.0
+        for k in range(n_steps + 1):
+            t = k * period
+            tau_cmd = np.asarray(controller(t, q, v, contact_flags), dtype=float)
+            a1 = self._rhs(q, v, tau_cmd, record=True)
+            tau_act, forces = self._info
+            rec.t[k] = t
+            rec.q[k] = q
+            rec.v[k] = v
+            rec.tau[k] = tau_act
+            rec.body[k] = d.oMf[self.body_frame_id].translation
+            low = min_low = math.inf
+            for i, paw in enumerate(self.paws):
+                low = d.oMf[paw.frame_id].translation[2] - paw.radius_m - self._ground
+                rec.paw_z[k, i] = low
+                min_low = min(min_low, low)
+            rec.closure[k] = self._closure_now()
+            if forces is not None:
+                rec.force[k] = forces
+                contact_flags = forces[:, 2] > 0.0
+            else:
+                contact_flags = np.zeros(len(self.paws), dtype=bool)
+            # ---- safety checks
+            if not (np.all(np.isfinite(v)) and np.all(np.isfinite(q))):
+                raise SimulationError(f"state is not finite at t = {t:.4f} s (diverged)")
+            if rec.closure[k] > o.max_closure_residual_m:
+                raise SimulationError(
+                    f"loop closure drifted {rec.closure[k]:.3g} m at t = {t:.4f} s "
+                    f"(bound {o.max_closure_residual_m:g} m)"
+                )
+            if -min_low > max_pen:
+                raise SimulationError(
+                    f"paw penetrates the ground by {-min_low:.4f} m at t = {t:.4f} s "
+                    f"(bound {max_pen:g} m): the contact cannot hold this load"
+                )
+            # ---- online events for the stop condition
+            any_contact = bool(contact_flags.any())
+            if any_contact:
+                had_contact = True
+                if lifted and touchdown_t is None:
+                    touchdown_t = t
+            elif had_contact and not lifted and (jump_time is None or t >= jump_time):
+                lifted = True
+            if (
+                stop_after_touchdown_s is not None
+                and touchdown_t is not None
+                and t >= touchdown_t + stop_after_touchdown_s
+            ):
+                break
+            if liftoff_deadline_s is not None and not lifted and t >= liftoff_deadline_s:
+                break
+            if k == n_steps:
+                break
+            if progress is not None and t >= next_report:
+                progress(t, duration_s)
+                next_report += 0.1
+            # ---- integrate one control period (zero-order hold on tau_cmd)
+            n_sub = o.contact_substeps if min_low < margin else o.flight_substeps
+            h = period / n_sub
+            for s in range(n_sub):
+                if s > 0:
+                    a1 = self._rhs(q, v, tau_cmd, record=True)
+                a1 = np.array(a1)
+                q2 = integrate(m, q, v * (0.5 * h))
+                v2 = v + (0.5 * h) * a1
+                a2 = np.array(self._rhs(q2, v2, tau_cmd))
+                q3 = integrate(m, q, v2 * (0.5 * h))
+                v3 = v + (0.5 * h) * a2
+                a3 = np.array(self._rhs(q3, v3, tau_cmd))
+                q4 = integrate(m, q, v3 * h)
+                v4 = v + h * a3
+                a4 = np.array(self._rhs(q4, v4, tau_cmd))
+                q = integrate(m, q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
+                v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        n = k + 1
+        traj = self._trajectory(rec, n, controller, full_series)
+        traj.metrics["wall_time_s"] = time.perf_counter() - wall0
+        return traj
+
+    def _trajectory(self, rec: _Record, n: int, controller, full_series: bool) -> Trajectory:
+        from trajopt.sim.events import detect_events, jump_metrics
+
+        series = {
+            "tau": rec.tau[:n],
+            "contact_force": rec.force[:n],
+            "body_position_m": rec.body[:n],
+            "body_height_m": rec.body[:n, 2] - self._ground,
+            "paw_height_m": rec.paw_z[:n],
+            "closure_residual_m": rec.closure[:n],
+        }
+        if full_series:
+            springs = np.zeros((n, len(self.springs)))
+            energy = {k: np.zeros(n) for k in ("kinetic_j", "gravity_j", "spring_j", "contact_j")}
+            for i in range(n):
+                e = self.energies(rec.q[i], rec.v[i])
+                for key in energy:
+                    energy[key][i] = e[key]
+                for j, (spring, f1, f2) in enumerate(self.springs):
+                    length = float(
+                        np.linalg.norm(
+                            self.data.oMf[f1].translation - self.data.oMf[f2].translation
+                        )
+                    )
+                    springs[i, j] = spring_law(length, 0.0, spring, None, np)[1]
+            series["spring_force_n"] = springs
+            series.update({f"energy_{k}": e for k, e in energy.items()})
+            series["energy_total_j"] = sum(energy.values())
+        traj = Trajectory(t=rec.t[:n], q=rec.q[:n], v=rec.v[:n], series=series)
+        traj.phases = list(getattr(controller, "phases", []))
+        traj.events = detect_events(traj, getattr(controller, "jump_time_s", None))
+        traj.metrics = jump_metrics(traj, self)
+        traj.metadata = provenance(
+            self.robot.urdf_text,
+            source="trajopt.sim.simulator",
+            robot=self.robot.name,
+            base=self.robot.base_type,
+            gravity_m_s2=self.gravity_m_s2,
+            loss_model=self.loss.to_dict(),
+            controller=describe(controller),
+            actuators=[a.name for a in self.robot.actuators],
+            paws=[p.name for p in self.paws],
+            options=self.options.__dict__,
+        )
+        return traj
+
+
+def describe(controller) -> dict:
+    """A JSON-able description of a controller (its class and dataclass-like settings)."""
+    out = {"type": type(controller).__name__}
+    settings = getattr(controller, "settings", None)
+    if callable(settings):
+        out.update(settings())
+    return out
