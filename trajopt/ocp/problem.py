@@ -1,0 +1,171 @@
+"""A jump problem: robot, gravity, phases, limits and objective (configuration only).
+
+Degrees appear only here and at the CLI; everything is converted to SI by the properties.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from trajopt.model.olympus import OlympusParams, SpringModel
+from trajopt.ocp.phases import Flight, Landing, Phase, Stance
+from trajopt.units import gravity_m_s2
+
+OBJECTIVES = ("body-apex", "paw-clearance", "distance", "energy")
+FLIGHT_POSTURES = ("nominal", "free")
+LOSS_SOURCES = ("urdf", "calibrated")
+
+
+@dataclass(frozen=True)
+class JumpLimits:
+    """Hardware and posture limits enforced at every knot.
+
+    `torque_limit_nm`: saturation of every 5-bar motor (the paper's experiments used 14.4-21.6,
+    the AK70-10 peak is 24.8); with `torque_speed` the AK70-10 envelope (full torque to 225 rpm,
+    zero at 382 rpm) also applies. `squat_deg`: largest thigh opening from vertical (paper: 120).
+    `min_opening_deg`: smallest opening (thighs do not cross under the body). `knee_margin_deg`:
+    the knee angle stays this far from 0 and 180 deg (calf not aligned with thigh: the 5-bar
+    singularity where a motor loses leverage). `friction_coefficient`: paw-ground Coulomb cone.
+    """
+
+    torque_limit_nm: float = 24.8
+    squat_deg: float = 120.0
+    min_opening_deg: float = 0.0
+    knee_margin_deg: float = 10.0
+    friction_coefficient: float = 0.8
+    torque_speed: bool = True
+    max_landing_pitch_deg: float = 20.0  # planar jumps: body pitch at touchdown
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("torque_limit_nm", self.torque_limit_nm, 0.0, 24.8, "Nm (AK70-10 peak 24.8)"),
+            ("squat_deg", self.squat_deg, 17.5, 150.0, "deg (nominal 17.5, paper max 120)"),
+            ("min_opening_deg", self.min_opening_deg, -30.0, 17.5, "deg"),
+            ("knee_margin_deg", self.knee_margin_deg, 0.0, 30.0, "deg"),
+            ("friction_coefficient", self.friction_coefficient, 0.05, 3.0, ""),
+            ("max_landing_pitch_deg", self.max_landing_pitch_deg, 0.0, 90.0, "deg"),
+        )
+        for name, value, lo, hi, unit in checks:
+            if not (lo < value <= hi) or math.isnan(value):
+                raise ValueError(f"{name} must be in ({lo}, {hi}] {unit}, got {value}")
+        if self.min_opening_deg >= self.squat_deg:
+            raise ValueError(
+                f"min_opening_deg ({self.min_opening_deg}) must be below squat_deg ({self.squat_deg})"
+            )
+
+    @property
+    def squat_rad(self) -> float:
+        return math.radians(self.squat_deg)
+
+    @property
+    def min_opening_rad(self) -> float:
+        return math.radians(self.min_opening_deg)
+
+    @property
+    def knee_margin_rad(self) -> float:
+        return math.radians(self.knee_margin_deg)
+
+
+@dataclass(frozen=True)
+class JumpProblem:
+    """What to optimise: a sequence of phases on a robot, under limits, for an objective.
+
+    `robot`: the OLYMPUS variant (the rail one-leg rig for vertical jumps, the planar one-leg
+    rig for forward jumps; see `trajopt.ocp.problems`). `objective`: body-apex (maximise the
+    body's apex height), paw-clearance (maximise the paw's apex height), distance (maximise the
+    horizontal distance to touchdown), energy (least electrical energy reaching
+    `target_height_m` or `target_distance_m`). `flight_posture`: the legs hold the nominal
+    posture in flight (the paper, like-for-like) or take the best posture at the apex.
+    `takeoff_angle_deg`: the COM's take-off direction from vertical (None: free; planar only).
+    `spring_smoothing_m`: softplus width of the tension-only spring; `friction_smoothing_rad_s`:
+    tanh width of Coulomb friction. `losses`: joint damping/friction from the URDF or the
+    simulator's calibrated loss model.
+    """
+
+    name: str
+    robot: OlympusParams
+    phases: tuple[Phase, ...] = (Stance(), Flight())
+    gravity: str | float = "earth"
+    limits: JumpLimits = field(default_factory=JumpLimits)
+    objective: str = "body-apex"
+    flight_posture: str = "nominal"
+    takeoff_angle_deg: float | None = None
+    target_height_m: float | None = None
+    target_distance_m: float | None = None
+    spring_smoothing_m: float = 0.002
+    friction_smoothing_rad_s: float = 0.05
+    losses: object = "urdf"  # "urdf" | "calibrated" | a trajopt.sim.losses.LossModel
+    regularisation: float = 1e-4
+
+    def __post_init__(self) -> None:
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
+        if self.flight_posture not in FLIGHT_POSTURES:
+            raise ValueError(
+                f"flight_posture must be one of {FLIGHT_POSTURES}, got {self.flight_posture!r}"
+            )
+        if isinstance(self.losses, str) and self.losses not in LOSS_SOURCES:
+            raise ValueError(
+                f"losses must be one of {LOSS_SOURCES} or a trajopt.sim.losses.LossModel, "
+                f"got {self.losses!r}"
+            )
+        gravity_m_s2(self.gravity)  # validates
+        if not self.phases or not isinstance(self.phases[0], Stance):
+            raise ValueError("phases must start with a Stance (the jump starts on the ground)")
+        kinds = [type(p).__name__ for p in self.phases]
+        allowed = (["Stance", "Flight"], ["Stance", "Flight", "Landing"])
+        if kinds not in allowed:
+            raise ValueError(f"phases must be Stance, Flight[, Landing]; got {kinds}")
+        if isinstance(self.phases[-1], Landing) and self.phases[1].closed_form:
+            raise ValueError("a Landing needs a transcribed Flight (Flight(knots=N) with N >= 4)")
+        if self.objective == "distance" and self.robot.base != "planar":
+            raise ValueError("objective 'distance' needs a planar robot (base='planar')")
+        if self.takeoff_angle_deg is not None:
+            if self.robot.base != "planar":
+                raise ValueError("takeoff_angle_deg needs a planar robot (base='planar')")
+            if not (-80.0 <= self.takeoff_angle_deg <= 80.0):
+                raise ValueError(
+                    f"takeoff_angle_deg must be in [-80, 80] deg from vertical, got "
+                    f"{self.takeoff_angle_deg}"
+                )
+        if self.objective == "energy" and (self.target_height_m is None) == (
+            self.target_distance_m is None
+        ):
+            raise ValueError(
+                "objective 'energy' needs exactly one of target_height_m, target_distance_m"
+            )
+        if self.spring_smoothing_m <= 0.0 or self.spring_smoothing_m > 0.02:
+            raise ValueError(
+                f"spring_smoothing_m must be in (0, 0.02] m, got {self.spring_smoothing_m}"
+            )
+        if self.robot.base not in ("rail", "planar"):
+            raise ValueError(f"the OCP supports base 'rail' or 'planar', got {self.robot.base!r}")
+
+    @property
+    def gravity_m_s2(self) -> float:
+        return gravity_m_s2(self.gravity)
+
+    @property
+    def stance(self) -> Stance:
+        return self.phases[0]
+
+    @property
+    def flight(self) -> Flight:
+        return self.phases[1]
+
+    @property
+    def landing(self) -> Landing | None:
+        return self.phases[2] if len(self.phases) > 2 else None
+
+    def with_(self, **changes) -> JumpProblem:
+        return replace(self, **changes)
+
+    def with_spring(self, stiffness_n_per_m: float) -> JumpProblem:
+        """The same problem on a robot whose knee spring has another stiffness."""
+        if not (0.0 <= stiffness_n_per_m <= 1e5):
+            raise ValueError(f"spring stiffness must be in [0, 1e5] N/m, got {stiffness_n_per_m}")
+        spring = SpringModel(
+            **{**self.robot.spring.__dict__, "stiffness_n_per_m": stiffness_n_per_m}
+        )
+        return replace(self, robot=self.robot.with_(spring=spring))

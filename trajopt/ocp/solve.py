@@ -1,0 +1,420 @@
+"""Solve a `JumpProblem` with IPOPT and return the result as a shared `Trajectory`.
+
+Before solving, :func:`check_statics` asks whether the motors can hold the robot at all under
+the torque limit (an infeasible request gets an explanation, not an IPOPT failure). After
+solving, the reported metrics are recomputed with Pinocchio from the solution (independent of
+the CasADi twin that built the NLP). A solve that did not converge is returned with its status
+and `success = False`; :meth:`OcpResult.save` refuses to save it as a result.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field, is_dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from scipy.optimize import linprog
+
+from trajopt.dynamics.forces import spring_generalized_force_numeric
+from trajopt.model.convention import NOMINAL_THETA
+from trajopt.model.olympus import params_dict
+from trajopt.ocp.problem import JumpProblem
+from trajopt.ocp.transcription import JumpTranscription, standing_q
+from trajopt.trajectory import Trajectory, provenance
+
+SCHEME = (
+    "implicit-euler: q piecewise linear between knots, v and tau piecewise constant, "
+    "the value at knot k acting on (t[k-1], t[k]]; tau[0] is the static holding torque"
+)
+
+
+class InfeasibleRequest(ValueError):
+    """The request cannot be met whatever the trajectory (e.g. motors too weak to stand)."""
+
+
+@dataclass
+class StaticsReport:
+    """Smallest max motor torque that holds the robot still at each squat angle (Nm)."""
+
+    theta_deg: np.ndarray
+    holding_torque_nm: np.ndarray
+    torque_limit_nm: float
+
+    @property
+    def holdable(self) -> np.ndarray:
+        return self.holding_torque_nm <= self.torque_limit_nm + 1e-9
+
+    def deepest_holdable_deg(self) -> float | None:
+        ok = self.theta_deg[self.holdable]
+        return float(ok.max()) if ok.size else None
+
+
+def holding_torque(fns, q: np.ndarray, friction_coefficient: float) -> float:
+    """Least max |motor torque| holding `q` at rest with the paws on the ground (LP, Pinocchio).
+
+    Uses the base_z and leg rows of the statics (the planar base_x/pitch rows only ask for the
+    paw under the COM, which the OCP arranges by itself).
+    """
+    model, data = fns.model, fns.data
+    robot = fns.robot
+    nv = model.nv
+    gravity = pin.computeGeneralizedGravity(model, data, q)
+    spring = sum(
+        (spring_generalized_force_numeric(model, data, q, None, s) for s in robot.springs),
+        np.zeros(nv),
+    )
+    b = gravity - spring
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    jc = np.asarray(fns.closure_jacobian(q))
+    cols = [fns.selection.T, jc.T]
+    for frame in fns.paw_frames:
+        jp = pin.getFrameJacobian(model, data, model.getFrameId(frame), lwa)[:3]
+        cols.append(jp[[0, 2]].T)
+    a = np.hstack(cols)
+    rows = [
+        i
+        for i in range(nv)
+        if i not in (fns.base_idx.get("base_x"), fns.base_idx.get("base_pitch"))
+    ]
+    a, b = a[rows], b[rows]
+    na, nc, nf = fns.na, fns.nc, 2 * fns.n_paws
+    n = na + nc + nf + 1  # last: the max torque t
+    cost = np.zeros(n)
+    cost[-1] = 1.0
+    a_eq = np.hstack([a, np.zeros((a.shape[0], 1))])
+    a_ub, b_ub = [], []
+    for i in range(na):
+        for s in (1.0, -1.0):
+            row = np.zeros(n)
+            row[i], row[-1] = s, -1.0
+            a_ub.append(row)
+            b_ub.append(0.0)
+    mu = friction_coefficient
+    for p in range(fns.n_paws):
+        ix, iz = na + nc + 2 * p, na + nc + 2 * p + 1
+        for s in (1.0, -1.0):
+            row = np.zeros(n)
+            row[ix], row[iz] = s, -mu
+            a_ub.append(row)
+            b_ub.append(0.0)
+        row = np.zeros(n)
+        row[iz] = -1.0
+        a_ub.append(row)
+        b_ub.append(0.0)
+    res = linprog(
+        cost, A_ub=np.array(a_ub), b_ub=b_ub, A_eq=a_eq, b_eq=b, bounds=[(None, None)] * n
+    )
+    return float(res.x[-1]) if res.status == 0 else math.inf
+
+
+def check_statics(transcription: JumpTranscription, n_angles: int = 12) -> StaticsReport:
+    """Holding torque from the nominal posture to the squat limit; raise if nothing is holdable."""
+    p, fns = transcription.problem, transcription.fns
+    lim = p.limits
+    thetas = np.linspace(NOMINAL_THETA, lim.squat_rad, n_angles)
+    need = np.array(
+        [
+            holding_torque(fns, standing_q(transcription.robot, fns, th), lim.friction_coefficient)
+            for th in thetas
+        ]
+    )
+    report = StaticsReport(np.degrees(thetas), need, lim.torque_limit_nm)
+    if not report.holdable.any():
+        raise InfeasibleRequest(
+            f"the motors cannot lift the robot: holding it still needs at least "
+            f"{need.min():.2f} Nm per motor (at theta = {np.degrees(thetas[need.argmin()]):.1f} "
+            f"deg, {fns.total_mass_kg:.2f} kg in {p.gravity_m_s2:.2f} m/s^2) but "
+            f"torque_limit_nm = {lim.torque_limit_nm:g}; raise --torque-limit above "
+            f"{need.min():.2f} Nm or lower the gravity"
+        )
+    return report
+
+
+@dataclass
+class OcpResult:
+    """The solved (or failed) problem: status, statistics, metrics and the trajectory."""
+
+    problem: JumpProblem
+    status: str
+    success: bool
+    iterations: int
+    solve_time_s: float
+    build_time_s: float
+    stats: dict
+    metrics: dict
+    trajectory: Trajectory
+    raw: dict = field(default_factory=dict)  # x, lam_g: for warm starts
+    statics: StaticsReport | None = None
+
+    def save(self, path: str | Path) -> Path:
+        """Save the trajectory (npz + json) and the raw solution (for warm starts)."""
+        if not self.success:
+            raise RuntimeError(
+                f"refusing to save a failed solve as a result (status {self.status!r})"
+            )
+        npz = self.trajectory.save(path)
+        np.savez_compressed(npz.with_name(npz.stem + ".warm.npz"), **self.raw)
+        return npz
+
+    def summary(self) -> dict:
+        out = {
+            "status": self.status,
+            "success": self.success,
+            "iterations": self.iterations,
+            "solve_time_s": self.solve_time_s,
+        }
+        out.update(self.metrics)
+        return out
+
+
+def load_warm_start(path: str | Path) -> dict[str, np.ndarray]:
+    """Raw NLP values saved next to a result (`NAME.warm.npz`)."""
+    path = Path(path)
+    base = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+    if base.name.endswith(".warm"):
+        base = base.with_name(base.name[: -len(".warm")])
+    warm = base.with_name(base.name + ".warm.npz")
+    if not warm.is_file():
+        raise FileNotFoundError(f"{warm}: no warm-start file next to {path}")
+    with np.load(warm) as data:
+        return {k: data[k] for k in data.files}
+
+
+def ipopt_options(max_iter: int = 2000, verbose: bool = False) -> dict:
+    return {
+        "print_level": 5 if verbose else 0,
+        "max_iter": int(max_iter),
+        "tol": 1e-8,
+        "acceptable_tol": 1e-6,
+        "linear_solver": "mumps",
+        "mu_strategy": "monotone",
+        "sb": "yes",
+    }
+
+
+def solve(
+    problem: JumpProblem,
+    warm_start: dict[str, np.ndarray] | None = None,
+    max_iter: int = 2000,
+    verbose: bool = False,
+    check: bool = True,
+) -> OcpResult:
+    """Transcribe, check statics, solve with IPOPT (MUMPS) and extract the result."""
+    t0 = time.perf_counter()
+    tr = JumpTranscription(problem)
+    statics = check_statics(tr) if check else None
+    if warm_start is not None:
+        try:
+            tr.set_warm_start(warm_start)
+        except RuntimeError as exc:
+            raise ValueError(f"warm start does not fit this problem: {exc}") from None
+    else:
+        tr.set_initial_guess()
+    tr.opti.solver(
+        "ipopt",
+        {"expand": True, "print_time": verbose, "record_time": True},
+        ipopt_options(max_iter, verbose),
+    )
+    build_time = time.perf_counter() - t0
+    try:
+        sol = tr.opti.solve()
+    except RuntimeError:
+        sol = tr.opti.debug
+    stats = tr.opti.stats()
+    status = str(stats.get("return_status", "unknown"))
+    success = bool(stats.get("success", False)) and status in (
+        "Solve_Succeeded",
+        "Solved_To_Acceptable_Level",
+    )
+    solve_time = float(stats.get("t_wall_total", math.nan))
+    result = extract(tr, sol, status, success, stats, solve_time, build_time)
+    result.statics = statics
+    return result
+
+
+def _timing(stats: dict) -> dict:
+    keys = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
+    out = {f"t_wall_{k}_s": float(stats.get(f"t_wall_{k}", 0.0)) for k in keys}
+    total = float(stats.get("t_wall_total", math.nan))
+    evals = sum(out.values())
+    out["t_wall_total_s"] = total
+    out["t_wall_function_evaluation_s"] = evals
+    out["t_wall_solver_s"] = total - evals  # linear algebra (MUMPS) and IPOPT itself
+    out["iterations"] = int(stats.get("iter_count", -1))
+    return out
+
+
+def _jsonable_problem(problem: JumpProblem) -> dict:
+    out = {}
+    for name in problem.__dataclass_fields__:
+        value = getattr(problem, name)
+        if name == "robot":
+            value = params_dict(value)
+        elif name == "phases":
+            value = [{"type": type(ph).__name__, **asdict(ph)} for ph in value]
+        elif is_dataclass(value):
+            value = asdict(value)
+        out[name] = value
+    return out
+
+
+def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, build_time):
+    """Trajectory, metrics (recomputed with Pinocchio) and raw values from an Opti solution."""
+    from trajopt.ocp.objectives import flight_metrics
+
+    f, p = tr.fns, tr.problem
+    value = sol.value
+    ts, qs, vs, taus, forces, lams, labels = [], [], [], [], [], [], []
+    phases, t_start = [], 0.0
+    for ph in tr.phases:
+        n = ph.knots
+        dur = float(value(ph.duration))
+        tk = t_start + np.linspace(0.0, dur, n + 1)
+        q = np.atleast_2d(value(ph.q)).reshape(f.nq, n + 1)
+        v = np.atleast_2d(value(ph.v)).reshape(f.nv, n + 1)
+        tau = np.atleast_2d(value(ph.tau)).reshape(f.na, n)
+        lam = np.atleast_2d(value(ph.lam)).reshape(f.nc, n) if f.nc else np.zeros((0, n))
+        force = (
+            np.atleast_2d(value(ph.force)).reshape(2 * f.n_paws, n)
+            if ph.force is not None
+            else np.zeros((2 * f.n_paws, n))
+        )
+        first = 0 if not ts else 1
+        if ph.kind == "landing":
+            first = 0  # keep the touchdown knot twice: v- (flight) then v+ (after the impact)
+        tau_full = np.zeros((f.nv, n + 1))
+        tau_full[:, 1:] = f.selection.T @ tau
+        if ph.kind == "stance" and "initial_tau" in tr.expr:
+            tau_full[:, 0] = f.selection.T @ np.atleast_1d(value(tr.expr["initial_tau"]))
+        force_full = np.zeros((2 * f.n_paws, n + 1))
+        force_full[:, 1:] = force
+        if ph.kind == "stance":
+            force_full[:, 0] = np.atleast_1d(value(tr.expr["initial_force"]))
+        lam_full = np.zeros((f.nc, n + 1))
+        lam_full[:, 1:] = lam
+        ts.append(tk[first:])
+        qs.append(q[:, first:])
+        vs.append(v[:, first:])
+        taus.append(tau_full[:, first:])
+        forces.append(force_full[:, first:])
+        lams.append(lam_full[:, first:])
+        labels += [ph.name] * (n + 1 - first)
+        phases.append((ph.name, t_start, t_start + dur))
+        t_start += dur
+    t = np.concatenate(ts)
+    q = np.hstack(qs).T
+    v = np.hstack(vs).T
+    tau = np.hstack(taus).T
+    f2 = np.hstack(forces).T
+    contact = np.zeros((t.size, f.n_paws, 3))
+    contact[:, :, 0], contact[:, :, 2] = f2[:, 0::2], f2[:, 1::2]
+    series = {
+        "tau": tau,
+        "contact_force": contact,
+        "closure_force": np.hstack(lams).T,
+        "phase_index": np.array([[ph.name for ph in tr.phases].index(x) for x in labels]),
+    }
+    stance = tr.phases[0]
+    n_s = stance.knots
+    q_to, v_to = q[n_s], v[n_s]
+    q_apex = (
+        np.asarray(value(tr.expr["q_apex_free"])).ravel()
+        if "q_apex_free" in tr.expr
+        else tr.q_nominal_rel
+    )
+    metrics = flight_metrics(f, p, q[0], q_to, v_to, q_apex)
+    metrics.update(
+        stance_duration_s=phases[0][2] - phases[0][1],
+        nlp_apex_body_height_m=float(value(tr.expr["apex_body_height"])),
+        objective=float(value(tr.expr["goal"])),
+        electrical_energy_j=float(value(tr.expr["electrical_energy"])),
+        peak_motor_speed_rad_s=float(np.max(np.abs(v[:, [a.idx_v for a in f.actuators]]))),
+        peak_torque_nm=float(np.max(np.abs(tau))),
+        initial_squat_deg=float(
+            np.degrees(0.5 * (q[0, f.motor_idx[0][1]] - q[0, f.motor_idx[0][0]]))
+        ),
+        takeoff_squat_deg=float(
+            np.degrees(0.5 * (q_to[f.motor_idx[0][1]] - q_to[f.motor_idx[0][0]]))
+        ),
+    )
+    for name in ("distance", "flight_time", "pitch_touchdown"):
+        if name in tr.expr:
+            metrics[f"nlp_{name}"] = float(value(tr.expr[name]))
+    events = {"liftoff": phases[0][2], "apex": phases[0][2] + metrics["time_to_apex_s"]}
+    if tr.problem.landing is not None:
+        events["touchdown"] = phases[1][2]
+        events["rest"] = phases[2][2]
+    timing = _timing(stats)
+    traj = Trajectory(
+        t=t,
+        q=q,
+        v=v,
+        series=series,
+        phases=phases,
+        events=events,
+        metrics=dict(metrics),
+        metadata=provenance(
+            tr.robot.urdf_text,
+            source="trajopt.ocp",
+            robot=tr.robot.name,
+            robot_params=params_dict(p.robot),
+            base=tr.robot.base_type,
+            gravity_m_s2=p.gravity_m_s2,
+            problem=_jsonable_problem(p),
+            scheme=SCHEME,
+            losses={
+                "source": tr.losses.source,
+                "viscous": tr.losses.viscous,
+                "coulomb": tr.losses.coulomb,
+            },
+            solver={
+                "name": "ipopt",
+                "linear_solver": "mumps",
+                "status": status,
+                "success": success,
+                **timing,
+            },
+            q_apex=q_apex,
+            actuators=[a.name for a in f.actuators],
+        ),
+    )
+    raw = {
+        "x": np.asarray(value(tr.opti.x)).ravel(),
+        "lam_g": np.asarray(value(tr.opti.lam_g)).ravel(),
+    }
+    return OcpResult(
+        problem=p,
+        status=status,
+        success=success,
+        iterations=timing["iterations"],
+        solve_time_s=solve_time,
+        build_time_s=build_time,
+        stats=timing,
+        metrics=metrics,
+        trajectory=traj,
+        raw=raw,
+    )
+
+
+def dense_torque(traj: Trajectory, t: float) -> np.ndarray:
+    """The scheme's torque at time t: the value of the knot that ends the interval holding t."""
+    k = int(np.searchsorted(traj.t, t, side="left"))
+    k = min(max(k, 1), len(traj.t) - 1)
+    return traj.series["tau"][k]
+
+
+__all__ = [
+    "InfeasibleRequest",
+    "OcpResult",
+    "StaticsReport",
+    "check_statics",
+    "dense_torque",
+    "holding_torque",
+    "load_warm_start",
+    "solve",
+]

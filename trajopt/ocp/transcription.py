@@ -1,0 +1,448 @@
+"""Transcription of a `JumpProblem` into an NLP (CasADi Opti, solved by IPOPT).
+
+Scheme: implicit (backward) Euler with the constrained dynamics evaluated at the *end* of each
+step, where the closures and contacts hold. Per interval [t_k, t_k+1] of a phase with duration
+T and N intervals (h = T / N, T a decision variable):
+
+    q_k+1 = q_k + h v_k+1                                   (nq == nv: rail/planar bases)
+    rnea(q_k+1, v_k+1, (v_k+1 - v_k) / h) = S^T tau_k+1 + J_c(q_k+1)^T lam_k+1
+                                            + J_paw(q_k+1)^T f_k+1 + tau_spring + tau_loss
+    phi(q_k) = 0 at every knot (closures, position level), paw(q_k) = anchor in stance.
+
+Why this scheme: an explicit step with the position constraints at k+1 lets the constraint
+forces do work (the notes' fake 9.8 m jump). Here q_k and q_k+1 both satisfy phi = 0 and
+q_k+1 - q_k = h v_k+1, so J_c(q_k+1) v_k+1 = O(h |v|^2): the constraint forces act where the
+velocity is (to first order) tangent to the constraint manifold, their work vanishes with h,
+and the scheme's own error is dissipative (backward Euler damps), so the optimiser cannot gain
+energy from the discretisation; the energy audit test checks motor work >= energy gained. Only
+position-level closures are imposed: the velocity level then holds to O(h), and imposing both
+would over-determine the system without a projection term. Backward Euler is first order; its
+take-off velocity error is measured against an independent integrator in the tests.
+
+Flight (closed form, `Flight(knots=0)`): after lift-off only gravity acts, so the COM is exactly
+ballistic; the body apex is the COM apex minus the COM's height above the body in the apex
+posture (the nominal posture by default, as the paper; or a free closed posture). The legs can
+move to that posture while the body rises without the paw touching the ground (the leg length
+can follow the body's rise), which the apex paw-clearance constraint >= 0 makes possible.
+Forward jumps end at touchdown, when the body returns to its nominal standing height; the body
+pitch then is bounded (constant angular momentum about the COM, rigid apex posture).
+
+Landing: a plastic impulse map at touchdown with the closures active,
+M (v+ - v-) = J_c^T Lam + J_paw^T Pi, J_c v+ = 0, J_paw v+ = 0, Pi_z >= 0, |Pi_x| <= mu Pi_z,
+then a stance phase that ends at rest (v = 0, statically held within the torque limits).
+
+Smoothing: the tension-only spring is a softplus (`spring_smoothing_m`), Coulomb friction a tanh;
+the torque-speed envelope is two linear half-planes per motor: tau <= k (w0 - w),
+-tau <= k (w0 + w), k = peak / (w0 - w1), plus |tau| <= limit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from trajopt.model.convention import NOMINAL_THETA, leg_joint_angles
+from trajopt.model.fivebar import FiveBar
+from trajopt.model.olympus import build_robot
+from trajopt.model.robot import RobotModel
+from trajopt.ocp.phases import Flight, Landing, Stance
+from trajopt.ocp.problem import JumpProblem
+from trajopt.ocp.robot_functions import RobotFunctions, joint_losses
+
+POSITIVE_WORK_SMOOTHING_W = 1.0  # softplus width of the positive mechanical power (energy goal)
+COPPER_FACTOR = 1.5  # 3-phase PMSM, amplitude-invariant dq currents: P_cu = 1.5 R I_q^2
+
+
+@dataclass
+class PhaseVariables:
+    """Decision variables and expressions of one transcribed phase."""
+
+    name: str
+    kind: str  # stance | flight | landing
+    knots: int
+    duration: ca.MX
+    q: ca.MX  # nq x (N+1)
+    v: ca.MX  # nv x (N+1)
+    tau: ca.MX  # na x N  (torque on interval k applies at knot k+1)
+    lam: ca.MX  # nc x N
+    force: ca.MX | None  # 2 n_paws x N (world f_x, f_z), None in flight
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def step(self) -> ca.MX:
+        return self.duration / self.knots
+
+
+def standing_q(robot: RobotModel, fns: RobotFunctions, theta_rad: float) -> np.ndarray:
+    """Configuration at squat angle theta with the body level and the paw sphere on the ground.
+
+    Sets the leg joints with `convention.leg_joint_angles` directly: `convention.posture_q`
+    fails on robots with locked hips (it sets the hip joint, which is then fixed).
+    """
+    q = pin.neutral(robot.model)
+    for leg in robot.legs:
+        for name, value in leg_joint_angles(theta_rad, FiveBar.from_leg(leg), 1, leg).items():
+            q[robot.idx_q(name)] = float(value)
+    paw = np.asarray(fns.paw_position(q)).ravel()
+    if "base_z" in fns.base_idx:
+        q[fns.base_idx["base_z"]] += fns.paw_radius_m - paw[2]
+    if "base_x" in fns.base_idx:
+        q[fns.base_idx["base_x"]] -= paw[0]
+    return q
+
+
+class JumpTranscription:
+    """The NLP of a `JumpProblem`: variables, constraints, objective and metric expressions."""
+
+    def __init__(self, problem: JumpProblem, robot: RobotModel | None = None) -> None:
+        self.problem = problem
+        self.robot = robot if robot is not None else build_robot(problem.robot)
+        self.losses = joint_losses(self.robot, problem.losses)
+        self.fns = RobotFunctions(
+            self.robot,
+            problem.gravity_m_s2,
+            problem.spring_smoothing_m,
+            problem.friction_smoothing_rad_s,
+            self.losses,
+        )
+        self.opti = ca.Opti()
+        self.phases: list[PhaseVariables] = []
+        self.expr: dict[str, ca.MX] = {}
+        self._build()
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def g(self) -> float:
+        return self.problem.gravity_m_s2
+
+    def _bounds(self, lo, x, hi):
+        self.opti.subject_to(self.opti.bounded(lo, x, hi))
+
+    def _phase(self, spec, kind: str) -> PhaseVariables:
+        f, opti = self.fns, self.opti
+        n = spec.knots
+        lo, hi = spec.duration_s
+        duration = opti.variable()
+        self._bounds(lo, duration, hi)
+        q = opti.variable(f.nq, n + 1)
+        v = opti.variable(f.nv, n + 1)
+        tau = self.torque_limit * opti.variable(f.na, n)
+        lam = f.weight_n * opti.variable(f.nc, n)
+        force = f.weight_n * opti.variable(2 * f.n_paws, n) if kind != "flight" else None
+        return PhaseVariables(spec.name, kind, n, duration, q, v, tau, lam, force)
+
+    @property
+    def torque_limit(self) -> float:
+        return self.problem.limits.torque_limit_nm
+
+    def _dynamics(self, ph: PhaseVariables) -> None:
+        f = self.fns
+        n, h = ph.knots, ph.step
+        q, v = ph.q, ph.v
+        self.opti.subject_to(q[:, 1:] == q[:, :-1] + h * v[:, 1:])
+        force = ph.force if ph.force is not None else ca.MX.zeros(2 * f.n_paws, n)
+        acc = (v[:, 1:] - v[:, :-1]) / h
+        res = f.dynamics_residual.map(n)(q[:, 1:], v[:, 1:], acc, ph.tau, ph.lam, force)
+        self.opti.subject_to(ca.vec(res) / f.weight_n == 0)
+        if f.nc:
+            self.opti.subject_to(ca.vec(f.closure.map(n + 1)(q)) == 0)
+        self._posture_limits(q)
+        self._torque_limits(ph.tau, v[:, 1:])
+
+    def _posture_limits(self, q) -> None:
+        """Joint ranges, thigh openings within [min_opening, squat], knee singularity margin."""
+        lim, f = self.problem.limits, self.fns
+        for jl in self.robot.joint_limits.values():
+            if jl.name.startswith("base_"):
+                continue
+            self._bounds(jl.lower, q[jl.idx_q, :], jl.upper)
+        for (i_front, i_rear), (k_front, k_rear) in zip(f.motor_idx, f.knee_idx, strict=True):
+            self._bounds(lim.min_opening_rad, -q[i_front, :], lim.squat_rad)
+            self._bounds(lim.min_opening_rad, q[i_rear, :], lim.squat_rad)
+            m = lim.knee_margin_rad
+            self._bounds(m, q[k_front, :], math.pi - m)
+            self._bounds(-(math.pi - m), q[k_rear, :], -m)
+
+    def _torque_limits(self, tau, v_end) -> None:
+        lim = self.problem.limits
+        self._bounds(-self.torque_limit, tau, self.torque_limit)
+        if not lim.torque_speed:
+            return
+        for i, act in enumerate(self.fns.actuators):
+            w = v_end[act.idx_v, :]
+            w0, w1 = act.no_load_speed_rad_s, act.full_torque_speed_rad_s
+            k = act.peak_torque_nm / (w0 - w1)
+            self.opti.subject_to(tau[i, :] <= k * (w0 - w))
+            self.opti.subject_to(-tau[i, :] <= k * (w0 + w))
+
+    def _contact_cone(self, force) -> None:
+        mu = self.problem.limits.friction_coefficient
+        fx, fz = force[0::2, :], force[1::2, :]
+        self.opti.subject_to(fz >= 0)
+        self.opti.subject_to(fx <= mu * fz)
+        self.opti.subject_to(-fx <= mu * fz)
+
+    def _anchor(self, q, anchor_x) -> None:
+        """Paws fixed on the ground (sphere resting on z = 0) at every knot of q."""
+        f = self.fns
+        paws = f.paw_position.map(q.shape[1])(q)
+        for i in range(f.n_paws):
+            self.opti.subject_to(paws[3 * i + 2, :] == f.paw_radius_m)
+            self.opti.subject_to(paws[3 * i, :] == anchor_x[i])
+
+    def _static(self, q, name: str):
+        """Static equilibrium at q (v = a = 0) with torques within the limit: returns (tau, f)."""
+        f, opti = self.fns, self.opti
+        tau = self.torque_limit * opti.variable(f.na)
+        lam = f.weight_n * opti.variable(f.nc)
+        force = f.weight_n * opti.variable(2 * f.n_paws)
+        zero = ca.DM.zeros(f.nv)
+        res = f.dynamics_residual(q, zero, zero, tau, lam, force)
+        opti.subject_to(res / f.weight_n == 0)
+        self._bounds(-self.torque_limit, tau, self.torque_limit)
+        self._contact_cone(force)
+        self.expr[f"{name}_tau"], self.expr[f"{name}_force"], self.expr[f"{name}_lam"] = (
+            tau,
+            force,
+            lam,
+        )
+        return tau, force
+
+    # ------------------------------------------------------------------ build
+    def _build(self) -> None:
+        p, f, opti = self.problem, self.fns, self.opti
+        stance = self._phase(p.stance, "stance")
+        self.phases.append(stance)
+        anchor = opti.variable(f.n_paws)
+        stance.extras["anchor_x"] = anchor
+        self._dynamics(stance)
+        self._anchor(stance.q, anchor)
+        self._contact_cone(stance.force)
+        opti.subject_to(stance.v[:, 0] == 0)
+        self._static(stance.q[:, 0], "initial")
+        # Lift-off: the normal force has reached zero at the last stance knot.
+        opti.subject_to(stance.force[1::2, -1] == 0)
+        if "base_x" in f.base_idx:
+            opti.subject_to(anchor == 0)  # the jump starts with the paws at x = 0
+        q_to, v_to = stance.q[:, -1], stance.v[:, -1]
+        self._flight_closed_form(q_to, v_to)
+        if isinstance(p.flight, Flight) and not p.flight.closed_form:
+            flight = self._phase(p.flight, "flight")
+            self.phases.append(flight)
+            opti.subject_to(flight.q[:, 0] == q_to)
+            opti.subject_to(flight.v[:, 0] == v_to)
+            self._dynamics(flight)
+            paws = f.paw_position.map(flight.knots + 1)(flight.q)
+            for i in range(f.n_paws):
+                opti.subject_to(paws[3 * i + 2, 1:-1] >= f.paw_radius_m)
+                opti.subject_to(paws[3 * i + 2, -1] == f.paw_radius_m)
+            if isinstance(p.landing, Landing):
+                self._landing(flight)
+        self._objective()
+
+    def _apex_posture(self):
+        """Leg posture at the apex: the nominal one (paper) or a free closed posture."""
+        f = self.fns
+        q_nom = standing_q(self.robot, f, NOMINAL_THETA)
+        for idx in f.base_idx.values():
+            q_nom[idx] = 0.0
+        self.q_nominal_rel = q_nom
+        if self.problem.flight_posture == "nominal":
+            return ca.DM(q_nom)
+        q_a = self.opti.variable(f.nq)
+        for idx in f.base_idx.values():
+            self.opti.subject_to(q_a[idx] == 0)
+        if f.nc:
+            self.opti.subject_to(f.closure(q_a) == 0)
+        self._posture_limits(q_a)
+        self.expr["q_apex_free"] = q_a
+        return q_a
+
+    def _flight_closed_form(self, q_to, v_to) -> None:
+        """Apex (and, planar, touchdown) metrics from the ballistic COM after lift-off."""
+        p, f, g = self.problem, self.fns, self.g
+        q_a = self._apex_posture()
+        c, vc = f.com(q_to), f.com_velocity(q_to, v_to)
+        self.opti.subject_to(vc[2] >= 0.05)
+        com_apex = c[2] + vc[2] ** 2 / (2 * g)
+        com_above_body = f.com(q_a)[2] - f.body_position(q_a)[2]
+        paw_below_body = f.body_position(q_a)[2] - f.paw_position(q_a)[2]
+        body_apex = com_apex - com_above_body
+        paw_clearance = body_apex - paw_below_body - f.paw_radius_m
+        self.opti.subject_to(paw_clearance >= 0.0)
+        self.expr.update(
+            com_takeoff=c,
+            com_velocity_takeoff=vc,
+            com_apex=com_apex,
+            apex_body_height=body_apex,
+            paw_clearance=paw_clearance,
+            takeoff_speed=ca.norm_2(ca.vertcat(vc[0], vc[2])),
+        )
+        if "base_x" not in f.base_idx:
+            return
+        # Touchdown: the body back at its nominal standing height, legs in the apex posture.
+        stand_height = f.paw_radius_m + paw_below_body
+        com_td = stand_height + com_above_body
+        drop = c[2] - com_td
+        t_flight = (vc[2] + ca.sqrt(vc[2] ** 2 + 2 * g * ca.fmax(drop, 0) + 1e-9)) / g
+        com_dx = f.com(q_a)[0] - f.body_position(q_a)[0]
+        body_x_td = c[0] + vc[0] * t_flight - com_dx
+        q0 = self.phases[0].q[:, 0]
+        distance = body_x_td - f.body_position(q0)[0]
+        inertia = self._pitch_inertia(q_a)
+        spin = f.angular_momentum_about_com(q_to, v_to) / inertia
+        pitch_td = f.body_pitch(q_to) + spin * t_flight
+        lim = math.radians(p.limits.max_landing_pitch_deg)
+        self._bounds(-lim, pitch_td, lim)
+        if p.takeoff_angle_deg is not None:
+            a = math.radians(p.takeoff_angle_deg)
+            self.opti.subject_to(vc[0] * math.cos(a) - vc[2] * math.sin(a) == 0)
+        self.expr.update(
+            distance=distance,
+            flight_time=t_flight,
+            pitch_touchdown=pitch_td,
+            apogee=body_apex,
+        )
+
+    def _pitch_inertia(self, q_a):
+        """Rotational inertia about the COM (y) of the rigid robot in posture q_a (planar)."""
+        f = self.fns
+        v = ca.DM.zeros(f.nv)
+        v[f.base_idx["base_pitch"]] = 1.0
+        return f.angular_momentum_about_com(q_a, v)
+
+    def _landing(self, flight: PhaseVariables) -> None:
+        p, f, opti = self.problem, self.fns, self.opti
+        q_td, v_minus = flight.q[:, -1], flight.v[:, -1]
+        v_plus = opti.variable(f.nv)
+        impulse_c = f.weight_n * 0.1 * opti.variable(f.nc)
+        impulse_p = f.weight_n * 0.1 * opti.variable(2 * f.n_paws)
+        jp = f.paw_jacobian(q_td)
+        jp_xz = ca.vertcat(*[jp[r, :] for i in range(f.n_paws) for r in (3 * i, 3 * i + 2)])
+        jc = f.closure_jacobian(q_td)
+        opti.subject_to(
+            ca.mtimes(f.mass_matrix(q_td), v_plus - v_minus)
+            - ca.mtimes(jc.T, impulse_c)
+            - ca.mtimes(jp_xz.T, impulse_p)
+            == 0
+        )
+        if f.nc:
+            opti.subject_to(ca.mtimes(jc, v_plus) == 0)
+        opti.subject_to(ca.mtimes(jp_xz, v_plus) == 0)
+        self._contact_cone(ca.reshape(impulse_p, -1, 1))
+        landing = self._phase(p.landing, "landing")
+        self.phases.append(landing)
+        anchor = f.paw_position(q_td)[0::3]
+        landing.extras.update(anchor_x=anchor, v_plus=v_plus, impulse=impulse_p)
+        opti.subject_to(landing.q[:, 0] == q_td)
+        opti.subject_to(landing.v[:, 0] == v_plus)
+        self._dynamics(landing)
+        self._anchor(landing.q, anchor)
+        self._contact_cone(landing.force)
+        opti.subject_to(landing.v[:, -1] == 0)
+        self._static(landing.q[:, -1], "rest")
+        self.expr["impact_impulse"] = impulse_p
+
+    # ------------------------------------------------------------------ objective
+    def _electrical_energy(self):
+        total = 0
+        for ph in self.phases:
+            w = ph.v[:, 1:]
+            for i, act in enumerate(self.fns.actuators):
+                tau = ph.tau[i, :]
+                current = tau / act.torque_constant_nm_per_a
+                copper = COPPER_FACTOR * act.phase_resistance_ohm * current**2
+                power = tau * w[act.idx_v, :]
+                eps = POSITIVE_WORK_SMOOTHING_W
+                positive = eps * ca.log1p(ca.exp(power / eps))
+                total = total + ph.step * ca.sum2(copper + positive)
+        return total
+
+    def _objective(self) -> None:
+        p, opti = self.problem, self.opti
+        e = self.expr
+        e["electrical_energy"] = self._electrical_energy()
+        reg = 0
+        for ph in self.phases:
+            du = ph.tau[:, 1:] - ph.tau[:, :-1]
+            reg = reg + ca.sumsqr(du) / (self.torque_limit**2)
+        e["regularisation"] = p.regularisation * reg / max(1, sum(ph.knots for ph in self.phases))
+        if p.objective == "body-apex":
+            goal = -e["apex_body_height"]
+        elif p.objective == "paw-clearance":
+            goal = -e["paw_clearance"]
+        elif p.objective == "distance":
+            goal = -e["distance"]
+        else:  # energy, reaching a target
+            if p.target_height_m is not None:
+                opti.subject_to(e["apex_body_height"] >= p.target_height_m)
+            else:
+                opti.subject_to(e["distance"] >= p.target_distance_m)
+            goal = e["electrical_energy"] / 100.0
+        e["goal"] = goal
+        opti.minimize(goal + e["regularisation"])
+
+    # ------------------------------------------------------------------ initial guess
+    def set_initial_guess(self, duration_s: float | None = None) -> None:
+        """Closed-form kinematic guess: thighs open from the squat to the nominal posture."""
+        p, f, opti = self.problem, self.fns, self.opti
+        stance = self.phases[0]
+        n = stance.knots
+        t_s = duration_s or float(np.clip(0.2, *p.stance.duration_s))
+        theta0 = min(p.limits.squat_rad, math.radians(110.0))
+        thetas = theta0 + (NOMINAL_THETA - theta0) * (np.linspace(0, 1, n + 1) ** 2)
+        qs = np.column_stack([standing_q(self.robot, f, th) for th in thetas])
+        if "base_x" in f.base_idx and p.takeoff_angle_deg is not None:
+            pass  # planar guess stays vertical; the solver tilts it
+        vs = np.zeros_like(qs)
+        vs[:, 1:] = np.diff(qs, axis=1) / (t_s / n)
+        opti.set_initial(stance.duration, t_s)
+        opti.set_initial(stance.q, qs)
+        opti.set_initial(stance.v, vs)
+        opti.set_initial(stance.force[1::2, :], f.weight_n / f.n_paws)
+        last_q, last_v = qs[:, -1], vs[:, -1]
+        for ph in self.phases[1:]:
+            m = ph.knots
+            if ph.kind == "flight":
+                t_f = float(
+                    np.clip(
+                        2 * max(last_v[f.base_idx["base_z"]], 1.0) / self.g, *p.flight.duration_s
+                    )
+                )
+                tt = np.linspace(0, t_f, m + 1)
+                qf = np.repeat(last_q[:, None], m + 1, axis=1)
+                vz = last_v[f.base_idx["base_z"]]
+                iz = f.base_idx["base_z"]
+                qf[iz, :] = last_q[iz] + vz * tt - 0.5 * self.g * tt**2
+                q_land = standing_q(self.robot, f, math.radians(30.0))
+                qf[iz, -1] = q_land[iz]
+                vf = np.zeros_like(qf)
+                vf[:, 1:] = np.diff(qf, axis=1) / (t_f / m)
+                opti.set_initial(ph.duration, t_f)
+                opti.set_initial(ph.q, qf)
+                opti.set_initial(ph.v, vf)
+                last_q = qf[:, -1]
+            else:
+                theta_l = np.linspace(math.radians(30.0), math.radians(60.0), m + 1)
+                ql = np.column_stack([standing_q(self.robot, f, th) for th in theta_l])
+                opti.set_initial(ph.duration, float(np.mean(p.landing.duration_s)))
+                opti.set_initial(ph.q, ql)
+                opti.set_initial(ph.force[1::2, :], f.weight_n / f.n_paws)
+        q0 = qs[:, 0]
+        opti.set_initial(self.expr["initial_force"][1::2], f.weight_n / f.n_paws)
+        if "q_apex_free" in self.expr:
+            opti.set_initial(self.expr["q_apex_free"], self.q_nominal_rel)
+        del q0
+
+    def set_warm_start(self, values: dict[str, np.ndarray]) -> None:
+        """Initial guess from a previous solution's raw variable values (same problem shape)."""
+        self.opti.set_initial(self.opti.x, values["x"])
+        if "lam_g" in values and values["lam_g"].shape[0] == self.opti.lam_g.shape[0]:
+            self.opti.set_initial(self.opti.lam_g, values["lam_g"])
+
+
+__all__ = ["JumpTranscription", "PhaseVariables", "standing_q", "Stance", "Flight", "Landing"]

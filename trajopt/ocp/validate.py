@@ -1,0 +1,213 @@
+"""Check an OCP solution against physics it was not built from.
+
+* `energy_audit`: along the stance, motor work minus joint losses against the mechanical
+  energy gained (kinetic + gravity + spring), all recomputed with Pinocchio. Backward Euler
+  is dissipative, so `work - losses - gained` is the scheme's numerical dissipation: >= 0 up
+  to round-off, and small (a fake energy source would make it negative).
+* `residuals`: closure and contact residuals at the knots (Pinocchio kinematics).
+* `replay`: the optimal torques in the forward simulator (`trajopt.sim`, RK4 at 500 Hz
+  control, compliant paw contact), open loop or feedforward + PD; in flight the legs are held
+  at the OCP's apex posture by PD, as the paper's controller holds nominal. The simulated apex
+  is compared with the OCP's.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from trajopt.dynamics.forces import spring_energy_numeric
+from trajopt.ocp.solve import OcpResult
+from trajopt.ocp.transcription import JumpTranscription
+
+REPLAY_MODES = ("open-loop", "feedforward-pd")
+
+
+def _energy(fns, q, v, smoothing_m):
+    model, data = fns.model, fns.data
+    m = pin.crba(model, data, q)
+    m = np.triu(m) + np.triu(m, 1).T
+    kinetic = 0.5 * float(v @ m @ v)
+    potential = float(pin.computePotentialEnergy(model, data, q))
+    elastic = sum(spring_energy_numeric(model, data, q, s, smoothing_m) for s in fns.robot.springs)
+    return kinetic, potential, float(elastic)
+
+
+def energy_audit(result: OcpResult, fns) -> dict:
+    """Energy balance of the stance phase (J): motor work, losses, gained, numerical residue."""
+    traj = result.trajectory
+    p = result.problem
+    n = p.stance.knots
+    t, q, v, tau = traj.t[: n + 1], traj.q[: n + 1], traj.v[: n + 1], traj.series["tau"][: n + 1]
+    h = np.diff(t)
+    work = float(np.sum(h * np.sum(tau[1:] * v[1:], axis=1)))
+    eps = fns.losses.coulomb_velocity_rad_s or p.friction_smoothing_rad_s
+    b, c = fns.losses.viscous, fns.losses.coulomb
+    loss_power = np.sum(b * v[1:] ** 2 + c * v[1:] * np.tanh(v[1:] / eps), axis=1)
+    losses = float(np.sum(h * loss_power))
+    e0 = _energy(fns, q[0], v[0], p.spring_smoothing_m)
+    e1 = _energy(fns, q[-1], v[-1], p.spring_smoothing_m)
+    gained = sum(e1) - sum(e0)
+    return {
+        "motor_work_j": work,
+        "joint_losses_j": losses,
+        "energy_gained_j": gained,
+        "kinetic_gained_j": e1[0] - e0[0],
+        "gravity_gained_j": e1[1] - e0[1],
+        "spring_gained_j": e1[2] - e0[2],
+        "numerical_dissipation_j": work - losses - gained,
+    }
+
+
+def residuals(result: OcpResult, tr: JumpTranscription) -> dict:
+    """Max closure residual (m) and max stance paw drift (m) at the knots, via Pinocchio."""
+    from trajopt.model.closure import closure_residual
+
+    traj, fns = result.trajectory, tr.fns
+    closure = max(float(np.max(np.abs(closure_residual(tr.robot, q)))) for q in traj.q)
+    n = result.problem.stance.knots
+    model, data = fns.model, fns.data
+    fid = model.getFrameId(fns.paw_frames[0])
+    paws = []
+    for q in traj.q[: n + 1]:
+        pin.framesForwardKinematics(model, data, q)
+        paws.append(data.oMf[fid].translation.copy())
+    paws = np.array(paws)
+    drift = float(np.max(np.abs(paws[:, [0, 2]] - paws[0, [0, 2]])))
+    height = float(np.max(np.abs(paws[:, 2] - fns.paw_radius_m)))
+    return {
+        "max_closure_residual_m": closure,
+        "max_paw_drift_m": drift,
+        "max_paw_height_error_m": height,
+    }
+
+
+def loss_model_for(problem):
+    """The simulator's LossModel describing the same joint losses as the OCP."""
+    from trajopt.sim.losses import LossModel
+
+    if isinstance(problem.losses, LossModel):
+        return problem.losses
+    if problem.losses == "calibrated":
+        return LossModel.calibrated()
+    # "urdf": the generator's joint dynamics, which the OlympusParams carry
+    r = problem.robot.ranges
+    return LossModel(
+        motor_damping_nms_per_rad=r.motor_damping_nms_per_rad,
+        motor_friction_nm=r.motor_friction_nm,
+        knee_damping_nms_per_rad=r.knee_damping_nms_per_rad,
+        knee_friction_nm=r.knee_friction_nm,
+        coulomb_velocity_rad_s=problem.friction_smoothing_rad_s,
+    )
+
+
+class OcpReplay:
+    """Simulator controller: the OCP's torques during the stance, then PD to the apex posture.
+
+    `mode` "open-loop": the scheme's piecewise-constant torque averaged over each control
+    period (the exact zero-order-hold equivalent); "feedforward-pd": the same plus PD tracking
+    of the OCP's motor angles and speeds. After the OCP's lift-off time the legs are held at
+    the apex posture (kp, kd as the paper's controller).
+    """
+
+    def __init__(
+        self,
+        result: OcpResult,
+        mode: str = "open-loop",
+        kp: float = 85.0,
+        kd: float = 2.0,
+        period_s: float = 0.002,
+    ):
+        if mode not in REPLAY_MODES:
+            raise ValueError(f"mode must be one of {REPLAY_MODES}, got {mode!r}")
+        self.mode, self.kp, self.kd, self.period_s = mode, kp, kd, period_s
+        traj = result.trajectory
+        n = result.problem.stance.knots
+        self.t = traj.t[: n + 1]
+        self.tau = traj.series["tau"][: n + 1]
+        self.q_ref, self.v_ref = traj.q[: n + 1], traj.v[: n + 1]
+        self.liftoff_s = float(self.t[-1])
+        self.q_apex = np.asarray(traj.metadata["q_apex"], dtype=float)
+        self.limit = result.problem.limits.torque_limit_nm
+        self.jump_time_s = 0.0
+
+    def reset(self, sim, q0, v0) -> None:
+        acts = sim.robot.actuators
+        self._iq = np.array([a.idx_q for a in acts], dtype=int)
+        self._iv = np.array([a.idx_v for a in acts], dtype=int)
+
+    def _ff(self, t0: float) -> np.ndarray:
+        """Mean scheme torque over [t0, t0 + period] (interval k+1 value on (t_k, t_k+1])."""
+        t1 = min(t0 + self.period_s, self.liftoff_s)
+        if t1 <= t0:
+            return np.zeros(len(self._iv))
+        total = np.zeros(self.tau.shape[1])
+        for k in range(len(self.t) - 1):
+            a, b = max(t0, self.t[k]), min(t1, self.t[k + 1])
+            if b > a:
+                total += (b - a) * self.tau[k + 1]
+        return (total / (t1 - t0))[self._iv]
+
+    def __call__(self, t, q, v, contact) -> np.ndarray:
+        if t >= self.liftoff_s:
+            tau = self.kp * (self.q_apex[self._iq] - q[self._iq]) - self.kd * v[self._iv]
+            return np.clip(tau, -self.limit, self.limit)
+        tau = self._ff(t)
+        if self.mode == "feedforward-pd":
+            tm = t + 0.5 * self.period_s
+            q_ref = np.array([np.interp(tm, self.t, self.q_ref[:, i]) for i in self._iq])
+            k = min(int(np.searchsorted(self.t, tm)), len(self.t) - 1)
+            v_ref = self.v_ref[k, self._iv]
+            tau = tau + self.kp * (q_ref - q[self._iq]) + self.kd * (v_ref - v[self._iv])
+        return np.clip(tau, -self.limit, self.limit)
+
+    def settings(self) -> dict:
+        return {"mode": self.mode, "kp": self.kp, "kd": self.kd, "liftoff_s": self.liftoff_s}
+
+
+def replay(
+    result: OcpResult, mode: str = "open-loop", robot=None, loss=None, landing_time_s: float = 0.05
+) -> dict:
+    """Simulate the OCP's torques; returns the simulator's jump metrics plus the deviations."""
+    from trajopt.model.olympus import build_robot
+    from trajopt.sim.simulator import SimOptions, Simulator
+
+    p = result.problem
+    robot = robot if robot is not None else build_robot(p.robot)
+    loss = loss if loss is not None else loss_model_for(p)
+    sim = Simulator(robot, loss, p.gravity_m_s2, SimOptions(contact_substeps=4))
+    traj = result.trajectory
+    q0 = traj.q[0].copy()
+    # Preload the compliant paw with the OCP's initial normal force (static penetration).
+    fz0 = float(np.sum(traj.series["contact_force"][0, :, 2]))
+    iz = robot.idx_q("base_z")
+    q0[iz] -= fz0 / loss.contact.stiffness_n_per_m / max(1, len(robot.legs))
+    controller = OcpReplay(result, mode)
+    g = p.gravity_m_s2
+    vz = result.metrics["takeoff_com_velocity_m_s"][1]
+    duration = controller.liftoff_s + 2.2 * max(vz, 0.5) / g + 0.2
+    sim_traj = sim.run(
+        controller,
+        q0,
+        duration_s=duration,
+        stop_after_touchdown_s=landing_time_s,
+        full_series=False,
+    )
+    m = dict(sim_traj.metrics)
+    out = {
+        "mode": mode,
+        "sim_apex_body_height_m": m.get("apex_body_height_m"),
+        "sim_paw_clearance_m": m.get("paw_clearance_m"),
+        "sim_liftoff_time_s": m.get("liftoff_time_s"),
+        "sim_distance_m": m.get("distance_m"),
+        "sim_max_closure_residual_m": m.get("max_closure_residual_m"),
+    }
+    apex = result.metrics["apex_body_height_m"]
+    if out["sim_apex_body_height_m"] is not None:
+        out["apex_relative_error"] = (out["sim_apex_body_height_m"] - apex) / apex
+    else:
+        out["apex_relative_error"] = math.nan
+    out["trajectory"] = sim_traj
+    return out
