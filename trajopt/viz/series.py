@@ -1,0 +1,162 @@
+"""What the viewer and the plots read from a trajectory: saved series first, else from q and v.
+
+Saved series (the simulator's and the OCP's `tau`, `contact_force`, `body_height_m`,
+`paw_height_m`, `spring_force_n`) are used as they are; quantities a result does not carry but
+that follow from its configurations (heights, knee positions, spring tension, motor angles and
+speeds) are computed with Pinocchio forward kinematics. Every :class:`Curve` says which it is.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from trajopt.dynamics.forces import spring_law
+from trajopt.model.robot import RobotModel
+from trajopt.trajectory import Trajectory
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One plotted quantity: values (N,) or (N, k), the column labels, and where it came from."""
+
+    values: np.ndarray
+    labels: tuple[str, ...]
+    source: str  # "saved <series name>" or "from q" / "from v"
+
+
+@dataclass
+class JumpKinematics:
+    """World positions of the frames the viewer draws, sampled at the trajectory's times."""
+
+    t: np.ndarray
+    body: np.ndarray  # (N, 3) origin of frame `body` (the 5-bar motor axes)
+    paws: dict[str, np.ndarray] = field(default_factory=dict)  # leg -> (N, 3) paw point
+    knees: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # spring -> ends
+    spring_length_m: dict[str, np.ndarray] = field(default_factory=dict)
+    spring_tension_n: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def frame_positions(robot: RobotModel, q: np.ndarray, frames: list[str]) -> dict[str, np.ndarray]:
+    """World positions (N, 3) of the named frames along the configurations q (N, nq)."""
+    model, data = robot.model, robot.model.createData()
+    ids = {name: robot.frame_id(name) for name in frames}
+    out = {name: np.empty((q.shape[0], 3)) for name in frames}
+    for k, qk in enumerate(q):
+        pin.framesForwardKinematics(model, data, qk)
+        for name, fid in ids.items():
+            out[name][k] = data.oMf[fid].translation
+    return out
+
+
+def jump_kinematics(robot: RobotModel, traj: Trajectory) -> JumpKinematics:
+    """Body, paw and knee positions and the knee springs' length and tension along `traj`."""
+    names = ["body"] + [leg["paw_frame"] for leg in robot.legs]
+    for s in robot.springs:
+        names += [s.frame1, s.frame2]
+    pos = frame_positions(robot, traj.q, list(dict.fromkeys(names)))
+    kin = JumpKinematics(t=traj.t, body=pos["body"])
+    for leg in robot.legs:
+        kin.paws[leg["name"]] = pos[leg["paw_frame"]]
+    for s in robot.springs:
+        a, b = pos[s.frame1], pos[s.frame2]
+        length = np.linalg.norm(a - b, axis=1)
+        rate = np.gradient(length, traj.t) if len(traj) > 1 else np.zeros_like(length)
+        kin.knees[s.name] = (a, b)
+        kin.spring_length_m[s.name] = length
+        kin.spring_tension_n[s.name] = np.asarray(spring_law(length, rate, s, None, np)[1])
+    return kin
+
+
+def _columns(arr: np.ndarray) -> np.ndarray:
+    arr = np.asarray(arr, dtype=float)
+    return arr[:, None] if arr.ndim == 1 else arr.reshape(arr.shape[0], -1)
+
+
+def body_height(robot: RobotModel, traj: Trajectory, kin: JumpKinematics) -> Curve:
+    if "body_height_m" in traj.series:
+        return Curve(_columns(traj.series["body_height_m"]), ("body",), "saved body_height_m")
+    return Curve(kin.body[:, 2:3], ("body",), "from q")
+
+
+def paw_heights(robot: RobotModel, traj: Trajectory, kin: JumpKinematics) -> Curve:
+    """Paw point (sphere centre) heights, one column per leg."""
+    legs = tuple(f"{leg['name']} paw" for leg in robot.legs)
+    if "paw_height_m" in traj.series:
+        values = _columns(traj.series["paw_height_m"])
+        labels = (
+            legs
+            if values.shape[1] == len(legs)
+            else tuple(f"paw {i}" for i in range(values.shape[1]))
+        )
+        return Curve(values, labels, "saved paw_height_m")
+    return Curve(
+        np.column_stack([kin.paws[leg["name"]][:, 2] for leg in robot.legs]), legs, "from q"
+    )
+
+
+def spring_forces(robot: RobotModel, traj: Trajectory, kin: JumpKinematics) -> Curve | None:
+    """Knee spring tension (N), one column per spring; None for a robot without springs."""
+    names = tuple(s.name for s in robot.springs)
+    if "spring_force_n" in traj.series:
+        values = _columns(traj.series["spring_force_n"])
+        labels = (
+            names
+            if values.shape[1] == len(names)
+            else tuple(f"spring {i}" for i in range(values.shape[1]))
+        )
+        return Curve(values, labels, "saved spring_force_n")
+    if not names:
+        return None
+    return Curve(np.column_stack([kin.spring_tension_n[n] for n in names]), names, "from q")
+
+
+def _motor_columns(robot: RobotModel, width: int, what: str) -> list[int]:
+    """Column of each actuator in an array of `width` columns (nv wide, or one per actuator)."""
+    if width == robot.nv:
+        return [a.idx_v for a in robot.actuators]
+    if width == len(robot.actuators):
+        return list(range(width))
+    raise ValueError(
+        f"series {what!r} has {width} columns: expected nv = {robot.nv} or one per actuator "
+        f"({len(robot.actuators)})"
+    )
+
+
+def motor_angles(robot: RobotModel, traj: Trajectory) -> Curve:
+    cols = [a.idx_q for a in robot.actuators]
+    return Curve(traj.q[:, cols], tuple(a.joint for a in robot.actuators), "from q")
+
+
+def motor_speeds(robot: RobotModel, traj: Trajectory) -> Curve:
+    cols = [a.idx_v for a in robot.actuators]
+    return Curve(traj.v[:, cols], tuple(a.joint for a in robot.actuators), "from v")
+
+
+def motor_torques(robot: RobotModel, traj: Trajectory) -> Curve | None:
+    """Motor torques from the saved `tau` (N, nv) or (N, n_actuators); None when not saved."""
+    if "tau" not in traj.series:
+        return None
+    tau = _columns(traj.series["tau"])
+    cols = _motor_columns(robot, tau.shape[1], "tau")
+    return Curve(tau[:, cols], tuple(a.joint for a in robot.actuators), "saved tau")
+
+
+def vertical_contact_force(robot: RobotModel, traj: Trajectory) -> Curve | None:
+    """Vertical ground reaction force per paw from the saved `contact_force` (N, n_paws, 3)."""
+    if "contact_force" not in traj.series:
+        return None
+    f = np.asarray(traj.series["contact_force"], dtype=float)
+    if f.ndim == 2 and f.shape[1] == 3:
+        f = f[:, None, :]
+    if f.ndim != 3 or f.shape[2] != 3:
+        raise ValueError(f"series 'contact_force' has shape {f.shape}: expected (N, n_paws, 3)")
+    legs = [leg["name"] for leg in robot.legs]
+    labels = (
+        tuple(f"{n} paw" for n in legs)
+        if f.shape[1] == len(legs)
+        else tuple(f"contact {i}" for i in range(f.shape[1]))
+    )
+    return Curve(f[:, :, 2], labels, "saved contact_force")

@@ -1,0 +1,95 @@
+"""Rebuild the robot a saved trajectory was computed on, from the trajectory's metadata.
+
+Results carry either the URDF text (`metadata["urdf_text"]`) or the generator parameters
+(`metadata["robot_params"]`, the dict of :func:`trajopt.model.olympus.params_dict`); a
+`robot_sha256` next to them is checked, so a replay never draws a different robot silently.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import typing
+from pathlib import Path
+
+from trajopt.model.load import load_robot
+from trajopt.model.olympus import OlympusParams, build_robot
+from trajopt.model.robot import RobotModel
+from trajopt.trajectory import Trajectory
+
+METADATA_KEYS = ("urdf_text", "robot_params", "urdf_path")
+
+
+class MissingRobotError(ValueError):
+    """A trajectory whose metadata does not say which robot it belongs to."""
+
+
+def params_from_dict(data: dict, cls: type = OlympusParams):
+    """Inverse of `dataclasses.asdict` for the (nested, frozen) OlympusParams dataclasses.
+
+    Unknown keys raise, so a file written by a newer generator is not half-read.
+    """
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ValueError(f"robot_params: {cls.__name__} has no field(s) {unknown}")
+    kwargs = {}
+    for name, value in data.items():
+        hint = hints[name]
+        if dataclasses.is_dataclass(hint) and isinstance(value, dict):
+            kwargs[name] = params_from_dict(value, hint)
+        elif isinstance(value, list):
+            kwargs[name] = tuple(value)  # JSON turns the tuples of the dataclasses into lists
+        else:
+            kwargs[name] = value
+    return cls(**kwargs)
+
+
+def _check_hash(robot: RobotModel, meta: dict, origin: str) -> None:
+    expected = meta.get("robot_sha256")
+    if expected is None:
+        return
+    actual = hashlib.sha256(robot.urdf_text.encode()).hexdigest()
+    if actual != expected:
+        raise MissingRobotError(
+            f"the robot rebuilt from {origin} has sha256 {actual[:12]}..., the trajectory was "
+            f"computed on {expected[:12]}...: the generator changed since the result was saved"
+        )
+
+
+def robot_from_metadata(meta: dict) -> RobotModel:
+    """The RobotModel described by a trajectory's metadata (urdf_text, robot_params or urdf_path)."""
+    if meta.get("urdf_text"):
+        robot = load_robot("<metadata urdf_text>", text=meta["urdf_text"])
+        _check_hash(robot, meta, "urdf_text")
+        return robot
+    if meta.get("robot_params"):
+        robot = build_robot(params_from_dict(meta["robot_params"]))
+        _check_hash(robot, meta, "robot_params")
+        return robot
+    if meta.get("urdf_path"):
+        path = Path(meta["urdf_path"])
+        if not path.is_file():
+            raise MissingRobotError(f"metadata urdf_path {str(path)!r}: no such file")
+        robot = load_robot(path)
+        _check_hash(robot, meta, "urdf_path")
+        return robot
+    raise MissingRobotError(
+        "the trajectory's metadata names no robot: it needs one of "
+        f"{', '.join(METADATA_KEYS)} (see trajopt.viz.source)"
+    )
+
+
+def robot_for(traj: Trajectory, robot: RobotModel | None = None) -> RobotModel:
+    """`robot` or the one in `traj`'s metadata, checked against the trajectory's q and v sizes."""
+    robot = robot if robot is not None else robot_from_metadata(traj.metadata)
+    if traj.q.shape[1] != robot.nq or traj.v.shape[1] != robot.nv:
+        raise ValueError(
+            f"trajectory has q of width {traj.q.shape[1]} and v of width {traj.v.shape[1]}, "
+            f"robot {robot.name!r} has nq = {robot.nq}, nv = {robot.nv}"
+        )
+    return robot
+
+
+__all__ = ["MissingRobotError", "params_from_dict", "robot_for", "robot_from_metadata"]
