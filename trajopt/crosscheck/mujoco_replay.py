@@ -2,9 +2,9 @@
 
 MuJoCo is the independent second engine: its own integrator, soft equality constraints for the
 loop closures and soft contacts, sharing with us only the exported model. The replay applies
-the torque samples of a `Trajectory` (series ``tau``, shape (N, nv), zero-order hold between
-samples, like a 500 Hz controller), clipped by each motor's torque-speed envelope at MuJoCo's
-own joint speed (MuJoCo has no such envelope), and measures the same metrics as our simulator:
+the torque samples of a `Trajectory` (series ``tau``, zero-order hold between samples, like a
+500 Hz controller), passed through the motors' torque-speed envelope at MuJoCo's own joint
+speeds (MuJoCo has no such envelope; the caller gives it, see `replay`), and measures the same metrics as our simulator:
 lift-off time and vertical body velocity, apex height of the body reference, paw clearance, and
 the closure drift |p_paw_front - p_paw_rear|.
 
@@ -14,6 +14,7 @@ the closure drift |p_paw_front - p_paw_rear|.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -77,7 +78,7 @@ class ReplayOptions:
 
     mjcf: MjcfOptions = field(default_factory=MjcfOptions)
     duration_s: float | None = None
-    torque_speed_envelope: bool = True
+    gravity_m_s2: float | None = None  # None: the robot model's gravity
     stop_at_apex: bool = False  # stop once the body falls after lift-off (the apex is known)
     joint_damping_nms_per_rad: dict[str, float] | None = None  # override the URDF's
     joint_friction_nm: dict[str, float] | None = None
@@ -126,11 +127,6 @@ def load_replay(robot: RobotModel, options: ReplayOptions | None = None) -> Mujo
     )
 
 
-def _torque_at(traj: Trajectory, t: float) -> np.ndarray:
-    k = int(np.searchsorted(traj.t, t + 1e-12, side="right")) - 1
-    return traj.series["tau"][max(k, 0)]
-
-
 def replay(
     robot: RobotModel,
     torques: Trajectory,
@@ -138,8 +134,14 @@ def replay(
     v0: np.ndarray | None = None,
     options: ReplayOptions | None = None,
     session: MujocoReplay | None = None,
+    envelope: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> Trajectory:
-    """Run MuJoCo from (q0, v0) (Pinocchio coordinates) applying `torques.series['tau']`.
+    """Run MuJoCo from (q0, v0) (Pinocchio coordinates) applying `torques.series['tau']`
+    (shape (N, nv) or (N, number of actuators)), zero-order hold.
+
+    `envelope(tau_cmd, speed) -> tau` is the motor physics applied to the commanded actuator
+    torques at MuJoCo's joint speeds every step (pass our simulator's `motor_torque` to give
+    both engines the same motors); None clips at the peak torque only (MuJoCo's ctrlrange).
 
     Returns a Trajectory sampled at every MuJoCo step with series ``tau`` (applied),
     ``body_height_m``, ``body_vertical_velocity_m_s``, ``paw_height_m`` (lowest paw centre),
@@ -153,10 +155,17 @@ def replay(
     s = session or load_replay(robot, opt)
     if "tau" not in torques.series:
         raise ValueError("the torque trajectory has no series 'tau'")
-    tau_series = np.asarray(torques.series["tau"])
-    if tau_series.ndim != 2 or tau_series.shape[1] != robot.nv:
-        raise ValueError(f"series 'tau' must have shape (N, nv={robot.nv}), got {tau_series.shape}")
+    tau_series = np.asarray(torques.series["tau"], dtype=float)
+    n_act = len(s.actuators)
+    if tau_series.ndim != 2 or tau_series.shape[1] not in (robot.nv, n_act):
+        raise ValueError(
+            f"series 'tau' must have shape (N, nv={robot.nv}) or (N, actuators={n_act}), "
+            f"got {tau_series.shape}"
+        )
+    commands = tau_series if tau_series.shape[1] == n_act else tau_series[:, s.actuated_v]
     m, d = s.model, s.data
+    if opt.gravity_m_s2 is not None:
+        m.opt.gravity[:] = (0.0, 0.0, -opt.gravity_m_s2)
     mujoco.mj_resetData(m, d)
     v0 = np.zeros(robot.nv) if v0 is None else np.asarray(v0, dtype=float)
     d.qpos[:] = qpos_from_q(robot, np.asarray(q0, dtype=float))
@@ -195,21 +204,13 @@ def replay(
             (np.linalg.norm(d.site_xpos[a] - d.site_xpos[b]) for a, b in s.closure_sites),
             default=0.0,
         )
-        if (
-            opt.stop_at_apex
-            and in_flight
-            and k > 0
-            and body_vz[k] < 0.0
-            and body_vz[k - 1] >= 0.0
-        ):
+        if opt.stop_at_apex and in_flight and k > 0 and body_vz[k] < 0.0 and body_vz[k - 1] >= 0.0:
             end = k + 1
             break
-        cmd = np.asarray(_torque_at(torques, t_out[k]), dtype=float)[s.actuated_v]
-        if opt.torque_speed_envelope:
-            limit = np.array([a.torque_bound(d.qvel[a.idx_v]) for a in s.actuators]).ravel()
-        else:
-            limit = bounds
-        cmd = np.clip(cmd, -limit, limit)
+        cmd = commands[max(int(np.searchsorted(torques.t, t_out[k] + 1e-12, "right")) - 1, 0)]
+        if envelope is not None:
+            cmd = np.asarray(envelope(cmd, d.qvel[s.actuated_v]), dtype=float)
+        cmd = np.clip(cmd, -bounds, bounds)
         taus[k, s.actuated_v] = cmd
         d.ctrl[:] = cmd
         mujoco.mj_step2(m, d)  # forces of state k (contacts included), then integrate
@@ -359,5 +360,6 @@ def push_profile(
     for leg in robot.legs:  # motor_front = -theta: extending (theta down) needs +tau front
         tau[on, robot.idx_v(leg["motor_front"])] = torque_nm
         tau[on, robot.idx_v(leg["motor_rear"])] = -torque_nm
-    return Trajectory(t=t, q=np.zeros((t.size, robot.nq)), v=np.zeros((t.size, robot.nv)),
-                      series={"tau": tau})
+    return Trajectory(
+        t=t, q=np.zeros((t.size, robot.nq)), v=np.zeros((t.size, robot.nv)), series={"tau": tau}
+    )
