@@ -52,6 +52,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="saturation (default 21.6; paper text 22.5)",
     )
     p.add_argument("--squat-deg", type=float, default=120.0, help="squat angle (default 120)")
+    p.add_argument(
+        "--loss-model", choices=("default", "calibrated"), default="default",
+        help="simulator losses: default (knee damping 0.1 Nms/rad) or calibrated (results/loss_fit.json)",
+    )  # fmt: skip
     p.add_argument("--evaluator", choices=sorted(EVALUATORS), default="sim", help="default sim")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (tcp://host:port)")
@@ -83,8 +87,9 @@ def run(args: argparse.Namespace) -> int:
             layout=args.layout, rear_thigh_ratio=args.rear_thigh_ratio,
         )  # fmt: skip
         protocol = JumpProtocol(
-            gravity=args.gravity, torque_limit_nm=args.torque_limit_nm, squat_deg=args.squat_deg
-        )
+            gravity=args.gravity, torque_limit_nm=args.torque_limit_nm, squat_deg=args.squat_deg,
+            loss_model=args.loss_model,
+        )  # fmt: skip
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     if args.workers < 1:

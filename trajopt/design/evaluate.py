@@ -2,7 +2,7 @@
 
 An evaluator returns a dict with the heights in `METRICS` (metres above the ground plane, the
 body at its reference on the 5-bar motor axes, the paw at its lowest point), the booleans in
-`FLAGS` and `status` ("ok" or the failure's reason). A failed design carries NaN, never zero,
+`FLAGS` and `status` ("ok" or the failure's reason), optionally the numbers in `EXTRAS`. A failed design carries NaN, never zero,
 in the heights it could not measure. Evaluators are named in `EVALUATORS` so that worker
 processes and Dask workers resolve them by name (nothing but names and dataclasses is pickled).
 """
@@ -19,6 +19,7 @@ from trajopt.units import gravity_m_s2
 
 METRICS = ("body_max_m", "body_min_m", "body_nominal_m", "paw_max_m", "paw_min_m")
 FLAGS = ("squatted", "lifted_off", "landed")
+EXTRAS = ("squat_reached_deg", "liftoff_velocity_m_s", "peak_motor_speed_rad_s")  # optional
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,7 @@ class JumpProtocol:
     torque_limit_nm: float = 21.6
     squat_deg: float = 120.0
     nominal_deg: float = 17.5
+    loss_model: str = "default"  # simulator losses: default | calibrated (results/loss_fit.json)
 
     def __post_init__(self) -> None:
         gravity_m_s2(self.gravity)  # validates
@@ -43,6 +45,8 @@ class JumpProtocol:
             raise ValueError(
                 f"squat_deg must be in ({self.nominal_deg}, 180) deg, got {self.squat_deg}"
             )
+        if self.loss_model not in ("default", "calibrated"):
+            raise ValueError(f"loss_model must be default or calibrated, got {self.loss_model!r}")
         if not (0.0 <= self.nominal_deg < 90.0):
             raise ValueError(f"nominal_deg must be in [0, 90) deg, got {self.nominal_deg}")
 
@@ -94,6 +98,7 @@ def check_record(rec: dict) -> dict:
         raise ValueError(f"status must be one word without commas or newlines, got {status!r}")
     out = {m: float(rec[m]) for m in METRICS}
     out.update({f: bool(rec[f]) for f in FLAGS})
+    out.update({e: float(rec.get(e, math.nan)) for e in EXTRAS})
     out["status"] = status
     if status == "ok":
         bad = [m for m in METRICS if not math.isfinite(out[m])]

@@ -21,10 +21,10 @@ import math
 import os
 from pathlib import Path
 
-from trajopt.design.evaluate import FLAGS, METRICS
+from trajopt.design.evaluate import EXTRAS, FLAGS, METRICS
 from trajopt.design.space import KEY_COLUMNS, Design, design_key
 
-COLUMNS = (*KEY_COLUMNS, *METRICS, "jump_height_m", *FLAGS, "status")
+COLUMNS = (*KEY_COLUMNS, *METRICS, "jump_height_m", *FLAGS, *EXTRAS, "status")
 WALL_COLUMNS = (*KEY_COLUMNS, "wall_time_s")
 N_KEY = len(KEY_COLUMNS)
 
@@ -44,6 +44,7 @@ def format_row(design: Design, record: dict) -> str:
         *(_num(record[m]) for m in METRICS),
         _num(record["jump_height_m"]),
         *("1" if record[f] else "0" for f in FLAGS),
+        *(_num(record[e]) for e in EXTRAS),
         record["status"],
     ]
     return ",".join(fields) + "\n"
@@ -172,7 +173,7 @@ def read_grid_csv(path: str | Path) -> list[dict]:
     out = []
     for r in rows:
         d: dict = dict(zip(COLUMNS, r, strict=True))
-        for c in COLUMNS[1:N_KEY] + (*METRICS, "jump_height_m"):
+        for c in COLUMNS[1:N_KEY] + (*METRICS, "jump_height_m", *EXTRAS):
             d[c] = float(d[c]) if d[c] != "" else math.nan
         for f in FLAGS:
             d[f] = d[f] == "1"

@@ -1,0 +1,48 @@
+"""The paper's grid search, Earth and Mars: results/grid_<gravity>.csv, .png, grid_summary_*.
+
+Runs `trajopt grid` once per gravity with the paper's ranges (l1 0.10-0.30 m, l3 0.15-0.45 m,
+k 600-1000 N/m, l0 0.09 m, squat 120 deg, 21.6 Nm) on the local pool. `--step-mm` coarsens
+the length steps (the paper's is 5 mm; the simulator's rate decides what fits in a session,
+see benchmarks/bench_grid.py). Interrupted runs resume: just run the same command again.
+
+    python problems/grid_search.py                    # the paper's 5 mm grid
+    python problems/grid_search.py --step-mm 10       # 21 x 31 x 5 = 3,255 designs
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from trajopt.cli import main as trajopt_main
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--gravity", nargs="+", default=["earth", "mars"])
+    ap.add_argument("--step-mm", type=float, default=5.0, help="l1 and l3 step (default 5)")
+    ap.add_argument("--evaluator", default="sim")
+    ap.add_argument("--layout", default="symmetric")
+    ap.add_argument("--torque-limit-nm", default="21.6")
+    ap.add_argument("--loss-model", default="default")
+    ap.add_argument("--workers", default=None)
+    args, extra = ap.parse_known_args(argv)
+    step = f"{args.step_mm / 1000.0:g}"
+    for gravity in args.gravity:
+        cmd = [
+            "grid", "--gravity", gravity, "--l1", "0.10", "0.30", step, "--l3", "0.15", "0.45", step,
+            "--k", "600", "1000", "100", "--l0", "0.09", "--squat-deg", "120",
+            "--torque-limit-nm", args.torque_limit_nm, "--evaluator", args.evaluator,
+            "--layout", args.layout, "--loss-model", args.loss_model, *extra,
+        ]  # fmt: skip
+        if args.workers:
+            cmd += ["--workers", args.workers]
+        print("trajopt " + " ".join(cmd), flush=True)
+        code = trajopt_main(cmd)
+        if code:
+            return code
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
