@@ -125,30 +125,37 @@ class LegSetpoints:
     """Motor setpoints (q_front, q_rear) of a 5-bar leg for a squat angle theta.
 
     Vertical (`forward_deg` = 0): the paper's symmetric opening, q_front = -theta, q_rear =
-    +theta. Forward jump: the paw is placed at the same distance from the body reference as
-    the symmetric pose at theta, but on a line tilted `forward_deg` behind the vertical, so
-    squatting and extending move the paw along that line and the leg pushes the body along
-    it (inverse kinematics of the 5-bar, tabulated).
+    +theta. Forward jump: both thighs are rotated backwards by the same angle phi(theta),
+    q_front = -theta + phi, q_rear = theta + phi, with phi chosen so that the paw sits on the
+    line `forward_deg` behind the vertical through the body reference; squatting and extending
+    then move the paw along that line, and the leg pushes the body along it. (Keeping the
+    vertical pose's leg length on the tilted line is not possible: at nominal the front chain
+    would need 0.488 m of its 0.48 m reach.) phi is solved on a grid and interpolated.
     """
 
     def __init__(self, leg: dict, forward_deg: float = 0.0):
         self.geometry = FiveBar.from_leg(leg)
         self.forward_rad = math.radians(forward_deg)
-        self._grid = np.radians(np.linspace(0.0, MAX_SQUAT_DEG + 5.0, 501))
         if forward_deg != 0.0:
-            px, pz = self.geometry.paw(-self._grid, self._grid)
-            rho = np.hypot(px, pz)
-            s, c = math.sin(self.forward_rad), math.cos(self.forward_rad)
-            self._front, self._rear = self.geometry.ik(-rho * s, -rho * c)
-            self._front, self._rear = np.unwrap(self._front), np.unwrap(self._rear)
+            grid = np.radians(np.linspace(NOMINAL_THETA_DEG - 5.0, MAX_SQUAT_DEG + 15.0, 251))
+            self._grid = grid
+            self._phi = np.array([self._solve_phi(th) for th in grid])
+
+    def _paw_angle(self, theta: float, phi: float) -> float:
+        px, pz = self.geometry.paw(-theta + phi, theta + phi)
+        return math.atan2(-float(px), -float(pz))  # > 0: paw behind the body reference
+
+    def _solve_phi(self, theta: float) -> float:
+        from scipy.optimize import brentq
+
+        f = lambda phi: self._paw_angle(theta, phi) - self.forward_rad  # noqa: E731
+        return brentq(f, -0.2, 3.0 * self.forward_rad + 0.3, xtol=1e-12)
 
     def __call__(self, theta_rad: float) -> tuple[float, float]:
         if self.forward_rad == 0.0:
             return -theta_rad, theta_rad
-        return (
-            float(np.interp(theta_rad, self._grid, self._front)),
-            float(np.interp(theta_rad, self._grid, self._rear)),
-        )
+        phi = float(np.interp(theta_rad, self._grid, self._phi))
+        return -theta_rad + phi, theta_rad + phi
 
 
 class PaperProtocol(_JointController):

@@ -1,15 +1,13 @@
 """Jump events (lift-off, apex, touchdown) and metrics, read from a simulated Trajectory.
 
 Contact is "normal force > 0" per paw (the compliant contact law decides it; nothing here is
-scripted). Lift-off is the first sample without any paw contact after the jump command
-(after the first contact if there is no command) that starts a flight of at least
-`MIN_FLIGHT_S`; touchdown is the first contact after it; the apex is the highest body sample
+scripted). The jump's flight is the longest run of samples without any paw contact after the jump
+command (after the first contact if there is no command), at least `MIN_FLIGHT_S` long:
+lift-off is its first sample, touchdown the first contact after it; the apex is the highest body sample
 in between, refined by the parabola through it and its neighbours.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pinocchio as pin
@@ -48,25 +46,24 @@ def detect_events(traj: Trajectory, jump_time_s: float | None = None) -> dict[st
     start = first
     if jump_time_s is not None:
         start = max(start, int(np.searchsorted(t, jump_time_s)))
-    period = float(t[1] - t[0]) if len(t) > 1 else 1.0
-    min_samples = max(1, int(math.ceil(MIN_FLIGHT_S / period)))
-    k = start
+    # Flights: maximal runs without contact after `start`; the jump is the longest one
+    # (brief losses of contact while the paw unloads, or bounces after landing, are shorter).
+    free = ~contact[start:]
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], free.astype(np.int8), [0]))))
+    runs = edges.reshape(-1, 2) + start  # [first no-contact sample, first contact sample after]
+    if len(runs) == 0:
+        return events
+    lengths = runs[:, 1] - runs[:, 0]
+    k, end = (int(x) for x in runs[int(np.argmax(lengths))])
     n = len(t)
-    while k < n:
-        if not contact[k] and (k == 0 or contact[k - 1]):
-            end = k
-            while end < n and not contact[end]:
-                end += 1
-            if end - k >= min_samples or end == n:
-                events["liftoff"] = float(t[k])
-                if end < n:
-                    events["touchdown"] = float(t[end])
-                z = traj.series["body_height_m"]
-                kk = k + int(np.argmax(z[k:end]))
-                events["apex"] = _vertex(t, z, kk)[0]
-                break
-            k = end
-        k += 1
+    period = float(t[1] - t[0]) if n > 1 else 1.0
+    if (end - k) * period < MIN_FLIGHT_S and end < n:
+        return events
+    events["liftoff"] = float(t[k])
+    if end < n:
+        events["touchdown"] = float(t[end])
+    z = traj.series["body_height_m"]
+    events["apex"] = _vertex(t, z, k + int(np.argmax(z[k:end])))[0]
     return events
 
 

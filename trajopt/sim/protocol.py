@@ -42,6 +42,8 @@ from trajopt.units import gravity_m_s2
 PROTOCOLS = ("paper", "max-effort")
 DROP_HEIGHT_M = 0.05  # authors' data: paw point 0.05 m above the ground at the start
 LANDING_TIME_S = 0.3  # simulated after touchdown
+DEFAULT_GAINS = Gains()
+DEFAULT_TIMING = JumpTiming()
 
 
 def paper_params(stiffness_n_per_m: float = 435.0, base: str = "rail") -> OlympusParams:
@@ -102,8 +104,8 @@ def make_controller(
     protocol: str,
     torque_limit_nm: float,
     squat_deg: float,
-    gains: Gains = Gains(),
-    timing: JumpTiming = JumpTiming(),
+    gains: Gains = DEFAULT_GAINS,
+    timing: JumpTiming = DEFAULT_TIMING,
     forward_deg: float = 0.0,
 ):
     if protocol not in PROTOCOLS:
@@ -120,8 +122,8 @@ def simulate_jump(
     loss: LossModel | None = None,
     protocol: str = "paper",
     forward_deg: float = 0.0,
-    gains: Gains = Gains(),
-    timing: JumpTiming = JumpTiming(),
+    gains: Gains = DEFAULT_GAINS,
+    timing: JumpTiming = DEFAULT_TIMING,
     options: SimOptions | None = None,
     use_symmetry: bool = False,
     full_series: bool = True,

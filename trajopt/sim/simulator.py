@@ -28,6 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from trajopt.dynamics.forces import spring_law
+from trajopt.model.closure import project_closure, project_velocity
 from trajopt.model.robot import RobotModel
 from trajopt.sim.contact import anchor_after_slip, friction_force, normal_force
 from trajopt.sim.losses import LossModel
@@ -65,13 +66,16 @@ class SimOptions:
     contact_substeps: int = 2  # RK4 steps per control period near the ground
     flight_substeps: int = 1
     contact_margin_m: float = 0.02  # "near the ground": lowest paw point below this height
-    baumgarte_kp: float = 400.0  # closure drift correction (1/s^2)
-    baumgarte_kd: float = 40.0  # (1/s)
+    quiet_speed: float = 2.0  # in contact, but every |v_i| below this (rad/s, m/s): one step
+    baumgarte_kp: float = 2500.0  # closure drift correction (1/s^2)
+    baumgarte_kd: float = 100.0  # (1/s)
     proximal_mu: float = 1e-8
     proximal_accuracy: float = 1e-12
     proximal_max_iter: int = 10
     max_closure_residual_m: float = 1e-4  # beyond this the run raises
+    closure_projection_m: float = 1e-8  # beyond this q, v are projected back onto the closure
     ground_height_m: float = 0.0
+    min_flight_s: float = 0.05  # stop condition: a flight at least this long is the jump
 
     def __post_init__(self) -> None:
         if not self.control_period_s > 0.0:
@@ -159,9 +163,9 @@ class Simulator:
         self._has_coulomb = bool(np.any(self._coulomb > 0.0))
 
         acts = robot.actuators
-        self._peak = np.array([a.peak_torque_nm for a in acts])
-        self._w_full = np.array([a.full_torque_speed_rad_s for a in acts])
-        self._w_free = np.array([a.no_load_speed_rad_s for a in acts])
+        self._peak = [a.peak_torque_nm for a in acts]
+        self._w_full = [a.full_torque_speed_rad_s for a in acts]
+        self._w_free = [a.no_load_speed_rad_s for a in acts]
 
         self.springs = [
             (
@@ -208,9 +212,17 @@ class Simulator:
         """Torque the motors deliver: peak-limited, and within the torque-speed envelope when
         motoring (torque and speed of the same sign). Braking is limited by the peak only: the
         taper comes from back-EMF against the battery voltage, which helps when braking."""
-        taper = np.clip((self._w_free - np.abs(speed)) / (self._w_free - self._w_full), 0.0, 1.0)
-        bound = np.where(tau_cmd * speed > 0.0, self._peak * taper, self._peak)
-        return np.clip(tau_cmd, -bound, bound)
+        out = np.empty(len(self._peak))
+        for i, (t, w, peak, w_full, w_free) in enumerate(
+            zip(tau_cmd, speed, self._peak, self._w_full, self._w_free, strict=True)
+        ):
+            bound = peak
+            if t * w > 0.0:
+                aw = abs(w)
+                if aw > w_full:
+                    bound = peak * max(0.0, (w_free - aw) / (w_free - w_full))
+            out[i] = bound if t > bound else (-bound if t < -bound else t)
+        return out
 
     def passive_torque(self, v: np.ndarray) -> np.ndarray:
         """Joint friction and damping at motors and knees (generalised force, nv)."""
@@ -350,15 +362,18 @@ class Simulator:
         for paw in self.paws:
             paw.anchor = None
         controller.reset(self, q, v)
+        self.projections = 0
         period = o.control_period_s
         n_steps = int(math.ceil(duration_s / period - 1e-9))
         rec = _Record(n_steps + 1, m.nq, m.nv, len(self.robot.actuators), len(self.paws))
         jump_time = getattr(controller, "jump_time_s", None)
         contact_flags = np.zeros(len(self.paws), dtype=bool)
         had_contact, lifted, touchdown_t = False, False, None
+        free_since: float | None = None
         integrate = pin.integrate
         max_pen = self._contact.max_penetration_m
         margin = o.contact_margin_m
+        quiet = o.quiet_speed
         d = self.data
         next_report = 0.1
         k = 0
@@ -397,14 +412,21 @@ class Simulator:
                     f"paw penetrates the ground by {-min_low:.4f} m at t = {t:.4f} s "
                     f"(bound {max_pen:g} m): the contact cannot hold this load"
                 )
+            if rec.closure[k] > o.closure_projection_m:
+                q = project_closure(self.robot, q, closed_form=False, tol=1e-13)
+                v = project_velocity(self.robot, q, v)
+                self.projections += 1
             # ---- online events for the stop condition
             any_contact = bool(contact_flags.any())
             if any_contact:
                 had_contact = True
+                free_since = None
                 if lifted and touchdown_t is None:
                     touchdown_t = t
-            elif had_contact and not lifted and (jump_time is None or t >= jump_time):
-                lifted = True
+            elif had_contact and (jump_time is None or t >= jump_time):
+                free_since = t if free_since is None else free_since
+                if t - free_since >= o.min_flight_s:  # a jump, not a paw unloading
+                    lifted = True
             if (
                 stop_after_touchdown_s is not None
                 and touchdown_t is not None
@@ -419,7 +441,9 @@ class Simulator:
                 progress(t, duration_s)
                 next_report += 0.1
             # ---- integrate one control period (zero-order hold on tau_cmd)
-            n_sub = o.contact_substeps if min_low < margin else o.flight_substeps
+            n_sub = o.flight_substeps
+            if min_low < margin and np.max(np.abs(v)) > quiet:
+                n_sub = o.contact_substeps
             h = period / n_sub
             for s in range(n_sub):
                 if s > 0:
@@ -439,6 +463,7 @@ class Simulator:
         n = k + 1
         traj = self._trajectory(rec, n, controller, full_series)
         traj.metrics["wall_time_s"] = time.perf_counter() - wall0
+        traj.metrics["closure_projections"] = self.projections
         return traj
 
     def _trajectory(self, rec: _Record, n: int, controller, full_series: bool) -> Trajectory:
