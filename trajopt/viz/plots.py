@@ -22,6 +22,7 @@ from trajopt.viz.scene import OTHER_PHASE_RGB, PHASE_RGB
 from trajopt.viz.series import (
     Curve,
     body_height,
+    contact_phases,
     jump_kinematics,
     motor_angles,
     motor_speeds,
@@ -33,11 +34,26 @@ from trajopt.viz.series import (
 from trajopt.viz.source import robot_for
 
 ALIGNMENTS = ("start", "liftoff")
+SUMMARY_METRICS = (
+    "apex_body_height_m",
+    "paw_clearance_m",
+    "liftoff_velocity_m_s",
+    "flight_time_s",
+    "distance_m",
+    "peak_motor_torque_nm",
+    "peak_torque_nm",
+    "peak_motor_speed_rad_s",
+    "electrical_energy_j",
+    "squat_deg",
+    "torque_limit_nm",
+    "gravity_m_s2",
+)
+MAX_SUMMARY_METRICS = 16
 RESULT_COLOURS = ("C0", "C3", "C2", "C1", "C4", "C5", "C6", "C7")
 
 
 def _phase_bands(ax, traj: Trajectory, shift: float = 0.0) -> None:
-    for name, a, b in traj.phases:
+    for name, a, b in contact_phases(traj):
         ax.axvspan(
             a - shift, b - shift, color=PHASE_RGB.get(name, OTHER_PHASE_RGB), alpha=0.10, lw=0
         )
@@ -99,9 +115,9 @@ def jump_figure(
     ax.set_ylabel("height above ground (m)")
     handles = [
         Patch(color=PHASE_RGB.get(n, OTHER_PHASE_RGB), alpha=0.3, label=n)
-        for n in dict.fromkeys(p[0] for p in traj.phases)
+        for n in dict.fromkeys(p[0] for p in contact_phases(traj))
     ]
-    ax.legend(handles=ax.get_legend_handles_labels()[0] + handles, fontsize=8, loc="upper right")
+    ax.legend(handles=ax.get_legend_handles_labels()[0] + handles, fontsize=8, loc="upper left")
 
     ax = axes[0, 1]
     tau, speeds = motor_torques(robot, traj), motor_speeds(robot, traj)
@@ -214,15 +230,19 @@ def _summary(ax, labelled: list[tuple[str, Trajectory]], notes: list[str]) -> No
     lines = []
     for label, traj in labelled:
         lines.append(label)
-        for key, value in sorted(traj.metrics.items()):
-            lines.append(
-                f"  {key} = {value:.4g}"
-                if isinstance(value, (int, float))
-                else f"  {key} = {value}"
-            )
+        known = [k for k in SUMMARY_METRICS if k in traj.metrics]
+        others = sorted(k for k in traj.metrics if k not in SUMMARY_METRICS)
+        shown = (known + others)[:MAX_SUMMARY_METRICS]
+        for key in shown:
+            value = traj.metrics[key]
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            lines.append(f"  {key} = {value:.4g}" if number else f"  {key} = {value}")
+        if len(shown) < len(traj.metrics):
+            lines.append(f"  ({len(traj.metrics) - len(shown)} more metrics in the result's json)")
         for key, value in sorted(traj.events.items()):
             lines.append(f"  event {key} at {value:.4f} s")
-        status = traj.metadata.get("solver_status") or traj.metadata.get("status")
+        solver = traj.metadata.get("solver")
+        status = solver.get("status") if isinstance(solver, dict) else traj.metadata.get("status")
         if status:
             lines.append(f"  status: {status}")
     if notes:

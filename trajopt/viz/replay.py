@@ -8,9 +8,11 @@ with `#t=SECONDS` (trajectory time since the first sample) starts paused at that
 from __future__ import annotations
 
 import base64
+import contextlib
 import html
 import json
 import re
+import sys
 import time
 from pathlib import Path
 
@@ -57,9 +59,10 @@ def build_scene(
     compare: TrajectoryLike | None = None,
     options: ReplayOptions | None = None,
     labels: tuple[str, ...] | None = None,
+    robots: tuple[RobotModel | None, ...] | None = None,
 ) -> JumpScene:
     """Draw the scene of `traj` (and `compare`) in `vis` and send its animation."""
-    scene = JumpScene(vis, shown_results(traj, compare, labels), options)
+    scene = JumpScene(vis, shown_results(traj, compare, labels, robots), options)
     scene.build()
     scene.play()
     return scene
@@ -105,10 +108,11 @@ def replay_page(
     options: ReplayOptions | None = None,
     labels: tuple[str, ...] | None = None,
     title: str | None = None,
+    robots: tuple[RobotModel | None, ...] | None = None,
 ) -> str:
     """The self-contained HTML page of a replay (meshcat viewer, scene, animation, overlay)."""
     vis = recording_visualizer()
-    scene = build_scene(vis, traj, compare, options, labels)
+    scene = build_scene(vis, traj, compare, options, labels, robots)
     table = scene.phase_table()
     for row in table:
         row["label"] = html.escape(row["label"])
@@ -125,12 +129,17 @@ def write_html(
     options: ReplayOptions | None = None,
     labels: tuple[str, ...] | None = None,
     title: str | None = None,
+    robots: tuple[RobotModel | None, ...] | None = None,
 ) -> Path:
-    """Write the static replay page of `traj` (optionally against `compare`) to `path`."""
+    """Write the static replay page of `traj` (optionally against `compare`) to `path`.
+
+    `traj` and `compare` are Trajectory objects or saved result paths; the robots are rebuilt
+    from the results' metadata unless given.
+    """
     path = Path(path)
     if path.suffix.lower() not in (".html", ".htm"):
         raise ValueError(f"--html output must end in .html, got {str(path)!r}")
-    text = replay_page(traj, compare, options, labels, title)
+    text = replay_page(traj, compare, options, labels, title, robots)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
     return path
@@ -148,9 +157,11 @@ class LiveReplay:
         compare: TrajectoryLike | None = None,
         options: ReplayOptions | None = None,
         labels: tuple[str, ...] | None = None,
+        robots: tuple[RobotModel | None, ...] | None = None,
     ):
-        results = shown_results(traj, compare, labels)  # fail on bad input before the server
-        self.vis = meshcat.Visualizer()
+        results = shown_results(traj, compare, labels, robots)  # bad input fails before serving
+        with contextlib.redirect_stdout(sys.stderr):  # meshcat prints its URL on stdout
+            self.vis = meshcat.Visualizer()
         try:
             self.scene = JumpScene(self.vis, results, options)
             self.scene.build()

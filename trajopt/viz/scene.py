@@ -29,7 +29,7 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from trajopt.model.robot import RobotModel
 from trajopt.trajectory import Trajectory
-from trajopt.viz.series import JumpKinematics, jump_kinematics
+from trajopt.viz.series import JumpKinematics, contact_phases, jump_kinematics, phase_at
 
 PHASE_RGB = {
     "stance": (0.15, 0.40, 0.85),
@@ -75,6 +75,7 @@ class ShownResult:
     label: str
     kin: JumpKinematics | None = None
     visualizer: MeshcatVisualizer | None = None
+    phases: list[tuple[str, float, float]] | None = None  # stance / flight / landing
 
     @property
     def apex(self) -> tuple[float, np.ndarray]:
@@ -162,6 +163,7 @@ class JumpScene:
             if len(r.traj) == 0:
                 raise ValueError(f"trajectory {r.label!r} has no samples")
             r.kin = r.kin or jump_kinematics(r.robot, r.traj)
+            r.phases = r.phases if r.phases is not None else contact_phases(r.traj)
         self.max_tension_n = max(
             [float(np.max(x)) for r in results for x in r.kin.spring_tension_n.values()] + [1e-9]
         )
@@ -235,7 +237,7 @@ class JumpScene:
         for name in self.phase_names(r):
             node = vis[f"{root}/phase/{name}"]
             node.set_object(_label_object(name, PHASE_RGB.get(name, OTHER_PHASE_RGB)))
-            node.set_property("visible", name == r.traj.phase_at(float(r.traj.t[0])))
+            node.set_property("visible", name == phase_at(r.phases, float(r.traj.t[0])))
         for spring in r.robot.springs:
             for b, rgb in enumerate(SPRING_BINS):
                 vis[f"{root}/springs/{spring.name}/{b}"].set_object(
@@ -244,7 +246,7 @@ class JumpScene:
 
     @staticmethod
     def phase_names(r: ShownResult) -> list[str]:
-        return list(dict.fromkeys(name for name, _, _ in r.traj.phases))
+        return list(dict.fromkeys(name for name, _, _ in r.phases))
 
     # ---- animation ----------------------------------------------------------------------
     def frame_times(self) -> np.ndarray:
@@ -270,7 +272,7 @@ class JumpScene:
         finally:
             viz.viewer = saved
         body = _interp_rows(r.traj.t, r.kin.body, t)
-        current = r.traj.phase_at(t)
+        current = phase_at(r.phases, t)
         for name in self.phase_names(r):
             node = at[f"{root}/phase/{name}"]
             node.set_property("visible", "boolean", name == current)
@@ -306,7 +308,7 @@ class JumpScene:
             {
                 "label": r.label,
                 "phases": [
-                    [n, (a - r.traj.t[0]) / s, (b - r.traj.t[0]) / s] for n, a, b in r.traj.phases
+                    [n, (a - r.traj.t[0]) / s, (b - r.traj.t[0]) / s] for n, a, b in r.phases
                 ],
                 "t0": float(r.traj.t[0]),
                 "apex_m": float(r.apex[1][2]),

@@ -63,11 +63,57 @@ def jump_kinematics(robot: RobotModel, traj: Trajectory) -> JumpKinematics:
     for s in robot.springs:
         a, b = pos[s.frame1], pos[s.frame2]
         length = np.linalg.norm(a - b, axis=1)
-        rate = np.gradient(length, traj.t) if len(traj) > 1 else np.zeros_like(length)
+        rate = _rate(length, traj.t) if s.damping_ns_per_m > 0.0 else np.zeros_like(length)
         kin.knees[s.name] = (a, b)
         kin.spring_length_m[s.name] = length
         kin.spring_tension_n[s.name] = np.asarray(spring_law(length, rate, s, None, np)[1])
     return kin
+
+
+def _rate(x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Time derivative by central differences; zero across repeated times (impact knots)."""
+    if x.size < 2:
+        return np.zeros_like(x)
+    dx, dt = np.diff(x), np.diff(t)
+    slope = np.divide(dx, dt, out=np.zeros_like(dx), where=dt > 0.0)
+    return np.concatenate([[slope[0]], 0.5 * (slope[1:] + slope[:-1]), [slope[-1]]])
+
+
+CONTACT_PHASES = ("stance", "flight", "landing")
+
+
+def contact_phases(traj: Trajectory) -> list[tuple[str, float, float]]:
+    """Stance, flight and landing intervals of a result (clamped to its time span).
+
+    A result whose phases already name them (the OCP's) keeps them; otherwise (the
+    simulator's controller phases: settle, squat, hold, jump) they follow from the `liftoff`
+    and `touchdown` events, with a `drop` before `first_contact` when the run starts in the air.
+    """
+    t0, t1 = float(traj.t[0]), float(traj.t[-1])
+
+    def clamp(items):
+        return [(n, max(a, t0), min(b, t1)) for n, a, b in items if min(b, t1) >= max(a, t0)]
+
+    if any(name in CONTACT_PHASES for name, _, _ in traj.phases) or "liftoff" not in traj.events:
+        return clamp(traj.phases)
+    ev = traj.events
+    start = float(ev.get("first_contact", t0))
+    out = [("drop", t0, start)] if start > t0 else []
+    out.append(("stance", start, ev["liftoff"]))
+    touchdown = ev.get("touchdown")
+    out.append(("flight", ev["liftoff"], t1 if touchdown is None else touchdown))
+    if touchdown is not None:
+        out.append(("landing", touchdown, t1))
+    return clamp(out)
+
+
+def phase_at(phases: list[tuple[str, float, float]], time: float) -> str | None:
+    """Name of the last phase containing `time` (phases share their boundary instants)."""
+    found = None
+    for name, a, b in phases:
+        if a <= time <= b:
+            found = name
+    return found
 
 
 def _columns(arr: np.ndarray) -> np.ndarray:
@@ -82,7 +128,7 @@ def body_height(robot: RobotModel, traj: Trajectory, kin: JumpKinematics) -> Cur
 
 
 def paw_heights(robot: RobotModel, traj: Trajectory, kin: JumpKinematics) -> Curve:
-    """Paw point (sphere centre) heights, one column per leg."""
+    """Heights of the paws' lowest points (sphere centre - radius, as the simulator records)."""
     legs = tuple(f"{leg['name']} paw" for leg in robot.legs)
     if "paw_height_m" in traj.series:
         values = _columns(traj.series["paw_height_m"])
@@ -92,9 +138,8 @@ def paw_heights(robot: RobotModel, traj: Trajectory, kin: JumpKinematics) -> Cur
             else tuple(f"paw {i}" for i in range(values.shape[1]))
         )
         return Curve(values, labels, "saved paw_height_m")
-    return Curve(
-        np.column_stack([kin.paws[leg["name"]][:, 2] for leg in robot.legs]), legs, "from q"
-    )
+    low = [kin.paws[leg["name"]][:, 2] - leg["paw_radius_m"] for leg in robot.legs]
+    return Curve(np.column_stack(low), legs, "from q")
 
 
 def spring_forces(robot: RobotModel, traj: Trajectory, kin: JumpKinematics) -> Curve | None:

@@ -82,8 +82,15 @@ def robot_from_metadata(meta: dict) -> RobotModel:
 
 
 def robot_for(traj: Trajectory, robot: RobotModel | None = None) -> RobotModel:
-    """`robot` or the one in `traj`'s metadata, checked against the trajectory's q and v sizes."""
-    robot = robot if robot is not None else robot_from_metadata(traj.metadata)
+    """`robot` or the one in `traj`'s metadata, checked against the trajectory's q and v sizes.
+
+    A given `robot` must be the one the result was computed on when the metadata records its
+    hash (`robot_sha256`).
+    """
+    if robot is None:
+        robot = robot_from_metadata(traj.metadata)
+    else:
+        _check_hash(robot, traj.metadata, f"the given robot {robot.name!r}")
     if traj.q.shape[1] != robot.nq or traj.v.shape[1] != robot.nv:
         raise ValueError(
             f"trajectory has q of width {traj.q.shape[1]} and v of width {traj.v.shape[1]}, "
