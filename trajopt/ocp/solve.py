@@ -215,11 +215,16 @@ def solve(
             raise ValueError(f"warm start does not fit this problem: {exc}") from None
     else:
         tr.set_initial_guess()
-    tr.opti.solver(
-        "ipopt",
-        {"expand": True, "print_time": verbose, "record_time": True},
-        ipopt_options(max_iter, verbose),
-    )
+    options = ipopt_options(max_iter, verbose)
+    if warm_start is not None:  # start close to the solution: small barrier, no bound push
+        options.update(
+            warm_start_init_point="yes",
+            mu_init=1e-6,
+            warm_start_bound_push=1e-9,
+            warm_start_mult_bound_push=1e-9,
+            warm_start_slack_bound_push=1e-9,
+        )
+    tr.opti.solver("ipopt", {"expand": True, "print_time": verbose, "record_time": True}, options)
     build_time = time.perf_counter() - t0
     try:
         sol = tr.opti.solve()

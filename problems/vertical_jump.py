@@ -1,0 +1,72 @@
+"""Vertical jump: the highest body apex the motors can reach from a standing squat.
+
+Methods (as the paper's simulations, with an optimal controller instead of a saturated PID):
+the biped with locked hips on a vertical rail, modelled by the symmetric one-leg rig; it starts
+at rest in any posture up to the squat limit, its motors limited to the torque limit and the
+AK70-10 torque-speed envelope, and pushes until lift-off; in flight the legs hold the nominal
+17.5 deg posture. Reported: body apex (5-bar motor axes) and paw clearance. Then the same
+robot free in the sagittal plane (planar base, pitch free) with a vertical take-off; Earth and
+Mars gravity.
+
+    python problems/vertical_jump.py            # the study -> results/ocp/vertical_jump.json
+    trajopt solve vertical-jump --gravity mars  # one solve through the CLI
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from trajopt.ocp.library import vertical_jump
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def build_problem(**options):
+    """The CLI entry point: `trajopt solve vertical-jump [options]`."""
+    return vertical_jump(**options)
+
+
+def main() -> int:
+    from trajopt.ocp.solve import solve
+    from trajopt.ocp.validate import replay
+
+    rows = []
+    for base in ("rail", "planar"):
+        for gravity in ("earth", "mars"):
+            for spring in (435.0, 870.0):
+                problem = vertical_jump(gravity=gravity, spring_n_per_m=spring, base=base)
+                result = solve(problem)
+                row = {
+                    "base": base,
+                    "gravity": gravity,
+                    "spring_n_per_m": spring,
+                    "status": result.status,
+                    "success": result.success,
+                    "iterations": result.iterations,
+                    "solve_time_s": result.solve_time_s,
+                }
+                row.update(
+                    {
+                        k: result.metrics[k]
+                        for k in ("apex_body_height_m", "paw_clearance_m", "stance_duration_s")
+                    }
+                )
+                if result.success:
+                    for mode in ("open-loop", "feedforward-pd"):
+                        rep = replay(result, mode)
+                        row[f"sim_{mode}_apex_body_height_m"] = rep["sim_apex_body_height_m"]
+                    result.save(
+                        ROOT / "results" / "ocp" / f"vertical_{base}_{gravity}_k{spring:.0f}"
+                    )
+                rows.append(row)
+                print(json.dumps(row), flush=True)
+    out = ROOT / "results" / "ocp" / "vertical_jump.json"
+    out.write_text(json.dumps(rows, indent=1) + "\n")
+    print(f"wrote {out}")
+    return 0 if all(r["success"] for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

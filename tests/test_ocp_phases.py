@@ -1,0 +1,121 @@
+"""Forward jump and jump-and-land on small instances, and the `trajopt solve` command.
+
+Facts: the planar take-off direction is the requested 30 deg from vertical (1e-6 deg); the
+NLP's distance and touchdown pitch equal Pinocchio's recomputation with its centroidal
+momentum (independent of the NLP's momentum formula, 1e-6); the plastic touchdown impulse
+dissipates kinetic energy and leaves the paw at rest; the landing ends at rest within the
+torque limit.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from trajopt.ocp.library import forward_jump, jump_and_land
+from trajopt.ocp.solve import solve
+from trajopt.ocp.transcription import JumpTranscription
+
+
+def test_forward_jump_at_30_deg():
+    problem = forward_jump(gravity="earth", knots=20)
+    result = solve(problem)
+    assert result.success, result.status
+    m = result.metrics
+    assert abs(m["takeoff_angle_deg"] - 30.0) < 1e-6
+    assert abs(m["distance_m"] - m["nlp_distance"]) < 1e-6
+    assert abs(math.radians(m["pitch_touchdown_deg"]) - m["nlp_pitch_touchdown"]) < 1e-6
+    assert abs(m["pitch_touchdown_deg"]) <= problem.limits.max_landing_pitch_deg + 1e-6
+    # ballistic check: distance ~ v_x * flight time, flight > 2 v_z / g (lands below take-off)
+    vx, vz = m["takeoff_com_velocity_m_s"]
+    assert m["flight_time_s"] > 0.9 * 2 * vz / 9.81
+    assert 0.8 < m["distance_m"] / (vx * m["flight_time_s"]) < 1.3
+
+
+@pytest.fixture(scope="module")
+def landing():
+    problem = jump_and_land(knots=15, flight_knots=15, landing_knots=15)
+    result = solve(problem)
+    assert result.success, result.status
+    return problem, result
+
+
+def test_touchdown_impulse_dissipates_and_stops_the_paw(landing):
+    problem, result = landing
+    tr = JumpTranscription(problem)
+    fns = tr.fns
+    traj = result.trajectory
+    k = problem.stance.knots + problem.flight.knots  # touchdown knot (v-), then k+1 (v+)
+    q, v_minus, v_plus = traj.q[k], traj.v[k], traj.v[k + 1]
+    assert np.allclose(traj.q[k + 1], q)
+    m = pin.crba(fns.model, fns.data, q)
+    m = np.triu(m) + np.triu(m, 1).T
+    ke_minus, ke_plus = 0.5 * v_minus @ m @ v_minus, 0.5 * v_plus @ m @ v_plus
+    assert ke_minus > 1.0 and 0.0 <= ke_plus < ke_minus
+    pin.computeJointJacobians(fns.model, fns.data, q)
+    pin.updateFramePlacements(fns.model, fns.data)
+    fid = fns.model.getFrameId(fns.paw_frames[0])
+    jp = pin.getFrameJacobian(fns.model, fns.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    assert np.max(np.abs(jp[:3] @ v_plus)) < 1e-7
+    assert abs(traj.series["contact_force"][k, 0, 2]) < 1e-9  # no contact force in flight
+
+
+def test_landing_ends_at_rest_within_limits(landing):
+    problem, result = landing
+    traj = result.trajectory
+    assert np.max(np.abs(traj.v[-1])) < 1e-8
+    assert np.max(np.abs(traj.series["tau"])) <= problem.limits.torque_limit_nm + 1e-6
+    assert "touchdown" in traj.events and traj.events["rest"] > traj.events["touchdown"]
+
+
+def _cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "trajopt.cli", "solve", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_cli_vertical_jump_mars_json(tmp_path):
+    out = tmp_path / "vj"
+    proc = _cli("vertical-jump", "--gravity", "mars", "--knots", "25", "--json", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    for key in (
+        "status",
+        "success",
+        "apex_body_height_m",
+        "paw_clearance_m",
+        "stance_duration_s",
+        "solve_time_s",
+        "iterations",
+        "sim_apex_body_height_m",
+        "result_file",
+    ):
+        assert key in data
+    assert data["success"] is True
+    assert abs(data["sim_apex_body_height_m"] / data["apex_body_height_m"] - 1) < 0.02
+    assert (tmp_path / "vj.json").is_file() and (tmp_path / "vj.npz").is_file()
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["nonsense-jump"], "unknown problem"),
+        (["vertical-jump", "--torque-limit", "40"], "--torque-limit"),
+        (["vertical-jump", "--gravity", "venusish"], "gravity"),
+        (["vertical-jump", "--torque-limit", "0.4", "--no-sim"], "cannot lift"),
+    ],
+)
+def test_cli_bad_input_exits_2_with_one_line(args, needle):
+    proc = _cli(*args)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], proc.stderr

@@ -1,0 +1,122 @@
+"""The rail vertical-jump OCP against physics it was not built from.
+
+Facts asserted (tolerances could fail): the NLP's apex equals the apex recomputed with
+Pinocchio's COM algorithms (1e-6 m); closures and stance contacts hold at every knot (1e-8 m);
+torques respect the limit and the AK70-10 envelope (1e-6 Nm); the stance ends with zero normal
+force; the energy balance (motor work - joint losses - energy gained) is a small positive
+numerical dissipation (backward Euler damps, a fake energy source would make it negative);
+replaying the torques in the forward simulator (RK4, compliant paw) reproduces the apex within
+2 %, open loop and with feedforward + PD.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trajopt.ocp.library import vertical_jump
+from trajopt.ocp.solve import InfeasibleRequest, solve
+from trajopt.ocp.transcription import JumpTranscription
+from trajopt.ocp.validate import energy_audit, replay, residuals
+
+
+@pytest.fixture(scope="module")
+def earth_870():
+    problem = vertical_jump(gravity="earth", spring_n_per_m=870.0, knots=30)
+    result = solve(problem)
+    assert result.success, result.status
+    return problem, result
+
+
+def test_metrics_match_pinocchio_and_limits_hold(earth_870):
+    problem, result = earth_870
+    m = result.metrics
+    assert abs(m["apex_body_height_m"] - m["nlp_apex_body_height_m"]) < 1e-6
+    # a real jump: well above standing (0.47 m), below the 2 m no robot of this kind reaches
+    assert 1.3 < m["apex_body_height_m"] < 2.2
+    tr = JumpTranscription(problem)
+    res = residuals(result, tr)
+    assert res["max_closure_residual_m"] < 1e-8
+    assert res["max_paw_drift_m"] < 1e-8
+    traj = result.trajectory
+    n = problem.stance.knots
+    tau = traj.series["tau"][: n + 1]
+    act = tr.fns.actuators
+    for a in act:
+        t_a, w = tau[1:, a.idx_v], traj.v[1 : n + 1, a.idx_v]
+        k = a.peak_torque_nm / (a.no_load_speed_rad_s - a.full_torque_speed_rad_s)
+        assert np.all(np.abs(t_a) <= problem.limits.torque_limit_nm + 1e-6)
+        assert np.all(t_a <= k * (a.no_load_speed_rad_s - w) + 1e-6)
+        assert np.all(-t_a <= k * (a.no_load_speed_rad_s + w) + 1e-6)
+    fz = traj.series["contact_force"][: n + 1, 0, 2]
+    assert np.all(fz >= -1e-6) and abs(fz[-1]) < 1e-6
+    theta = np.degrees(0.5 * (traj.q[:, 3] - traj.q[:, 1]))
+    assert theta.max() <= problem.limits.squat_deg + 1e-6
+
+
+def test_energy_audit_no_fake_energy(earth_870):
+    problem, result = earth_870
+    audit = energy_audit(result, JumpTranscription(problem).fns)
+    work = audit["motor_work_j"]
+    assert work > 30.0  # the motors do the jump
+    assert audit["numerical_dissipation_j"] >= -1e-6 * work
+    assert audit["numerical_dissipation_j"] < 0.06 * work
+
+
+@pytest.mark.parametrize("mode", ["open-loop", "feedforward-pd"])
+def test_simulator_replay_within_two_percent(earth_870, mode):
+    _, result = earth_870
+    rep = replay(result, mode)
+    assert rep["sim_apex_body_height_m"] is not None
+    assert abs(rep["apex_relative_error"]) < 0.02, rep
+
+
+def test_free_flight_posture_raises_body_and_tuck_raises_paw(earth_870):
+    _, nominal = earth_870
+    body = solve(vertical_jump(spring_n_per_m=870.0, knots=30, flight_posture="free"))
+    paw = solve(
+        vertical_jump(
+            spring_n_per_m=870.0, knots=30, flight_posture="free", objective="paw-clearance"
+        )
+    )
+    assert body.success and paw.success
+    m0 = nominal.metrics
+    # extending the legs at the apex raises the body (a few mm: the moving links are ~0.9 of
+    # 3.95 kg and straighten by ~2 cm); tucking them raises the paw by decimetres
+    assert body.metrics["apex_body_height_m"] > m0["apex_body_height_m"] + 0.001
+    assert paw.metrics["paw_clearance_m"] > m0["paw_clearance_m"] + 0.05
+
+
+def test_mars_jumps_higher_by_the_gravity_ratio():
+    earth = solve(vertical_jump(gravity="earth", knots=30))
+    mars = solve(vertical_jump(gravity="mars", knots=30))
+    assert earth.success and mars.success
+    # the rise above take-off scales like 1/g if the push were gravity-free; gravity during the
+    # push makes Mars slightly better than the ratio 9.81/3.71 = 2.64
+    rise_e = earth.metrics["com_apex_m"] - 0.45
+    rise_m = mars.metrics["com_apex_m"] - 0.45
+    assert 2.4 < rise_m / rise_e < 3.2
+
+
+def test_weak_motors_get_an_explanation():
+    with pytest.raises(InfeasibleRequest, match="torque_limit_nm"):
+        solve(vertical_jump(torque_limit_nm=0.5))
+
+
+def test_failed_solve_is_reported_not_saved(tmp_path):
+    result = solve(vertical_jump(knots=20), max_iter=3)
+    assert not result.success
+    assert "Maximum_Iterations" in result.status
+    with pytest.raises(RuntimeError, match="refusing"):
+        result.save(tmp_path / "x")
+
+
+def test_warm_start_converges_fast(earth_870, tmp_path):
+    problem, result = earth_870
+    result.save(tmp_path / "r")
+    from trajopt.ocp.solve import load_warm_start
+
+    again = solve(problem, warm_start=load_warm_start(tmp_path / "r.npz"))
+    assert again.success
+    assert again.iterations < max(10, result.iterations // 2)
+    assert abs(again.metrics["apex_body_height_m"] - result.metrics["apex_body_height_m"]) < 1e-5

@@ -1,0 +1,253 @@
+"""Solve a jump optimal-control problem, validate it in the simulator and save it.
+
+PROBLEM is a short name (vertical-jump, forward-jump, jump-and-land) or a script in problems/
+that defines `build_problem(**options) -> JumpProblem`. The optimal torques are replayed in the
+forward simulator (open loop, and feedforward + PD at 500 Hz); a failed solve is reported with
+its IPOPT status, exits 1 and is not saved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import math
+import sys
+from pathlib import Path
+
+from trajopt.cli import UsageError
+
+HELP = "solve a jump OCP (vertical-jump, forward-jump, jump-and-land or problems/*.py)"
+ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_OUT_DIR = ROOT / "results" / "ocp"
+SCRIPTS = {
+    "vertical-jump": "vertical_jump.py",
+    "forward-jump": "forward_jump.py",
+    "jump-and-land": "jump_and_land.py",
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("problem", help="vertical-jump | forward-jump | jump-and-land | FILE.py")
+    parser.add_argument("--gravity", default="earth", help="earth, mars, moon or m/s^2")
+    parser.add_argument(
+        "--torque-limit",
+        type=float,
+        default=24.8,
+        metavar="NM",
+        help="motor torque limit in Nm (0, 24.8]",
+    )
+    parser.add_argument(
+        "--squat-deg",
+        type=float,
+        default=120.0,
+        metavar="DEG",
+        help="deepest thigh opening from vertical, deg (17.5, 150]",
+    )
+    parser.add_argument(
+        "--spring",
+        type=float,
+        default=435.0,
+        metavar="N_PER_M",
+        help="equivalent knee spring stiffness, N/m",
+    )
+    parser.add_argument(
+        "--objective",
+        default=None,
+        help="body-apex | paw-clearance | distance | energy (default: the problem's)",
+    )
+    parser.add_argument(
+        "--free-flight-posture",
+        action="store_true",
+        help="legs take the best posture at the apex (default: hold nominal)",
+    )
+    parser.add_argument(
+        "--takeoff-angle",
+        default=None,
+        metavar="DEG|free",
+        help="forward jump: take-off angle from vertical (default 30) or 'free'",
+    )
+    parser.add_argument("--base", default=None, help="vertical jump: rail (default) or planar")
+    parser.add_argument(
+        "--target-height",
+        type=float,
+        default=None,
+        metavar="M",
+        help="energy objective: body apex to reach, m",
+    )
+    parser.add_argument(
+        "--target-distance",
+        type=float,
+        default=None,
+        metavar="M",
+        help="energy objective: forward distance to reach, m",
+    )
+    parser.add_argument("--knots", type=int, default=None, help="stance knots (default 40)")
+    parser.add_argument("--losses", default="urdf", help="urdf | calibrated (the simulator's fit)")
+    parser.add_argument(
+        "--warm-start",
+        default=None,
+        metavar="FILE",
+        help="start from a saved result of the same problem",
+    )
+    parser.add_argument("--max-iter", type=int, default=2000)
+    parser.add_argument("--no-sim", action="store_true", help="skip the simulator replay")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument(
+        "--out",
+        default=None,
+        metavar="FILE",
+        help="result file (default results/ocp/NAME_GRAVITY.npz)",
+    )
+    parser.add_argument(
+        "--html", default=None, metavar="OUT.html", help="write a replay page (OCP vs simulator)"
+    )
+    parser.add_argument("--verbose", action="store_true", help="IPOPT output")
+
+
+def load_problem_module(name: str):
+    """The problem script for a short name or a path (it must define build_problem)."""
+    path = Path(name)
+    if name in SCRIPTS:
+        path = ROOT / "problems" / SCRIPTS[name]
+    if path.suffix != ".py" or not path.is_file():
+        raise UsageError(
+            f"trajopt solve: unknown problem {name!r}: use one of {sorted(SCRIPTS)} or a "
+            "problems/*.py script"
+        )
+    spec = importlib.util.spec_from_file_location(f"trajopt_problem_{path.stem}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    if not hasattr(module, "build_problem"):
+        raise UsageError(f"trajopt solve: {path} does not define build_problem(**options)")
+    return module
+
+
+def problem_options(args: argparse.Namespace) -> dict:
+    """Command-line options as keyword arguments of `build_problem` (only those given)."""
+    opts = {
+        "gravity": args.gravity,
+        "torque_limit_nm": args.torque_limit,
+        "squat_deg": args.squat_deg,
+        "spring_n_per_m": args.spring,
+        "losses": args.losses,
+    }
+    if args.objective is not None:
+        opts["objective"] = args.objective
+    if args.free_flight_posture:
+        opts["flight_posture"] = "free"
+    if args.takeoff_angle is not None:
+        if args.takeoff_angle.strip().lower() == "free":
+            opts["takeoff_angle_deg"] = None
+        else:
+            try:
+                opts["takeoff_angle_deg"] = float(args.takeoff_angle)
+            except ValueError:
+                raise UsageError(
+                    f"--takeoff-angle must be a number of degrees or 'free', got {args.takeoff_angle!r}"
+                ) from None
+    if args.base is not None:
+        opts["base"] = args.base
+    if args.target_height is not None:
+        opts["target_height_m"] = args.target_height
+    if args.target_distance is not None:
+        opts["target_distance_m"] = args.target_distance
+    if args.knots is not None:
+        opts["knots"] = args.knots
+    return opts
+
+
+def _finite(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def run(args: argparse.Namespace) -> int:
+    from trajopt.ocp.solve import load_warm_start, solve
+    from trajopt.units import gravity_m_s2
+
+    if not (0.0 < args.torque_limit <= 24.8):
+        raise UsageError(f"--torque-limit must be in (0, 24.8] Nm, got {args.torque_limit}")
+    if not (17.5 < args.squat_deg <= 150.0):
+        raise UsageError(f"--squat-deg must be in (17.5, 150] deg, got {args.squat_deg}")
+    if not (0.0 <= args.spring <= 1e5):
+        raise UsageError(f"--spring must be in [0, 1e5] N/m, got {args.spring}")
+    if args.max_iter < 1:
+        raise UsageError(f"--max-iter must be >= 1, got {args.max_iter}")
+    gravity_m_s2(args.gravity)  # clear error for a bad gravity
+    module = load_problem_module(args.problem)
+    try:
+        problem = module.build_problem(**problem_options(args))
+    except TypeError as exc:
+        raise UsageError(f"trajopt solve {args.problem}: {exc}") from None
+    warm = load_warm_start(args.warm_start) if args.warm_start else None
+    result = solve(problem, warm_start=warm, max_iter=args.max_iter, verbose=args.verbose)
+    out = {
+        "problem": problem.name,
+        "status": result.status,
+        "success": result.success,
+        "solve_time_s": result.solve_time_s,
+        "iterations": result.iterations,
+    }
+    keys = ("apex_body_height_m", "paw_clearance_m", "stance_duration_s")
+    if problem.robot.base == "planar":
+        keys += ("distance_m", "apogee_m", "takeoff_angle_deg", "pitch_touchdown_deg")
+    out.update({k: result.metrics.get(k) for k in keys})
+    out["sim_apex_body_height_m"] = None
+    out["result_file"] = None
+    if not result.success:
+        out["message"] = (
+            f"IPOPT did not converge ({result.status} after {result.iterations} iterations); "
+            "nothing saved"
+        )
+        _print(out, args.json)
+        return 1
+    sim_traj = None
+    if not args.no_sim:
+        from trajopt.ocp.validate import replay
+
+        for mode, prefix in (("open-loop", "sim"), ("feedforward-pd", "sim_pd")):
+            rep = replay(result, mode)
+            traj = rep.pop("trajectory")
+            if mode == "open-loop":
+                sim_traj = traj
+            for k, v in rep.items():
+                if k == "mode":
+                    continue
+                name = k if prefix == "sim" else k.replace("sim_", "sim_pd_", 1)
+                if k == "apex_relative_error":
+                    name = f"{prefix}_apex_relative_error"
+                result.trajectory.metrics[name] = v
+                out[name] = v
+    path = (
+        Path(args.out)
+        if args.out
+        else DEFAULT_OUT_DIR / f"{problem.name}_{_gname(args.gravity)}.npz"
+    )
+    npz = result.save(path)
+    out["result_file"] = str(npz)
+    if args.html:
+        from trajopt.viz.replay import write_html
+
+        result.trajectory.metadata["label"] = "OCP"
+        if sim_traj is not None:
+            sim_traj.metadata["label"] = "simulator (open loop)"
+        out["html_file"] = str(write_html(result.trajectory, args.html, compare=sim_traj))
+    _print(out, args.json)
+    return 0
+
+
+def _gname(gravity: str) -> str:
+    return str(gravity).strip().lower().replace(".", "p")
+
+
+def _print(out: dict, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps({k: _finite(v) for k, v in out.items()}))
+        return
+    for k, v in out.items():
+        if isinstance(v, float):
+            v = f"{v:.4f}"
+        print(f"{k:32s} {v}")
+    sys.stdout.flush()

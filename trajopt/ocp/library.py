@@ -1,0 +1,125 @@
+"""The standard jump problems (the scripts in `problems/` and `trajopt solve` build these).
+
+Symmetry (vertical jumps on the rail): the biped with locked hips and both legs doing the same
+thing moves exactly like the one-leg rig `OlympusParams(name="olympus_leg", legs=1,
+base="rail", lock_hips=True)`, which carries one leg and half the electronics: every body of
+the rig is half of the biped's (same positions), so M, gravity, spring and motor forces all
+halve and the accelerations are the same (a test checks this against the biped). Heights are
+the biped's; forces are per leg. Forward jumps use the planar one-leg rig (base_x, base_z,
+base_pitch) by the same argument: both legs coincide in the sagittal plane and the pitch
+inertia of every body halves too.
+"""
+
+from __future__ import annotations
+
+from trajopt.model.olympus import OlympusParams, SpringModel
+from trajopt.ocp.phases import Flight, Landing, Stance
+from trajopt.ocp.problem import JumpLimits, JumpProblem
+
+SHORT_NAMES = ("vertical-jump", "forward-jump", "jump-and-land")
+PAPER_TAKEOFF_ANGLE_DEG = 30.0  # paper: forward jumps at 30 deg from vertical
+
+
+def leg_rig(base: str = "rail", spring_n_per_m: float = 435.0) -> OlympusParams:
+    """The one-leg rig that jumps like the biped (see the module docstring)."""
+    if not (0.0 <= spring_n_per_m <= 1e5):
+        raise ValueError(f"spring stiffness must be in [0, 1e5] N/m, got {spring_n_per_m}")
+    return OlympusParams(
+        name="olympus_leg",
+        legs=1,
+        base=base,
+        lock_hips=True,
+        spring=SpringModel(stiffness_n_per_m=spring_n_per_m),
+    )
+
+
+def vertical_jump(
+    gravity: str | float = "earth",
+    torque_limit_nm: float = 24.8,
+    squat_deg: float = 120.0,
+    spring_n_per_m: float = 435.0,
+    base: str = "rail",
+    flight_posture: str = "nominal",
+    objective: str = "body-apex",
+    knots: int = 40,
+    losses="urdf",
+    target_height_m: float | None = None,
+) -> JumpProblem:
+    """Highest vertical jump from a standing squat (rail: like the paper's grid search)."""
+    if base not in ("rail", "planar"):
+        raise ValueError(f"base must be 'rail' or 'planar' for a vertical jump, got {base!r}")
+    return JumpProblem(
+        name=f"vertical_jump_{base}",
+        robot=leg_rig(base, spring_n_per_m),
+        phases=(Stance(knots=knots), Flight()),
+        gravity=gravity,
+        limits=JumpLimits(torque_limit_nm=torque_limit_nm, squat_deg=squat_deg),
+        objective=objective,
+        flight_posture=flight_posture,
+        takeoff_angle_deg=0.0 if base == "planar" else None,
+        losses=losses,
+        target_height_m=target_height_m,
+    )
+
+
+def forward_jump(
+    gravity: str | float = "earth",
+    torque_limit_nm: float = 24.8,
+    squat_deg: float = 120.0,
+    spring_n_per_m: float = 435.0,
+    takeoff_angle_deg: float | None = PAPER_TAKEOFF_ANGLE_DEG,
+    flight_posture: str = "nominal",
+    objective: str = "distance",
+    knots: int = 40,
+    losses="urdf",
+    target_distance_m: float | None = None,
+) -> JumpProblem:
+    """Longest forward jump (planar rig), at a take-off angle from vertical or a free one."""
+    return JumpProblem(
+        name="forward_jump",
+        robot=leg_rig("planar", spring_n_per_m),
+        phases=(Stance(knots=knots), Flight()),
+        gravity=gravity,
+        limits=JumpLimits(torque_limit_nm=torque_limit_nm, squat_deg=squat_deg),
+        objective=objective,
+        flight_posture=flight_posture,
+        takeoff_angle_deg=takeoff_angle_deg,
+        losses=losses,
+        target_distance_m=target_distance_m,
+    )
+
+
+def jump_and_land(
+    gravity: str | float = "earth",
+    torque_limit_nm: float = 24.8,
+    squat_deg: float = 120.0,
+    spring_n_per_m: float = 435.0,
+    objective: str = "body-apex",
+    knots: int = 30,
+    flight_knots: int = 30,
+    landing_knots: int = 30,
+    losses="urdf",
+    target_height_m: float | None = None,
+) -> JumpProblem:
+    """Jump on the rail, fly, touch down (impulse map) and come to rest within the limits."""
+    return JumpProblem(
+        name="jump_and_land",
+        robot=leg_rig("rail", spring_n_per_m),
+        phases=(
+            Stance(knots=knots),
+            Flight(knots=flight_knots, duration_s=(0.05, 4.0)),
+            Landing(knots=landing_knots, duration_s=(0.1, 1.5)),
+        ),
+        gravity=gravity,
+        limits=JumpLimits(torque_limit_nm=torque_limit_nm, squat_deg=squat_deg),
+        objective=objective,
+        losses=losses,
+        target_height_m=target_height_m,
+    )
+
+
+BUILDERS = {
+    "vertical-jump": vertical_jump,
+    "forward-jump": forward_jump,
+    "jump-and-land": jump_and_land,
+}
