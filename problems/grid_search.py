@@ -26,6 +26,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--torque-limit-nm", default="21.6")
     ap.add_argument("--loss-model", default="default")
     ap.add_argument("--workers", default=None)
+    ap.add_argument("--suffix", default="", help="output results/grid_<gravity><suffix>.csv")
     args, extra = ap.parse_known_args(argv)
     step = f"{args.step_mm / 1000.0:g}"
     for gravity in args.gravity:
@@ -35,6 +36,8 @@ def main(argv: list[str] | None = None) -> int:
             "--torque-limit-nm", args.torque_limit_nm, "--evaluator", args.evaluator,
             "--layout", args.layout, "--loss-model", args.loss_model, *extra,
         ]  # fmt: skip
+        if args.suffix:
+            cmd += ["--out", f"results/grid_{gravity}{args.suffix}.csv"]
         if args.workers:
             cmd += ["--workers", args.workers]
         print("trajopt " + " ".join(cmd), flush=True)
