@@ -262,3 +262,24 @@ def test_energy_bound_heights_match_closed_form_and_pinocchio():
     }
     x = (9.81 * apex[9.81] - 3.71 * apex[3.71]) / (9.81 - 3.71)
     assert apex[1.62] == pytest.approx(x + (apex[9.81] - x) * 9.81 / 1.62, rel=1e-12)
+
+
+def test_a_coarse_grid_seeds_a_finer_one(tmp_path):
+    coarse = GridSpec(
+        l1=Sweep(0.14, 0.22, 0.04), l3=Sweep(0.26, 0.34, 0.04), k=Sweep(600, 1000, 400)
+    )
+    fine = GridSpec(l1=Sweep(0.14, 0.22, 0.02), l3=Sweep(0.26, 0.34, 0.04), k=Sweep(600, 1000, 400))
+    p = JumpProtocol(gravity="mars")
+    run_grid(coarse, p, tmp_path / "coarse.csv", evaluator=toy_jump, progress=False)
+    seeded = run_grid(
+        fine, p, tmp_path / "fine.csv", evaluator=toy_jump, progress=False,
+        reuse=(tmp_path / "coarse.csv",),
+    )  # fmt: skip
+    assert seeded.resumed == 18 and seeded.evaluated == 12 and seeded.complete
+    run_grid(fine, p, tmp_path / "direct.csv", evaluator=toy_jump, progress=False)
+    assert (tmp_path / "fine.csv").read_bytes() == (tmp_path / "direct.csv").read_bytes()
+    with pytest.raises(StoreError, match="protocol"):
+        run_grid(
+            fine, JumpProtocol(), tmp_path / "other.csv", evaluator=toy_jump, progress=False,
+            reuse=(tmp_path / "coarse.csv",),
+        )  # fmt: skip

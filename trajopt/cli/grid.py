@@ -61,6 +61,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (tcp://host:port)")
     p.add_argument("--out", type=Path, help="CSV (default results/grid_<gravity>[_parallel].csv)")
     p.add_argument("--restart", action="store_true", help="discard an existing result file")
+    p.add_argument(
+        "--reuse", type=Path, action="append", default=[], metavar="CSV",
+        help="copy rows of the same study from another grid's CSV (e.g. a coarser one)",
+    )  # fmt: skip
     p.add_argument("--max-designs", type=int, help="stop after this many new designs")
     p.add_argument("--no-plot", action="store_true", help="skip the heatmaps")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -102,9 +106,9 @@ def run(args: argparse.Namespace) -> int:
         result = run_grid(
             spec, protocol, out, evaluator=args.evaluator, workers=args.workers,
             scheduler=args.scheduler, restart=args.restart, progress=not args.no_progress,
-            max_designs=args.max_designs,
+            max_designs=args.max_designs, reuse=tuple(args.reuse),
         )  # fmt: skip
-    except StoreError as exc:
+    except (StoreError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None
     if result.errors:
         print(
@@ -120,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
     rows = read_grid_csv(out)
     walls = read_wall_times(sidecar(out, ".wall_time.csv"))
     summary = summarize(rows, wall_time_s=round(result.wall_time_s, 3))
-    summary["design_wall_time_s"] = round(sum(walls.values()), 3)
+    summary["design_wall_time_s"] = round(sum(w for w in walls.values() if w == w), 3)
     summary["csv"] = str(out)
     summary["grid"] = spec.as_dict()
     summary["protocol"] = protocol.as_dict()

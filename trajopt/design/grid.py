@@ -69,14 +69,19 @@ def run_grid(
     restart: bool = False,
     progress: bool = True,
     max_designs: int | None = None,
+    reuse: tuple[str | Path, ...] = (),
 ) -> GridRun:
     """Evaluate the designs of `spec` not yet in `out`; finalize `out` once all are done.
 
-    `max_designs` stops after that many new designs (benchmarks, tests of resumption).
+    `max_designs` stops after that many new designs (benchmarks, tests of resumption);
+    `reuse` lists result files of the same study on other grids whose rows are copied in.
     """
     t0 = time.perf_counter()
     designs = spec.designs()
     store = GridStore(out, grid_meta(spec, protocol, evaluator), restart=restart)
+    keys = {d.key for d in designs}
+    for other in reuse:
+        store.adopt(other, keys)
     done = store.done
     todo = [(i, d, protocol, evaluator) for i, d in enumerate(designs) if d.key not in done]
     if max_designs is not None:

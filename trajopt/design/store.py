@@ -152,6 +152,35 @@ class GridStore:
         self.main.append(format_row(design, record))
         self.wall.append(",".join((*design_key(design), f"{wall_time_s:.4f}")) + "\n")
 
+    def adopt(self, other: str | Path, keys: set[tuple[str, ...]]) -> int:
+        """Copy the rows of `keys` not done here from another sweep's file of the same study.
+
+        The other sweep must share protocol, evaluator, columns, robot and mass model (its
+        grid may differ: a coarse grid's rows seed a finer one). Returns the rows copied.
+        """
+        other = Path(other)
+        meta_other = json.loads(sidecar(other, ".meta.json").read_text())
+        meta_here = json.loads(self.meta_path.read_text())
+        diff = sorted(
+            k for k in set(meta_here) | set(meta_other)
+            if k != "grid" and meta_here.get(k) != meta_other.get(k)
+        )  # fmt: skip
+        if diff:
+            raise StoreError(f"cannot reuse {other}: another study (differs in {', '.join(diff)})")
+        rows, _ = _read_valid(other, COLUMNS)
+        wall_path = sidecar(other, ".wall_time.csv")
+        walls = {}
+        if wall_path.exists():
+            walls = {tuple(r[:N_KEY]): r[-1] for r in _read_valid(wall_path, WALL_COLUMNS)[0]}
+        copied = 0
+        for r in rows:
+            key = tuple(r[:N_KEY])
+            if key in keys and key not in self.main.rows:
+                self.main.append(",".join(r) + "\n")
+                self.wall.append(",".join((*key, walls.get(key, ""))) + "\n")
+                copied += 1
+        return copied
+
     def finalize(self, designs: list[Design]) -> None:
         """Rewrite both files in design order (called once every design is done)."""
         keys = [design_key(d) for d in designs]
@@ -183,4 +212,4 @@ def read_grid_csv(path: str | Path) -> list[dict]:
 
 def read_wall_times(path: str | Path) -> dict[tuple[str, ...], float]:
     rows, _ = _read_valid(Path(path), WALL_COLUMNS)
-    return {tuple(r[:N_KEY]): float(r[-1]) for r in rows}
+    return {tuple(r[:N_KEY]): float(r[-1]) if r[-1] else math.nan for r in rows}
