@@ -148,8 +148,7 @@ def simulate_jump(
             params = leg_rig_params(params)
         robot = build_sim_robot(params, lock_pitch=forward_deg > 0.0)
     loss = LossModel.calibrated() if loss is None else loss
-    if options is None:
-        options = SimOptions(contact_substeps=4) if forward_deg > 0.0 else SimOptions()
+    options = options or SimOptions()
     sim = Simulator(robot, loss, g, options)
     controller = make_controller(protocol, torque_limit_nm, squat_deg, gains, timing, forward_deg)
     q0 = standing_q(robot, 0.0, DROP_HEIGHT_M)

@@ -310,8 +310,7 @@ class Simulator:
     def energies(self, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
         """Kinetic, gravitational, knee-spring and paw-contact elastic energies (J)."""
         m, d = self.model, self.data
-        kinetic = float(pin.computeKineticEnergy(m, d, q, v))  # armature included below
-        kinetic += 0.5 * float(np.sum(m.armature * v * v))
+        kinetic = float(pin.computeKineticEnergy(m, d, q, v))  # includes the armature
         potential = float(pin.computePotentialEnergy(m, d, q))
         pin.updateFramePlacements(m, d)
         elastic = 0.0
@@ -502,6 +501,7 @@ class Simulator:
             self.robot.urdf_text,
             source="trajopt.sim.simulator",
             robot=self.robot.name,
+            robot_params=self.robot.parameters or None,
             base=self.robot.base_type,
             gravity_m_s2=self.gravity_m_s2,
             loss_model=self.loss.to_dict(),
@@ -510,6 +510,7 @@ class Simulator:
             paws=[p.name for p in self.paws],
             options=self.options.__dict__,
         )
+        traj.metadata["urdf_text"] = self.robot.urdf_text  # the replay rebuilds the robot
         return traj
 
 

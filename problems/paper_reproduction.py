@@ -1,0 +1,360 @@
+"""Reproduce the paper's jumps in the simulator: fit the losses, predict, tabulate, plot.
+
+    python problems/paper_reproduction.py          # fit (results/loss_fit.json), then predict
+    python problems/paper_reproduction.py --no-fit # predict with the committed calibration
+
+Writes results/loss_fit.json, results/paper_reproduction.md, results/paper_*.png and two small
+trajectories in results/paper_jumps/. The biped is on the vertical rail with its hips locked
+(the paper's setting); forward jumps use the pitch-locked planar gantry (see
+trajopt.sim.protocol). Experiments are fitted; every other case is predicted without refitting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from trajopt.sim import calibration  # noqa: E402
+from trajopt.sim.losses import LOSS_FIT_FILE, LossModel  # noqa: E402
+from trajopt.sim.protocol import paper_params, simulate_jump  # noqa: E402
+from trajopt.sim.simulator import SimOptions  # noqa: E402
+
+RESULTS = ROOT / "results"
+EXPERIMENT_TARGET = 0.03
+PREDICTION_TARGET = 0.10
+
+# The simulation figure's "six identical scenarios of torque and squat angle" are not listed in
+# the paper. ASSUMPTION: the four experimental settings plus full torque at 90 and 120 deg.
+SIX_SCENARIOS = (
+    (14.4, 90.0),
+    (18.0, 90.0),
+    (21.6, 90.0),
+    (18.0, 115.0),
+    (24.8, 90.0),
+    (24.8, 120.0),
+)
+
+
+def run(label, k, torque, squat, gravity, loss, forward_deg=0.0, **kw):
+    t0 = time.perf_counter()
+    base = "planar" if forward_deg > 0.0 else "rail"
+    traj = simulate_jump(
+        paper_params(k, base=base), torque, squat, gravity, loss, forward_deg=forward_deg, **kw
+    )
+    m = traj.metrics
+    print(
+        f"  {label:<48s} apex {m['apex_body_height_m']:.3f} m, paw {m['paw_clearance_m']:.3f} m"
+        + (f", distance {m['distance_m']:.3f} m" if m.get("distance_m") is not None else "")
+        + f"  ({time.perf_counter() - t0:.2f} s)",
+        flush=True,
+    )
+    return traj
+
+
+def err(ours, paper):
+    return 100.0 * (ours / paper - 1.0)
+
+
+def row(case, quantity, paper, ours, target):
+    if paper is None:
+        return f"| {case} | {quantity} | - | {ours:.3f} | - | (no paper value) |"
+    e = err(ours, paper)
+    ok = "yes" if abs(e) <= 100 * target else "**no**"
+    return f"| {case} | {quantity} | {paper:.3f} | {ours:.3f} | {e:+.1f} % | {ok} |"
+
+
+def plot_jump(traj, path, title):
+    t = traj.t
+    t0 = traj.metrics["jump_time_s"]
+    sel = (t > t0 - 2.0) & (t < t0 + 1.2)
+    tt = t[sel] - t0
+    fig, ax = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
+    ax[0].plot(tt, traj.series["body_height_m"][sel], label="body (motor axes)")
+    ax[0].plot(tt, np.min(traj.series["paw_height_m"][sel], axis=1), label="lowest paw point")
+    ax[0].set_ylabel("height [m]")
+    ax[0].legend(loc="upper left")
+    names = traj.metadata["actuators"]
+    for j, name in enumerate(names[:2]):
+        short = name.replace("_actuator", "")
+        ax[1].plot(tt, traj.series["tau"][sel, j], label=short)
+    ax[1].set_ylabel("motor torque [Nm]")
+    ax[1].legend(loc="upper left")
+    nq = traj.q.shape[1]
+    idx = [1, 3] if nq == 5 or nq == 9 else [1, 3]
+    for j, i in enumerate(idx):
+        ax[2].plot(tt, np.degrees(traj.q[sel, i]), label=names[j].replace("_actuator", ""))
+        ax[3].plot(tt, traj.v[sel, i], label=names[j].replace("_actuator", ""))
+    ax[2].set_ylabel("motor angle [deg]")
+    ax[3].set_ylabel("motor velocity [rad/s]")
+    ax[3].set_xlabel("time from jump command [s]")
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.axvline(0.0, color="k", ls=":", lw=1)
+    ax[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--no-fit", action="store_true", help="use the committed results/loss_fit.json")
+    args = ap.parse_args(argv)
+    RESULTS.mkdir(exist_ok=True)
+    wall0 = time.perf_counter()
+    if not args.no_fit:
+        print("fitting the loss model to the four experiments ...", flush=True)
+        record = calibration.fit()
+        calibration.write_fit(record, LOSS_FIT_FILE)
+        print(f"  wrote {LOSS_FIT_FILE}")
+    loss = LossModel.calibrated()
+    fit_record = __import__("json").loads(LOSS_FIT_FILE.read_text())
+
+    lines = []
+    print("experiments (fitted), biped on the rail:")
+    exp_trajs = []
+    for e in calibration.EXPERIMENTS:
+        tr = run(f"experiment {e.label}", 435.0, e.torque_limit_nm, e.squat_deg, "earth", loss)
+        exp_trajs.append((e, tr))
+        lines.append(
+            row(
+                f"experiment {e.label}, k 435",
+                "body apex [m]",
+                e.apex_body_height_m,
+                tr.metrics["apex_body_height_m"],
+                EXPERIMENT_TARGET,
+            )
+        )
+        if e.paw_clearance_m is not None:
+            lines.append(
+                row(
+                    f"experiment {e.label}, k 435",
+                    "paw clearance [m]",
+                    e.paw_clearance_m,
+                    tr.metrics["paw_clearance_m"],
+                    EXPERIMENT_TARGET,
+                )
+            )
+
+    print("paper simulations (predicted, no refit):")
+    pred = []
+    cases = [
+        ("24.8 Nm, 120 deg, k 435, Earth", 435.0, "earth", 1.41, None),
+        ("24.8 Nm, 120 deg, k 435, Mars", 435.0, "mars", 3.31, None),
+        ("24.8 Nm, 120 deg, k 870, Earth", 870.0, "earth", 1.52, 1.06),
+        ("24.8 Nm, 120 deg, k 870, Mars", 870.0, "mars", 3.63, 3.17),
+    ]
+    keep = {}
+    for label, k, g, apex, paw in cases:
+        tr = run(label, k, 24.8, 120.0, g, loss)
+        keep[label] = tr
+        pred.append(
+            row(label, "body apex [m]", apex, tr.metrics["apex_body_height_m"], PREDICTION_TARGET)
+        )
+        if paw is not None:
+            pred.append(
+                row(
+                    label,
+                    "paw clearance [m]",
+                    paw,
+                    tr.metrics["paw_clearance_m"],
+                    PREDICTION_TARGET,
+                )
+            )
+    fwd = run(
+        "forward 30 deg, 24.8 Nm, 120 deg, k 435, Mars",
+        435.0,
+        24.8,
+        120.0,
+        "mars",
+        loss,
+        forward_deg=30.0,
+    )
+    keep["forward"] = fwd
+    fm = fwd.metrics
+    pred.append(
+        row(
+            "forward 30 deg, 24.8 Nm, 120 deg, k 435, Mars",
+            "distance [m]",
+            4.95,
+            fm["distance_m"],
+            PREDICTION_TARGET,
+        )
+    )
+    pred.append(
+        row(
+            "forward 30 deg, 24.8 Nm, 120 deg, k 435, Mars",
+            "apogee [m]",
+            2.65,
+            fm["apogee_m"],
+            PREDICTION_TARGET,
+        )
+    )
+    vcom = fm["liftoff_com_velocity_m_s"]
+    launch_deg = float(np.degrees(np.arctan2(vcom[0], vcom[1])))
+    launch_speed = float(np.hypot(*vcom))
+
+    print("six scenarios of the simulation figure (assumed settings), k 435:")
+    six = []
+    for torque, squat in SIX_SCENARIOS:
+        cells = []
+        for g in ("earth", "mars"):
+            tr = run(
+                f"vertical {torque:g} Nm {squat:g} deg {g}",
+                435.0,
+                torque,
+                squat,
+                g,
+                loss,
+                use_symmetry=True,
+                full_series=False,
+            )
+            cells.append(tr.metrics["apex_body_height_m"])
+        for g in ("earth", "mars"):
+            tr = run(
+                f"forward {torque:g} Nm {squat:g} deg {g}",
+                435.0,
+                torque,
+                squat,
+                g,
+                loss,
+                forward_deg=30.0,
+                full_series=False,
+            )
+            cells += [tr.metrics["distance_m"], tr.metrics["apogee_m"]]
+        six.append((torque, squat, cells))
+
+    # numerical check: the same case with 4x finer contact steps
+    fine = run(
+        "check: 18 Nm 115 deg, 8 RK4 steps per period",
+        435.0,
+        18.0,
+        115.0,
+        "earth",
+        loss,
+        options=SimOptions(contact_substeps=8, quiet_speed=0.0),
+        use_symmetry=True,
+        full_series=False,
+    )
+    best = exp_trajs[3][1]
+    num_err = abs(fine.metrics["apex_body_height_m"] - best.metrics["apex_body_height_m"])
+
+    # ---- plots and trajectories
+    plot_jump(
+        best,
+        RESULTS / "paper_best_experiment.png",
+        "18 Nm, 115 deg, k 435 (paper's best experiment: 1.141 m)",
+    )
+    plot_jump(
+        keep["24.8 Nm, 120 deg, k 870, Mars"],
+        RESULTS / "paper_k870_mars.png",
+        "24.8 Nm, 120 deg, k 870, Mars (paper: 3.63 m)",
+    )
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
+    for e, tr in exp_trajs:
+        t0 = tr.metrics["jump_time_s"]
+        ax[0].plot(
+            tr.t - t0,
+            tr.series["body_height_m"],
+            label=f"{e.label}: paper {e.apex_body_height_m} m",
+        )
+    ax[0].set_xlim(-2.0, 1.2)
+    ax[0].set_xlabel("time from jump command [s]")
+    ax[0].set_ylabel("body height [m]")
+    ax[0].legend(fontsize=7)
+    ax[0].grid(alpha=0.3)
+    body = fwd.series["body_position_m"]
+    ax[1].plot(body[:, 0], body[:, 2])
+    ax[1].set_xlabel("x [m]")
+    ax[1].set_ylabel("body height [m]")
+    ax[1].set_title("forward jump 30 deg, Mars (paper 4.95 m, apogee 2.65 m)", fontsize=9)
+    ax[1].set_aspect("equal")
+    ax[1].grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(RESULTS / "paper_jumps.png", dpi=80)
+    plt.close(fig)
+    (RESULTS / "paper_jumps").mkdir(exist_ok=True)
+    best.save(RESULTS / "paper_jumps" / "experiment_18nm_115deg")
+    keep["24.8 Nm, 120 deg, k 870, Mars"].save(RESULTS / "paper_jumps" / "k870_mars_24p8nm_120deg")
+
+    # ---- report
+    fitted = fit_record["fitted_parameters"]
+    md = [
+        "# The paper's jumps reproduced in trajopt's simulator",
+        "",
+        "Produced by `python problems/paper_reproduction.py` (fit + predictions, "
+        f"{time.perf_counter() - wall0:.0f} s on this machine). Biped on the vertical rail, hips "
+        "locked, paper protocol (PID to 17.5 deg, squat over 1.3 s, hold 0.5 s, setpoint back to "
+        "17.5 deg at the torque limit), PD gains fixed at kp 85 Nm/rad, kd 2 Nms/rad, no integral "
+        "term, 500 Hz zero-order hold, AK70-10 torque-speed envelope, knee damping 0.1 Nms/rad.",
+        "",
+        "## Loss calibration (results/loss_fit.json)",
+        "",
+        "Least squares on the relative apex errors of the four experiments over three parameters "
+        "(motor viscous damping, motor Coulomb friction, knee Coulomb friction):",
+        "",
+        *[f"- `{k}` = {v:.4g}" for k, v in fitted.items()],
+        "",
+        f"Solver: {fit_record['solver']['message']} (status {fit_record['solver']['status']}, "
+        f"{fit_record['solver']['nfev']} evaluations), rms relative error "
+        f"{100 * fit_record['solver']['rms_relative_error']:.2f} %. The four heights identify "
+        "only the motor damping: the Coulomb terms run to their bound 0 (a Coulomb torque lowers "
+        "all four jumps about equally and worsens the fit of the 115 deg one).",
+        "",
+        "## Experiments (fitted, target 3 %) and the paper's simulations (predicted, target 10 %)",
+        "",
+        "| case | quantity | paper | ours | error | within target |",
+        "|---|---|---|---|---|---|",
+        *lines,
+        *pred,
+        "",
+        f"Forward jump: launch (COM velocity at lift-off) {launch_speed:.2f} m/s at "
+        f"{launch_deg:.1f} deg from vertical. The paper's pair (4.95 m, 2.65 m) implies a launch "
+        "of about 4.6 m/s at 30 deg from a body height of about 0.5 m (ballistic: distance / "
+        "(apogee - h0) = 4 tan 30 deg). Our speed matches; our push line (paw on a line 30 deg "
+        "behind the body reference, thighs rotated) gives a launch a few degrees flatter, because "
+        "the centre of mass is not on that line and the tilted leg starts lower, which trades "
+        "apogee for distance. The paper does not say how its Simscape forward jump was set up "
+        "(attitude, push direction); we did not tune the angle to match.",
+        "",
+        "## Six scenarios of the simulation figure (predictions, k 435)",
+        "",
+        "The paper's figure lists no settings; ASSUMED: the four experimental settings plus "
+        "24.8 Nm at 90 and 120 deg. Paper values exist only for 24.8 Nm / 120 deg (above).",
+        "",
+        "| torque [Nm] | squat [deg] | Earth apex [m] | Mars apex [m] | Earth fwd distance / apogee [m] | Mars fwd distance / apogee [m] |",
+        "|---|---|---|---|---|---|",
+        *[
+            f"| {tq:g} | {sq:g} | {c[0]:.3f} | {c[1]:.3f} | {c[2]:.3f} / {c[3]:.3f} | {c[4]:.3f} / {c[5]:.3f} |"
+            for tq, sq, c in six
+        ],
+        "",
+        "## Numerical check",
+        "",
+        f"18 Nm / 115 deg with 8 RK4 steps per control period in contact instead of the default: "
+        f"apex differs by {1000 * num_err:.3f} mm. Max closure residual in the reproduced runs: "
+        f"{max(tr.metrics['max_closure_residual_m'] for _, tr in exp_trajs):.2e} m.",
+        "",
+        "Plots: `paper_best_experiment.png` (like the paper's figure of its best jump: height, "
+        "torques, motor angles and velocities), `paper_k870_mars.png`, `paper_jumps.png` (the four "
+        "experiments and the forward jump's path). Trajectories: `paper_jumps/*.npz|json`.",
+        "",
+    ]
+    (RESULTS / "paper_reproduction.md").write_text("\n".join(md))
+    print(f"wrote {RESULTS / 'paper_reproduction.md'} ({time.perf_counter() - wall0:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
