@@ -169,7 +169,9 @@ def jump_figure(
             (a.peak_torque_nm, a.full_torque_speed_rad_s, a.no_load_speed_rad_s): a
             for a in robot.actuators
         }.values():
-            w = np.linspace(-a.no_load_speed_rad_s, a.no_load_speed_rad_s, 201)
+            # The envelope is piecewise linear: its corners draw it exactly.
+            w0, w1 = a.full_torque_speed_rad_s, a.no_load_speed_rad_s
+            w = np.array([-w1, -w0, 0.0, w0, w1])
             (line,) = ax.plot(w, a.torque_bound(w), "r-", lw=1, label="envelope")
             line.set_gid("envelope")
             ax.plot(w, -a.torque_bound(w), "r-", lw=1)
@@ -349,7 +351,7 @@ def comparison_figure(
         if lacking:
             notes.append(f"{name}: no '{series}' in {', '.join(lacking)}")
         ax.set_xlabel("time since lift-off (s)" if align == "liftoff" else "time (s)")
-        if ax.has_data():
+        if ax.get_lines():
             ax.legend(fontsize=7)
         else:
             ax.text(

@@ -111,15 +111,19 @@ def replay_page(
     robots: tuple[RobotModel | None, ...] | None = None,
 ) -> str:
     """The self-contained HTML page of a replay (meshcat viewer, scene, animation, overlay)."""
-    vis = recording_visualizer()
-    scene = build_scene(vis, traj, compare, options, labels, robots)
+    scene = build_scene(recording_visualizer(), traj, compare, options, labels, robots)
+    return scene_page(scene, title)
+
+
+def scene_page(scene: JumpScene, title: str | None = None) -> str:
+    """The static page of a scene built in a :func:`recording_visualizer` (with the overlay)."""
     table = scene.phase_table()
     for row in table:
         row["label"] = html.escape(row["label"])
     info = {"speed": scene.options.speed, "duration_s": scene.duration_s, "results": table}
     js = _OVERLAY_JS.replace("__INFO__", json.dumps(info).replace("</", "<\\/"))
     title = title or " vs ".join(r.label for r in scene.results)
-    return page_html(vis.window, title=f"trajopt replay: {title}", extra_js=js)
+    return page_html(scene.vis.window, title=f"trajopt replay: {title}", extra_js=js)
 
 
 def write_html(

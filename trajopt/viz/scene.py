@@ -43,6 +43,7 @@ TRAIL_RGB = [0xFF7F0E, 0x1F77B4, 0xD62728]
 SPRING_BINS = ((0.6, 0.6, 0.6), (0.95, 0.85, 0.15), (0.95, 0.55, 0.10), (0.85, 0.10, 0.10))
 SPRING_RADIUS_M = (0.004, 0.012)  # slack, at the largest tension shown
 LAYOUTS = ("side", "overlay")
+PHASE_LABEL_OFFSET_M = np.array([-0.20, 0.0, 0.10])  # the phase label rides beside the body
 
 
 @dataclass(frozen=True)
@@ -233,7 +234,7 @@ class JumpScene:
         vis[f"{root}/apex/label"].set_object(
             _label_object(f"{prefix}apex {apex[2]:.2f} m", (0.2, 0.2, 0.2), height_m=0.05)
         )
-        vis[f"{root}/apex/label"].set_transform(_translation(apex + [0.0, 0.0, 0.06]))
+        vis[f"{root}/apex/label"].set_transform(_translation(apex + [0.0, 0.0, 0.09]))
         for name in self.phase_names(r):
             node = vis[f"{root}/phase/{name}"]
             node.set_object(_label_object(name, PHASE_RGB.get(name, OTHER_PHASE_RGB)))
@@ -276,7 +277,7 @@ class JumpScene:
         for name in self.phase_names(r):
             node = at[f"{root}/phase/{name}"]
             node.set_property("visible", "boolean", name == current)
-            node.set_transform(_translation(body + [0.0, 0.0, 0.12]))
+            node.set_transform(_translation(body + PHASE_LABEL_OFFSET_M))
         for spring in r.robot.springs:
             a = _interp_rows(r.traj.t, r.kin.knees[spring.name][0], t)
             b = _interp_rows(r.traj.t, r.kin.knees[spring.name][1], t)

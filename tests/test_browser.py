@@ -1,0 +1,115 @@
+"""The static replay page in a real browser: headless Chromium renders the robot, and it moves.
+
+Two moments of one page are shot through the page's `#t=SECONDS` hook (pause, seek the meshcat
+animation): a deep squat in stance and the apex in flight. The robot's pixels are found by
+comparing each shot with the same page whose robot nodes were deleted (ground, labels, trails
+and springs stay), so the test checks what the URDF visuals draw, where they are drawn.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from trajopt.model.olympus import LEG_RIG, build_robot
+from trajopt.viz.kinematic_jump import KinematicJump, kinematic_jump
+from trajopt.viz.recorder import recording_visualizer
+from trajopt.viz.replay import build_scene, scene_page
+from trajopt.viz.scene import ReplayOptions
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (CI installs it)"),
+]
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--window-size=800,600",
+    "--virtual-time-budget=4000",
+]
+
+
+def screenshot(page: Path, moment_s: float, out: Path, profile: Path) -> np.ndarray:
+    """Render `page` paused at trajectory time `moment_s` and return the RGB pixels."""
+    url = f"{page.resolve().as_uri()}#t={moment_s:.4f}"
+    cmd = [CHROMIUM, *FLAGS, f"--user-data-dir={profile}", f"--screenshot={out}", url]
+    done = subprocess.run(cmd, capture_output=True, timeout=90)
+    assert done.returncode == 0, done.stderr.decode()[-2000:]
+    assert out.is_file(), f"chromium wrote no screenshot: {done.stderr.decode()[-2000:]}"
+    return np.asarray(Image.open(out).convert("RGB"), dtype=np.int16)
+
+
+@pytest.fixture(scope="module")
+def shots(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("browser")
+    robot = build_robot(LEG_RIG)
+    traj = kinematic_jump(robot, KinematicJump(squat_deg=110.0, landing_s=0.1))
+    options = ReplayOptions(fps=30.0)
+    with_robot = tmp / "jump.html"
+    with_robot.write_text(scene_page(build_scene(recording_visualizer(), traj, options=options)))
+    scene = build_scene(recording_visualizer(), traj, options=options)
+    scene.vis["result0/robot"].delete()
+    without_robot = tmp / "empty.html"
+    without_robot.write_text(scene_page(scene))
+    squat_s, apex_s = 0.05, traj.events["apex"]
+    jobs = [
+        (with_robot, squat_s, "robot_squat"),
+        (with_robot, apex_s, "robot_apex"),
+        (without_robot, squat_s, "empty_squat"),
+        (without_robot, apex_s, "empty_apex"),
+    ]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        images = pool.map(
+            lambda job: screenshot(
+                job[0], job[1], tmp / f"{job[2]}.png", tmp / f"profile_{job[2]}"
+            ),
+            jobs,
+        )
+        return {name: img for (_, _, name), img in zip(jobs, images, strict=True)}
+
+
+def robot_mask(with_robot: np.ndarray, without: np.ndarray) -> np.ndarray:
+    return np.abs(with_robot - without).sum(axis=2) > 30
+
+
+def test_scene_renders_with_webgl(shots):
+    """The page draws a scene at all: sky gradient and ground, not a blank canvas."""
+    img = shots["empty_squat"]
+    assert img.shape == (600, 800, 3)
+    assert img.reshape(-1, 3).std(axis=0).max() > 20.0
+    top, bottom = img[:100].mean(axis=(0, 1)), img[-100:].mean(axis=(0, 1))
+    assert np.abs(top - bottom).max() > 20.0, "sky and ground should differ"
+
+
+def test_robot_is_drawn_at_both_moments(shots):
+    for moment in ("squat", "apex"):
+        mask = robot_mask(shots[f"robot_{moment}"], shots[f"empty_{moment}"])
+        rows, cols = np.nonzero(mask)
+        assert mask.sum() > 800, f"{moment}: only {mask.sum()} robot pixels"
+        # The jump is vertical and the camera looks at the leg from the side, centred in x.
+        assert abs(cols.mean() - 400) < 80, f"{moment}: robot drawn off-centre at x={cols.mean()}"
+
+
+def test_robot_moves_up_between_squat_and_apex(shots):
+    squat = robot_mask(shots["robot_squat"], shots["empty_squat"])
+    apex = robot_mask(shots["robot_apex"], shots["empty_apex"])
+    overlap = (squat & apex).sum() / max(1, min(squat.sum(), apex.sum()))
+    assert overlap < 0.5, f"the two shots draw the robot in the same place ({overlap:.0%} overlap)"
+    rise_px = np.nonzero(squat)[0].mean() - np.nonzero(apex)[0].mean()
+    assert rise_px > 40, f"the robot's pixels rose by only {rise_px:.0f} px from squat to apex"
+    # At the apex the legs are extended: the drawn robot is taller than in the deep squat.
+    height = {k: np.ptp(np.nonzero(m)[0]) for k, m in (("squat", squat), ("apex", apex))}
+    assert height["apex"] > 1.2 * height["squat"], height
