@@ -90,7 +90,7 @@ class _Paw:
     name: str
     frame_id: int
     radius_m: float
-    anchor: np.ndarray | None = None  # stick point (x, y) of the elasto-plastic friction
+    anchor: list[float] | None = None  # stick point (x, y) of the elasto-plastic friction
 
 
 @dataclass
@@ -163,9 +163,9 @@ class Simulator:
         self._has_coulomb = bool(np.any(self._coulomb > 0.0))
 
         acts = robot.actuators
-        self._peak = [a.peak_torque_nm for a in acts]
-        self._w_full = [a.full_torque_speed_rad_s for a in acts]
-        self._w_free = [a.no_load_speed_rad_s for a in acts]
+        self._motors = [
+            (a.peak_torque_nm, a.full_torque_speed_rad_s, a.no_load_speed_rad_s) for a in acts
+        ]
 
         self.springs = [
             (
@@ -212,17 +212,17 @@ class Simulator:
         """Torque the motors deliver: peak-limited, and within the torque-speed envelope when
         motoring (torque and speed of the same sign). Braking is limited by the peak only: the
         taper comes from back-EMF against the battery voltage, which helps when braking."""
-        out = np.empty(len(self._peak))
-        for i, (t, w, peak, w_full, w_free) in enumerate(
-            zip(tau_cmd, speed, self._peak, self._w_full, self._w_free, strict=True)
+        out = []
+        for t, w, (peak, w_full, w_free) in zip(
+            tau_cmd.tolist(), speed.tolist(), self._motors, strict=True
         ):
             bound = peak
             if t * w > 0.0:
                 aw = abs(w)
                 if aw > w_full:
                     bound = peak * max(0.0, (w_free - aw) / (w_free - w_full))
-            out[i] = bound if t > bound else (-bound if t < -bound else t)
-        return out
+            out.append(bound if t > bound else (-bound if t < -bound else t))
+        return np.array(out)
 
     def passive_torque(self, v: np.ndarray) -> np.ndarray:
         """Joint friction and damping at motors and knees (generalised force, nv)."""
@@ -237,11 +237,12 @@ class Simulator:
         m, d = self.model, self.data
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
+        oMf = d.oMf
         tau = self.passive_torque(v)
         tau_act = self.motor_torque(tau_cmd, v[self.actuated_v])
         tau[self.actuated_v] += tau_act
         for spring, f1, f2 in self.springs:
-            delta = d.oMf[f1].translation - d.oMf[f2].translation
+            delta = oMf[f1].translation - oMf[f2].translation
             length = math.sqrt(delta @ delta)
             if spring.tension_only and length <= spring.natural_length_m:
                 continue
@@ -249,31 +250,31 @@ class Simulator:
                 pin.getFrameJacobian(m, d, f1, LWA)[:3] - pin.getFrameJacobian(m, d, f2, LWA)[:3]
             )
             tension = spring_law(length, float(jac @ v), spring, None, np)[1]
-            tau -= jac * tension
+            tau -= jac * float(tension)
         forces = None
         contact = self._contact
         for i, paw in enumerate(self.paws):
-            pos = d.oMf[paw.frame_id].translation
-            pen = paw.radius_m - (pos[2] - self._ground)
+            x, y, z = oMf[paw.frame_id].translation.tolist()
+            pen = paw.radius_m - (z - self._ground)
             if pen <= 0.0:
                 if record:
                     paw.anchor = None
                 continue
             if paw.anchor is None:
-                paw.anchor = pos[:2].copy()
+                paw.anchor = [x, y]
+            anchor = paw.anchor
             jac = pin.getFrameJacobian(m, d, paw.frame_id, LWA)[:3]
-            vel = jac @ v
-            fn = normal_force(contact, pen, -vel[2])
-            fx, _ = friction_force(contact, fn, pos[0] - paw.anchor[0], vel[0])
-            fy, _ = friction_force(contact, fn, pos[1] - paw.anchor[1], vel[1])
-            f = np.array([fx, fy, fn])
-            tau += jac.T @ f
+            vx, vy, vz = (jac @ v).tolist()
+            fn = normal_force(contact, pen, -vz)
+            fx = friction_force(contact, fn, x - anchor[0], vx)[0]
+            fy = friction_force(contact, fn, y - anchor[1], vy)[0]
+            tau += jac.T @ np.array((fx, fy, fn))
             if record:
-                for k in (0, 1):
-                    paw.anchor[k] = anchor_after_slip(contact, fn, pos[k], paw.anchor[k])
+                anchor[0] = anchor_after_slip(contact, fn, x, anchor[0])
+                anchor[1] = anchor_after_slip(contact, fn, y, anchor[1])
                 if forces is None:
                     forces = np.zeros((len(self.paws), 3))
-                forces[i] = f
+                forces[i] = (fx, fy, fn)
         a = pin.constraintDynamics(m, d, q, v, tau, self._cmodels, self._cdatas, self._prox)
         if record:
             self._info = (tau_act, forces)
@@ -362,6 +363,7 @@ class Simulator:
             paw.anchor = None
         controller.reset(self, q, v)
         self.projections = 0
+        rk4_steps = 0
         period = o.control_period_s
         n_steps = int(math.ceil(duration_s / period - 1e-9))
         rec = _Record(n_steps + 1, m.nq, m.nv, len(self.robot.actuators), len(self.paws))
@@ -443,6 +445,7 @@ class Simulator:
             n_sub = o.flight_substeps
             if min_low < margin and np.max(np.abs(v)) > quiet:
                 n_sub = o.contact_substeps
+            rk4_steps += n_sub
             h = period / n_sub
             for s in range(n_sub):
                 if s > 0:
@@ -463,6 +466,8 @@ class Simulator:
         traj = self._trajectory(rec, n, controller, full_series)
         traj.metrics["wall_time_s"] = time.perf_counter() - wall0
         traj.metrics["closure_projections"] = self.projections
+        traj.metrics["rk4_steps"] = rk4_steps
+        traj.metrics["control_periods"] = n
         return traj
 
     def _trajectory(self, rec: _Record, n: int, controller, full_series: bool) -> Trajectory:

@@ -1,0 +1,164 @@
+"""Controllers, the paper protocol, the calibrated loss model and simulate_paper_jump."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from trajopt.model.fivebar import FiveBar
+from trajopt.sim.calibration import EXPERIMENTS
+from trajopt.sim.controllers import (
+    FeedforwardPD,
+    JumpTiming,
+    LegSetpoints,
+    PaperProtocol,
+    TorqueReplay,
+    check_squat_deg,
+)
+from trajopt.sim.losses import LOSS_FIT_FILE, LossModel
+from trajopt.sim.protocol import (
+    DROP_HEIGHT_M,
+    build_sim_robot,
+    leg_rig_params,
+    paper_params,
+    simulate_jump,
+    simulate_paper_jump,
+    standing_q,
+)
+from trajopt.sim.simulator import Simulator
+from trajopt.trajectory import Trajectory
+
+LOSS = LossModel(motor_damping_nms_per_rad=0.05)
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return build_sim_robot(leg_rig_params(paper_params()))
+
+
+@pytest.fixture(scope="module")
+def jump(rig):
+    return simulate_jump(paper_params(), 21.6, 90.0, "earth", LOSS, robot=rig)
+
+
+def test_open_loop_replay_reproduces_the_jump(rig, jump):
+    """The applied torques, replayed open loop on the same 500 Hz grid, give the same jump."""
+    sim = Simulator(rig, LOSS)
+    q0 = standing_q(rig, 0.0, DROP_HEIGHT_M)
+    replay = sim.run(TorqueReplay(jump), q0, duration_s=jump.t[-1], full_series=False)
+    assert replay.metrics["apex_body_height_m"] == pytest.approx(
+        jump.metrics["apex_body_height_m"], abs=1e-6
+    )
+    # a 10 % weaker push is visibly lower: the check can fail
+    weak = Trajectory(jump.t, jump.q, jump.v, series={"tau": 0.9 * jump.series["tau"]})
+    lower = sim.run(TorqueReplay(weak), q0, duration_s=jump.t[-1], full_series=False)
+    assert lower.metrics["apex_body_height_m"] < jump.metrics["apex_body_height_m"] - 0.05
+
+
+def test_feedforward_pd_tracks_its_reference(rig, jump):
+    sim = Simulator(rig, LOSS)
+    q0 = standing_q(rig, 0.0, DROP_HEIGHT_M)
+    tracked = sim.run(FeedforwardPD(jump), q0, duration_s=jump.t[-1], full_series=False)
+    assert tracked.metrics["apex_body_height_m"] == pytest.approx(
+        jump.metrics["apex_body_height_m"], abs=2e-3
+    )
+
+
+def test_paper_protocol_timing_and_setpoints():
+    c = PaperProtocol(18.0, 115.0)
+    nominal = math.radians(17.5)
+    assert c.jump_time_s == pytest.approx(2.3)
+    assert c.theta_ref(0.1) == (nominal, 0.0)
+    mid, rate = c.theta_ref(0.5 + 0.65)
+    assert mid == pytest.approx(0.5 * (nominal + math.radians(115.0)))
+    assert rate == pytest.approx((math.radians(115.0) - nominal) / 1.3)
+    assert c.theta_ref(2.0) == (math.radians(115.0), 0.0)
+    assert c.theta_ref(2.31) == (nominal, 0.0)  # the jump command: back to nominal
+    with pytest.raises(ValueError, match="squat angle"):
+        check_squat_deg(121.0)
+    with pytest.raises(ValueError, match="torque_limit_nm"):
+        PaperProtocol(-1.0, 90.0)
+
+
+def test_jump_phase_uses_the_torque_limit_and_legs_hold_nominal_in_flight(jump):
+    t, tau = jump.t, jump.series["tau"]
+    push = (t >= 2.3) & (t < jump.events["liftoff"])
+    assert np.max(np.abs(tau[push])) == pytest.approx(21.6)
+    assert np.max(np.abs(tau)) <= 21.6 + 1e-9
+    # at the apex the leg is back at the nominal 17.5 deg (within a degree)
+    k = int(np.searchsorted(t, jump.events["apex"]))
+    theta = 0.5 * (jump.q[k, 3] - jump.q[k, 1])
+    assert math.degrees(theta) == pytest.approx(17.5, abs=1.0)
+
+
+def test_max_effort_outjumps_the_pid_protocol(rig, jump):
+    best = simulate_jump(
+        paper_params(), 21.6, 90.0, "earth", LOSS, protocol="max-effort", robot=rig
+    )
+    assert best.metrics["apex_body_height_m"] > jump.metrics["apex_body_height_m"] + 0.02
+
+
+def test_forward_setpoints_put_the_paw_on_the_tilted_line(rig):
+    leg = rig.legs[0]
+    sp = LegSetpoints(leg, 30.0)
+    g = FiveBar.from_leg(leg)
+    for theta_deg in (17.5, 60.0, 120.0):
+        qf, qr = sp(math.radians(theta_deg))
+        px, pz = g.paw(qf, qr)
+        assert math.degrees(math.atan2(-px, -pz)) == pytest.approx(30.0, abs=0.05)
+    assert sp(0.5) != LegSetpoints(leg)(0.5)
+
+
+def test_forward_jump_travels_forward():
+    traj = simulate_jump(
+        paper_params(base="planar"), 24.8, 120.0, "earth", LOSS, forward_deg=30.0,
+        full_series=False, timing=JumpTiming(settle_s=0.3),
+    )  # fmt: skip
+    m = traj.metrics
+    assert m["distance_m"] > 1.0
+    vx, vz = m["liftoff_com_velocity_m_s"]
+    assert 25.0 < math.degrees(math.atan2(vx, vz)) < 40.0
+
+
+def test_calibrated_loss_model_loads_and_fits_the_experiments():
+    assert LOSS_FIT_FILE.is_file()
+    record = json.loads(LOSS_FIT_FILE.read_text())
+    assert len(record["fitted_parameters"]) <= 3
+    assert record["solver"]["status"] > 0
+    loss = LossModel.calibrated()
+    for e in EXPERIMENTS:  # re-simulated now, not read from the file
+        m = simulate_paper_jump(paper_params(), e.torque_limit_nm, e.squat_deg, "earth", loss)
+        assert m["ok"], m["failure"]
+        assert abs(m["apex_body_height_m"] / e.apex_body_height_m - 1.0) < 0.03, e.label
+
+
+def test_calibrated_missing_file_raises(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no calibrated loss model"):
+        LossModel.calibrated(tmp_path / "none.json")
+
+
+def test_simulate_paper_jump_reports_failures_without_numbers():
+    weak = simulate_paper_jump(paper_params(), 2.0, 120.0, "earth", LOSS)
+    assert not weak["ok"]
+    assert weak["failure"]
+    assert weak["apex_body_height_m"] is None and weak["paw_clearance_m"] is None
+    bad = simulate_paper_jump(
+        paper_params().with_(geometry=paper_params().geometry.__class__(l3=0.02, l4=0.02)),
+        20.0, 90.0, "earth", LOSS,
+    )  # fmt: skip
+    assert not bad["ok"] and bad["failure"].startswith("design")
+
+
+def test_simulated_trajectory_round_trips(tmp_path, jump):
+    path = jump.save(tmp_path / "jump")
+    back = Trajectory.load(path)
+    np.testing.assert_array_equal(back.q, jump.q)
+    assert back.events == pytest.approx(jump.events)
+    assert back.metrics["apex_body_height_m"] == jump.metrics["apex_body_height_m"]
+    for key in ("tau", "contact_force", "body_height_m", "paw_height_m", "spring_force_n"):
+        assert key in back.series
+    assert "energy_total_j" in back.series
+    assert back.metadata["robot_sha256"]
