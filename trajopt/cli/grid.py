@@ -18,6 +18,7 @@ from trajopt.cli import UsageError
 from trajopt.design.evaluate import EVALUATORS, JumpProtocol
 from trajopt.design.grid import run_grid
 from trajopt.design.heatmaps import plot_heatmaps
+from trajopt.design.ocp_grid import run_ocp_grid
 from trajopt.design.space import LAYOUTS, GridSpec, Sweep
 from trajopt.design.store import StoreError, read_grid_csv, read_wall_times, sidecar
 from trajopt.design.summary import markdown, summarize
@@ -103,11 +104,17 @@ def run(args: argparse.Namespace) -> int:
     suffix = "" if args.layout == "symmetric" else f"_{args.layout}"
     out = args.out or Path("results") / f"grid_{protocol.gravity_name}{suffix}.csv"
     try:
-        result = run_grid(
-            spec, protocol, out, evaluator=args.evaluator, workers=args.workers,
-            scheduler=args.scheduler, restart=args.restart, progress=not args.no_progress,
-            max_designs=args.max_designs, reuse=tuple(args.reuse),
-        )  # fmt: skip
+        if args.evaluator == "ocp" and not args.scheduler and args.max_designs is None:
+            # Optimal jumps: sequential, each design warm-started from its grid neighbour.
+            result = run_ocp_grid(
+                spec, protocol, out, restart=args.restart, progress=not args.no_progress
+            )
+        else:
+            result = run_grid(
+                spec, protocol, out, evaluator=args.evaluator, workers=args.workers,
+                scheduler=args.scheduler, restart=args.restart, progress=not args.no_progress,
+                max_designs=args.max_designs, reuse=tuple(args.reuse),
+            )  # fmt: skip
     except (StoreError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None
     if result.errors:
@@ -124,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
     rows = read_grid_csv(out)
     walls = read_wall_times(sidecar(out, ".wall_time.csv"))
     summary = summarize(rows, wall_time_s=round(result.wall_time_s, 3))
+    summary["warm_start_notes"] = len(result.notes)
     summary["design_wall_time_s"] = round(sum(w for w in walls.values() if w == w), 3)
     summary["csv"] = str(out)
     summary["grid"] = spec.as_dict()

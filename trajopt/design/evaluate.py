@@ -68,6 +68,7 @@ Evaluator = Callable[[Design, JumpProtocol], dict]
 EVALUATORS = {
     "sim": "trajopt.design.sim_jump:simulated_jump",
     "energy-bound": "trajopt.design.energy_bound:energy_bound_jump",
+    "ocp": "trajopt.design.ocp_grid:ocp_design_jump",
 }
 
 

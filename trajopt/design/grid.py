@@ -35,6 +35,7 @@ class GridRun:
     evaluated: int  # in this call
     resumed: int  # found done in the file
     errors: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
     wall_time_s: float = 0.0
     complete: bool = False
 

@@ -1,0 +1,152 @@
+"""Optimal jumps across designs: every design of a (coarse) grid solved with the jump OCP.
+
+Each design gets the vertical-jump OCP of :func:`trajopt.ocp.library.vertical_jump` (the
+one-leg rail rig that moves like the biped, same torque limit and squat limit as the PID
+grid, the AK70-10 torque-speed envelope, free stance time, legs at nominal in flight) and the
+same mass model (:func:`trajopt.design.space.design_params`). Designs are visited in a snake
+order (k outermost, then l1, l3 alternating up and down) so that each solve is warm-started
+from the solution of its grid neighbour; a warm-started solve that fails is retried from the
+default initial guess (a two-point multistart), and a design that fails both is flagged with
+IPOPT's status, never given a number.
+
+Records use the grid's columns (:mod:`trajopt.design.store`): `body_max_m` is the OCP's
+apex (recomputed by Pinocchio from the take-off state), `body_min_m` and `body_nominal_m`
+the closed-form squat and nominal heights, `paw_min_m` 0 (the stance keeps the paws on the
+ground), `landed` False (the OCP has no landing phase), `squat_reached_deg` the optimal
+initial squat. Results stream to a resumable CSV; a resumed sweep warm-starts from scratch
+at its first design, so its numbers may differ from an uninterrupted run within IPOPT's
+tolerance (or, where the NLP has several local optima, by the optimum found: the multistart
+note in the summary counts how many designs needed the cold start).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from tqdm import tqdm
+
+from trajopt.design.energy_bound import energy_bound_jump
+from trajopt.design.evaluate import JumpProtocol, check_record
+from trajopt.design.grid import GridRun, grid_meta
+from trajopt.design.space import Design, GridSpec, design_params
+from trajopt.design.store import GridStore
+
+OCP_EVALUATOR = "ocp"
+
+
+def snake_order(spec: GridSpec) -> list[int]:
+    """Indices of `spec.designs()` in a path where each design neighbours the previous one
+    (boustrophedon: k outermost, then l1, then l3, each reversing direction every pass)."""
+    n1, n3, nk = spec.shape()
+    order, row = [], 0
+    for ik in range(nk):
+        for i1 in range(n1) if ik % 2 == 0 else range(n1 - 1, -1, -1):
+            for i3 in range(n3) if row % 2 == 0 else range(n3 - 1, -1, -1):
+                order.append((i1 * n3 + i3) * nk + ik)
+            row += 1
+    return order
+
+
+def ocp_problem(design: Design, protocol: JumpProtocol):
+    """The vertical-jump OCP of `design` under the protocol's gravity and limits."""
+    from trajopt.ocp.library import vertical_jump
+
+    rig = replace(design_params(design), name="olympus_leg", legs=1)
+    problem = vertical_jump(
+        gravity=protocol.gravity_m_s2,
+        torque_limit_nm=protocol.torque_limit_nm,
+        squat_deg=protocol.squat_deg,
+        spring_n_per_m=design.k_n_per_m,
+    )
+    return problem.with_(robot=rig)
+
+
+def ocp_jump(design: Design, protocol: JumpProtocol, warm: dict | None = None):
+    """(record, raw solution or None, used_cold_start) of the optimal jump of `design`."""
+    from trajopt.ocp.solve import InfeasibleRequest, solve
+
+    bound = energy_bound_jump(design, protocol)
+    if bound["status"].startswith("cannot_close"):
+        return check_record(bound), None, False
+    problem = ocp_problem(design, protocol)
+    try:
+        result = solve(problem, warm_start=warm) if warm is not None else None
+        cold = result is None or not result.success
+        if cold:
+            result = solve(problem)
+    except InfeasibleRequest:
+        rec = dict(bound, status="cannot_hold_any_squat", body_max_m=math.nan)
+        rec.update(paw_max_m=math.nan, lifted_off=False, landed=False, squatted=False)
+        return check_record(rec), None, False
+    m = result.metrics
+    rec = {
+        "body_max_m": m["apex_body_height_m"] if result.success else math.nan,
+        "body_min_m": bound["body_min_m"],
+        "body_nominal_m": bound["body_nominal_m"],
+        "paw_max_m": m["paw_clearance_m"] if result.success else math.nan,
+        "paw_min_m": 0.0,
+        "squatted": result.success,
+        "lifted_off": result.success,
+        "landed": False,
+        "squat_reached_deg": m.get("initial_squat_deg", math.nan),
+        "liftoff_velocity_m_s": m.get("takeoff_speed_m_s", math.nan),
+        "peak_motor_speed_rad_s": m.get("peak_motor_speed_rad_s", math.nan),
+        "status": "ok" if result.success else f"ocp_{result.status}",
+    }
+    if result.success and rec["body_max_m"] > bound["body_max_m"] + 1e-6:
+        raise ArithmeticError(
+            f"OCP apex {rec['body_max_m']:.4f} m of {design} exceeds the energy bound"
+            f" {bound['body_max_m']:.4f} m: the transcription lets forces do work"
+        )
+    return check_record(rec), (result.raw if result.success else None), cold
+
+
+def ocp_design_jump(design: Design, protocol: JumpProtocol) -> dict:
+    """The registered per-design evaluator "ocp": one cold-started solve (no neighbours)."""
+    return ocp_jump(design, protocol)[0]
+
+
+def run_ocp_grid(
+    spec: GridSpec,
+    protocol: JumpProtocol,
+    out: str | Path,
+    restart: bool = False,
+    progress: bool = True,
+) -> GridRun:
+    """Solve every design of `spec` in snake order with neighbour warm starts (sequential)."""
+    t0 = time.perf_counter()
+    designs = spec.designs()
+    store = GridStore(out, grid_meta(spec, protocol, OCP_EVALUATOR), restart=restart)
+    done = store.done
+    run = GridRun(Path(out), len(designs), 0, sum(d.key in done for d in designs))
+    bar = tqdm(
+        total=len(designs), initial=run.resumed, desc=f"ocp grid {protocol.gravity_name}",
+        unit="design", disable=not progress, file=sys.stderr,
+    )  # fmt: skip
+    warm = None
+    try:
+        for index in snake_order(spec):
+            d = designs[index]
+            if d.key in done:
+                continue
+            t1 = time.perf_counter()
+            rec, raw, cold = ocp_jump(d, protocol, warm)
+            store.append(d, rec, time.perf_counter() - t1)
+            if cold and warm is not None and rec["status"] == "ok":
+                run.notes.append(f"{','.join(d.key)}: warm start failed, cold start succeeded")
+            if raw is not None:
+                warm = raw
+            run.evaluated += 1
+            bar.update(1)
+    finally:
+        bar.close()
+        store.close()
+    if len(store.done) == len(designs):
+        store.finalize(designs)
+        run.complete = True
+    run.wall_time_s = time.perf_counter() - t0
+    return run
