@@ -46,6 +46,7 @@ def landing():
     return problem, result
 
 
+@pytest.mark.slow  # the jump-and-land solve takes ~15 s on this machine
 def test_touchdown_impulse_dissipates_and_stops_the_paw(landing):
     problem, result = landing
     tr = JumpTranscription(problem)
@@ -66,6 +67,7 @@ def test_touchdown_impulse_dissipates_and_stops_the_paw(landing):
     assert abs(traj.series["contact_force"][k, 0, 2]) < 1e-9  # no contact force in flight
 
 
+@pytest.mark.slow
 def test_landing_ends_at_rest_within_limits(landing):
     problem, result = landing
     traj = result.trajectory

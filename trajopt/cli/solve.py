@@ -83,7 +83,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="energy objective: forward distance to reach, m",
     )
     parser.add_argument("--knots", type=int, default=None, help="stance knots (default 40)")
-    parser.add_argument("--losses", default="urdf", help="urdf | calibrated (the simulator's fit)")
+    parser.add_argument(
+        "--losses",
+        default="calibrated",
+        choices=("calibrated", "urdf"),
+        help="joint losses: the simulator's fit to the paper's experiments "
+        "(results/loss_fit.json, default) or the URDF's <dynamics>",
+    )
     parser.add_argument(
         "--warm-start",
         default=None,

@@ -1,0 +1,59 @@
+"""Solver time of the jump OCPs on this machine: iterations, time per iteration, and the share
+spent evaluating functions (CasADi, SX expanded) versus in IPOPT and MUMPS.
+
+Targets (2-core machine): rail vertical jump < 1 s, planar forward jump < 5 s, jump-and-land
+< 10 s of solver time. Prints a table; `--repeat N` takes the median of N solves.
+
+    python benchmarks/bench_ocp.py [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from trajopt.ocp.library import forward_jump, jump_and_land, vertical_jump
+from trajopt.ocp.solve import solve
+
+CASES = [
+    ("vertical jump, rail, Earth", lambda: vertical_jump(gravity="earth"), 1.0),
+    ("vertical jump, rail, Mars", lambda: vertical_jump(gravity="mars"), 1.0),
+    ("forward jump 30 deg, planar, Mars", lambda: forward_jump(gravity="mars"), 5.0),
+    ("jump and land, rail, Earth", lambda: jump_and_land(gravity="earth"), 10.0),
+]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=1)
+    args = parser.parse_args()
+    header = (
+        f"{'problem':36s} {'status':18s} {'iter':>5s} {'solve s':>8s} {'ms/iter':>8s} "
+        f"{'f-eval %':>8s} {'ipopt+mumps %':>13s} {'build s':>8s} {'target s':>8s}"
+    )
+    print(header)
+    print("-" * len(header))
+    ok = True
+    for name, make, target in CASES:
+        runs = []
+        for _ in range(max(1, args.repeat)):
+            t0 = time.perf_counter()
+            result = solve(make())
+            runs.append((result, time.perf_counter() - t0))
+        result = sorted(runs, key=lambda r: r[0].solve_time_s)[len(runs) // 2][0]
+        solve_s = statistics.median(r.solve_time_s for r, _ in runs)
+        st = result.stats
+        share = st["t_wall_function_evaluation_s"] / st["t_wall_total_s"]
+        it = max(1, result.iterations)
+        ok &= result.success and solve_s < target
+        print(
+            f"{name:36s} {result.status:18s} {result.iterations:5d} {solve_s:8.3f} "
+            f"{1000 * solve_s / it:8.2f} {100 * share:8.1f} {100 * (1 - share):13.1f} "
+            f"{result.build_time_s:8.2f} {target:8.1f}"
+        )
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

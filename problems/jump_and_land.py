@@ -1,0 +1,61 @@
+"""Jump and land: push, fly, touch down and come to rest within the motors' limits.
+
+Methods: the biped on the rail (symmetric one-leg rig); stance as in the vertical jump, a
+transcribed flight (the legs move freely, the paw stays above the ground), touchdown through a
+plastic impulse map with the loop closures active (the paw stops), then a landing stance that
+ends at rest, statically held, with the torques within the limit and the AK70-10 envelope. The
+objective is the body apex (nominal posture at the apex) or, with --objective energy and
+--target-height, the least electrical energy.
+
+    python problems/jump_and_land.py            # -> results/ocp/jump_and_land.json
+    trajopt solve jump-and-land --gravity mars
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from trajopt.ocp.library import jump_and_land
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def build_problem(**options):
+    """The CLI entry point: `trajopt solve jump-and-land [options]`."""
+    for unused in ("base", "flight_posture", "takeoff_angle_deg"):
+        options.pop(unused, None)
+    return jump_and_land(**options)
+
+
+def main() -> int:
+    from trajopt.ocp.solve import solve
+
+    rows = []
+    for gravity in ("earth", "mars"):
+        result = solve(jump_and_land(gravity=gravity))
+        traj = result.trajectory
+        row = {
+            "gravity": gravity,
+            "status": result.status,
+            "success": result.success,
+            "iterations": result.iterations,
+            "solve_time_s": result.solve_time_s,
+            "apex_body_height_m": result.metrics["apex_body_height_m"],
+            "stance_duration_s": result.metrics["stance_duration_s"],
+            "events": traj.events,
+            "peak_landing_torque_nm": float(abs(traj.series["tau"][-31:]).max()),
+        }
+        if result.success:
+            result.save(ROOT / "results" / "ocp" / f"jump_and_land_{gravity}")
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    out = ROOT / "results" / "ocp" / "jump_and_land.json"
+    out.write_text(json.dumps(rows, indent=1) + "\n")
+    print(f"wrote {out}")
+    return 0 if all(r["success"] for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
