@@ -116,7 +116,7 @@ def test_phase_label_visible_only_in_its_phase(leg):
     tracks = animation_tracks(commands)
     for name, a, b in traj.phases:
         for key in tracks[f"/meshcat/result0/phase/{name}"][".visible"]:
-            t = traj.t[0] + key["time"] / fps
+            t = min(traj.t[0] + key["time"] / fps, traj.t[-1])  # the last frame holds
             if a + 1e-9 < t < b - 1e-9:
                 assert key["value"], f"{name} label hidden at t = {t}"
             elif not (a - 1e-9 <= t <= b + 1e-9):
@@ -199,3 +199,29 @@ def test_live_server_holds_the_robot_and_shuts_down(leg):
         assert f"/meshcat/result0/robot/visuals/{geom.name}" in paths
     _, commands = recorded(traj)
     assert paths == {c["path"] for c in commands if c["type"] == "set_object"}
+
+
+def test_compare_aligned_at_liftoff(leg):
+    """align='liftoff': both robots leave the ground in the same keyframe, each on its own clock."""
+    robot, traj = leg
+    later = kinematic_jump(robot, KinematicJump(landing_s=0.1, squat_hold_s=0.4))
+    fps = 30.0
+    scene, commands = recorded(
+        traj, compare=later, options=ReplayOptions(fps=fps, align="liftoff"), labels=("a", "b")
+    )
+    lead = later.events["liftoff"] - later.t[0]
+    assert scene.traj_time(0, lead) == pytest.approx(traj.events["liftoff"])
+    assert scene.traj_time(1, lead) == pytest.approx(later.events["liftoff"])
+    assert scene.traj_time(0, 0.0) == traj.t[0]  # clamped: waits in its first pose
+    tracks = animation_tracks(commands)
+    box = robot.visual_model.geometryObjects[robot.visual_model.getGeometryId("body_0")]
+    iz = robot.idx_q("base_z")
+    for i, tr in enumerate((traj, later)):
+        for key in tracks[f"/meshcat/result{i}/robot/visuals/body_0"][".position"]:
+            t = scene.traj_time(i, key["time"] / fps)
+            expected = np.interp(t, tr.t, tr.q[:, iz]) + box.placement.translation[2]
+            assert key["value"][2] == pytest.approx(expected, abs=2e-4)
+    with pytest.raises(ValueError, match="liftoff"):
+        bare = kinematic_jump(robot)
+        bare.events = {}
+        recorded(traj, compare=bare, options=ReplayOptions(align="liftoff"))

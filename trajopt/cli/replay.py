@@ -23,6 +23,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--layout", choices=("side", "overlay"), default="side", help="how --compare is shown"
     )
+    parser.add_argument(
+        "--align",
+        choices=("start", "liftoff"),
+        default="start",
+        help="with --compare: start together, or lift off together",
+    )
     parser.add_argument("--fps", type=float, default=30.0, help="animation keyframes per second")
     parser.add_argument("--label", help="name of the result in the scene")
     parser.add_argument("--compare-label", help="name of the --compare result")
@@ -55,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.serve_seconds is not None and not args.serve_seconds > 0.0:
         raise UsageError(f"--serve-seconds must be > 0, got {args.serve_seconds}")
-    options = ReplayOptions(speed=args.speed, fps=args.fps, layout=args.layout)
+    options = ReplayOptions(speed=args.speed, fps=args.fps, layout=args.layout, align=args.align)
     n = 1 if args.compare is None else 2
     labels = None
     if args.label or args.compare_label:

@@ -2,7 +2,7 @@
 
 `write_html(traj, path, compare=...)` is what the `replay`, `simulate` and `solve` commands call
 for `--html`; `LiveReplay` serves the same scene through meshcat's own server. A page opened
-with `#t=SECONDS` (trajectory time since the first sample) starts paused at that moment.
+with `#t=SECONDS` (the first result's time since its first sample) starts paused there.
 """
 
 from __future__ import annotations
@@ -77,13 +77,17 @@ _OVERLAY_JS = """
     return a.length ? a[0].time : 0.0;
   }
   function phaseAt(r, t) {
-    for (var i = 0; i < r.phases.length; i++)
-      if (t >= r.phases[i][1] && t <= r.phases[i][2]) return r.phases[i][0];
-    return "-";
+    var found = "-", n = r.phases.length;
+    for (var i = 0; i < n; i++)
+      if (t >= r.phases[i][1] && t <= r.phases[i][2]) found = r.phases[i][0];
+    if (n && t > r.phases[n - 1][2]) found = r.phases[n - 1][0];
+    if (n && t < r.phases[0][1]) found = r.phases[0][0];
+    return found;
   }
   function draw() {
     var t = animTime(), rows = [];
-    rows.push("t = " + (t * info.speed).toFixed(3) + " s   (speed x" + info.speed + ")");
+    var clock = t * info.speed - info.clock_offset_s;
+    rows.push("t = " + clock.toFixed(3) + " s   (speed x" + info.speed + ")");
     for (var i = 0; i < info.results.length; i++) {
       var r = info.results[i];
       rows.push('<span style="color:' + r.colour + '">&#9632;</span> ' + r.label +
@@ -95,7 +99,7 @@ _OVERLAY_JS = """
   var m = /[#&]t=([0-9.eE+-]+)/.exec(window.location.hash);
   if (m) {
     viewer.animator.pause();
-    viewer.animator.seek(parseFloat(m[1]) / info.speed);
+    viewer.animator.seek((parseFloat(m[1]) + info.clock_offset_s) / info.speed);
   }
   draw();
 })();
@@ -120,7 +124,12 @@ def scene_page(scene: JumpScene, title: str | None = None) -> str:
     table = scene.phase_table()
     for row in table:
         row["label"] = html.escape(row["label"])
-    info = {"speed": scene.options.speed, "duration_s": scene.duration_s, "results": table}
+    info = {
+        "speed": scene.options.speed,
+        "duration_s": scene.duration_s,
+        "clock_offset_s": table[0]["t0"] - table[0]["start"],  # result 0's clock at t_anim 0
+        "results": table,
+    }
     js = _OVERLAY_JS.replace("__INFO__", json.dumps(info).replace("</", "<\\/"))
     title = title or " vs ".join(r.label for r in scene.results)
     return page_html(scene.vis.window, title=f"trajopt replay: {title}", extra_js=js)

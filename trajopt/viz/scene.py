@@ -43,6 +43,7 @@ TRAIL_RGB = [0xFF7F0E, 0x1F77B4, 0xD62728]
 SPRING_BINS = ((0.6, 0.6, 0.6), (0.95, 0.85, 0.15), (0.95, 0.55, 0.10), (0.85, 0.10, 0.10))
 SPRING_RADIUS_M = (0.004, 0.012)  # slack, at the largest tension shown
 LAYOUTS = ("side", "overlay")
+ALIGNMENTS = ("start", "liftoff")
 PHASE_LABEL_OFFSET_M = np.array([-0.20, 0.0, 0.10])  # the phase label rides beside the body
 
 
@@ -55,6 +56,7 @@ class ReplayOptions:
     layout: str = "side"  # side by side along x, or overlaid
     side_offset_m: float = 0.8
     repetitions: int = 1
+    align: str = "start"  # compared results start together, or lift off together
 
     def __post_init__(self) -> None:
         if not 0.01 <= self.speed <= 100.0:
@@ -63,6 +65,8 @@ class ReplayOptions:
             raise ValueError(f"fps must be in [1, 240] frames per second, got {self.fps}")
         if self.layout not in LAYOUTS:
             raise ValueError(f"layout must be one of {LAYOUTS}, got {self.layout!r}")
+        if self.align not in ALIGNMENTS:
+            raise ValueError(f"align must be one of {ALIGNMENTS}, got {self.align!r}")
         if self.repetitions < 1:
             raise ValueError(f"repetitions must be >= 1, got {self.repetitions}")
 
@@ -165,6 +169,10 @@ class JumpScene:
                 raise ValueError(f"trajectory {r.label!r} has no samples")
             r.kin = r.kin or jump_kinematics(r.robot, r.traj)
             r.phases = r.phases if r.phases is not None else contact_phases(r.traj)
+        if self.options.align == "liftoff":
+            lacking = [r.label for r in results if "liftoff" not in r.traj.events]
+            if lacking:
+                raise ValueError(f"align='liftoff': no 'liftoff' event in {', '.join(lacking)}")
         self.max_tension_n = max(
             [float(np.max(x)) for r in results for x in r.kin.spring_tension_n.values()] + [1e-9]
         )
@@ -178,24 +186,43 @@ class JumpScene:
             return np.zeros(3)
         return np.array([self.options.side_offset_m * (i - 0.5 * (len(self.results) - 1)), 0, 0])
 
+    def start_time(self, i: int) -> float:
+        """Trajectory time of result `i` shown at animation time 0 (see `ReplayOptions.align`)."""
+        r = self.results[i]
+        if self.options.align == "start":
+            return float(r.traj.t[0])
+        lead = max(x.traj.events["liftoff"] - x.traj.t[0] for x in self.results)
+        return float(r.traj.events["liftoff"] - lead)
+
+    def traj_time(self, i: int, t_anim: float) -> float:
+        """Trajectory time of result `i` at animation time `t_anim` (clamped to its span)."""
+        t = self.start_time(i) + t_anim * self.options.speed
+        tr = self.results[i].traj
+        return float(min(max(t, tr.t[0]), tr.t[-1]))
+
     @property
     def duration_s(self) -> float:
         """Length of the animation (wall-clock seconds at the chosen speed)."""
-        return max(r.traj.duration_s for r in self.results) / self.options.speed
+        ends = [r.traj.t[-1] - self.start_time(i) for i, r in enumerate(self.results)]
+        return float(max(ends)) / self.options.speed
 
     # ---- static scene -------------------------------------------------------------------
     def build(self) -> None:
         vis = self.vis
-        vis["ground"].set_object(
-            mg.Box([6.0, 3.0, 0.01]), mg.MeshLambertMaterial(color=0x8C8C80, opacity=1.0)
-        )
-        vis["ground"].set_transform(_translation([0.0, 0.0, -0.005]))
         top = max(float(np.max(r.kin.body[:, 2])) for r in self.results)
-        width = self.options.side_offset_m * (len(self.results) - 1)
-        # Meshcat's camera has a 75 deg vertical field of view: frame the jump from the ground
-        # to above the apex label, and every robot of a side-by-side comparison.
-        target = np.array([0.0, 0.0, 0.5 * (top + 0.35)])
-        distance = max(1.0, 0.75 * (top + 0.6), 0.9 * (width + 0.8))
+        xs = [r.kin.body[:, 0] + self.offset(i)[0] for i, r in enumerate(self.results)]
+        x_min, x_max = min(float(x.min()) for x in xs), max(float(x.max()) for x in xs)
+        x_mid, width = 0.5 * (x_min + x_max), x_max - x_min
+        vis["ground"].set_object(
+            mg.Box([max(6.0, width + 4.0), 3.0, 0.01]),
+            mg.MeshLambertMaterial(color=0x8C8C80, opacity=1.0),
+        )
+        vis["ground"].set_transform(_translation([x_mid, 0.0, -0.005]))
+        # Meshcat's camera has a 75 deg vertical field of view (about 90 deg across at 4:3):
+        # frame the jump from the ground to above the apex label, and the whole x travel
+        # (forward jumps, the robots of a side-by-side comparison).
+        target = np.array([x_mid, 0.0, 0.5 * (top + 0.35)])
+        distance = max(1.0, 0.75 * (top + 0.6), 0.6 * (width + 0.8))
         # This meshcat's orbit controls always look at the world origin: shift the drawn world
         # so that the target lies there, and hide the origin's grid and axes (the ground box is
         # the reference). Camera position in the camera node's y-up frame: looking along +y.
@@ -260,7 +287,7 @@ class JumpScene:
         anim = Animation(default_framerate=self.options.fps)
         for frame, tau in enumerate(self.frame_times()):
             for i, r in enumerate(self.results):
-                self._frame(anim, frame, i, r, float(r.traj.t[0] + tau * self.options.speed))
+                self._frame(anim, frame, i, r, self.traj_time(i, tau))
         return anim
 
     def _frame(self, anim: Animation, frame: int, i: int, r: ShownResult, t: float) -> None:
@@ -292,12 +319,6 @@ class JumpScene:
                 node.set_property("scale", "vector3", [radius, length, radius])
                 node.set_property("visible", "boolean", k == level)
 
-    def show_time(self, t_anim: float = 0.0) -> None:
-        """Place everything at animation time `t_anim` with plain commands (no animation)."""
-        for r in self.results:
-            t = float(r.traj.t[0] + t_anim * self.options.speed)
-            r.visualizer.display(sample_q(r.robot, r.traj, t))
-
     def play(self) -> None:
         """Send the animation; the browser plays it (controls under 'Animations')."""
         self.vis.set_animation(self.animation(), play=True, repetitions=self.options.repetitions)
@@ -309,9 +330,11 @@ class JumpScene:
             {
                 "label": r.label,
                 "phases": [
-                    [n, (a - r.traj.t[0]) / s, (b - r.traj.t[0]) / s] for n, a, b in r.phases
+                    [n, (a - self.start_time(i)) / s, (b - self.start_time(i)) / s]
+                    for n, a, b in r.phases
                 ],
                 "t0": float(r.traj.t[0]),
+                "start": self.start_time(i),
                 "apex_m": float(r.apex[1][2]),
                 "colour": f"#{TRAIL_RGB[i]:06x}",
             }
