@@ -283,3 +283,15 @@ def test_a_coarse_grid_seeds_a_finer_one(tmp_path):
             fine, JumpProtocol(), tmp_path / "other.csv", evaluator=toy_jump, progress=False,
             reuse=(tmp_path / "coarse.csv",),
         )  # fmt: skip
+
+
+def test_squat_path_check_catches_a_leg_that_jams_mid_squat():
+    """l1 = 0.12, l3 = 0.15 closes at 17.5 and 120 deg but not at 90 deg (knees too far)."""
+    from trajopt.design.energy_bound import energy_bound_jump
+
+    th = np.radians([17.5, 90.0, 120.0])
+    knee = 0.09 + 2 * 0.12 * np.sin(th)  # must stay <= l3 + l4 = 0.30
+    assert knee[0] < 0.30 and knee[2] < 0.30 < knee[1]
+    rec = energy_bound_jump(make_design(0.12, 0.15, 800), JumpProtocol())
+    assert rec["status"] == "cannot_close_during_squat"
+    assert energy_bound_jump(make_design(0.10, 0.15, 800), JumpProtocol())["status"] == "ok"

@@ -50,6 +50,26 @@ def leg_posture_q(robot, theta_rad: float, base_z_m: float = 0.0) -> np.ndarray:
     return q
 
 
+SQUAT_PATH_SAMPLES = 241  # 0.5 deg steps over the paper's 17.5-120 deg squat
+
+
+def squat_path_status(fivebar: FiveBar, nominal_rad: float, squat_rad: float) -> str:
+    """Whether the 5-bar closes at nominal, at the squat, and at every angle between.
+
+    The knee distance l0 + 2 l1 sin(theta) peaks at 90 deg: a leg that closes at both ends
+    may still not pass through the middle of the squat (the calves would have to stretch).
+    """
+    if not bool(fivebar.closes(-nominal_rad, nominal_rad)):
+        return "cannot_close_at_nominal"
+    if not bool(fivebar.closes(-squat_rad, squat_rad)):
+        return "cannot_close_at_squat"
+    th = np.linspace(nominal_rad, squat_rad, SQUAT_PATH_SAMPLES)
+    th = np.union1d(th, [math.pi / 2] if nominal_rad < math.pi / 2 < squat_rad else [])
+    if not np.all(fivebar.closes(-th, th)):
+        return "cannot_close_during_squat"
+    return "ok"
+
+
 def spring_energy_j(robot, q: np.ndarray) -> float:
     """Elastic energy of the tension-only knee springs at `q`."""
     data = robot.model.createData()
@@ -73,14 +93,11 @@ def energy_bound_jump(design: Design, protocol: JumpProtocol) -> dict:
     fivebar = FiveBar.from_leg(leg)
     radius = float(leg["paw_radius_m"])
     th_n, th_s = deg(protocol.nominal_deg), deg(protocol.squat_deg)
-    try:
-        paw_s = float(fivebar.fk(-th_s, th_s).paw[1])
-    except ValueError:
-        return failed("cannot_close_at_squat")
-    try:
-        paw_n = float(fivebar.fk(-th_n, th_n).paw[1])
-    except ValueError:
-        return failed("cannot_close_at_nominal")
+    status = squat_path_status(fivebar, th_n, th_s)
+    if status != "ok":
+        return failed(status)
+    paw_s = float(fivebar.fk(-th_s, th_s).paw[1])
+    paw_n = float(fivebar.fk(-th_n, th_n).paw[1])
     h_squat, h_nominal = radius - paw_s, radius - paw_n  # body heights with paws on the ground
     data = robot.model.createData()
     com = {}

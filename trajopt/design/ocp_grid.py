@@ -30,7 +30,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from trajopt.design.energy_bound import energy_bound_jump
-from trajopt.design.evaluate import JumpProtocol, check_record
+from trajopt.design.evaluate import JumpProtocol, check_record, failed
 from trajopt.design.grid import GridRun, grid_meta
 from trajopt.design.space import Design, GridSpec, design_params
 from trajopt.design.store import GridStore
@@ -134,7 +134,11 @@ def run_ocp_grid(
             if d.key in done:
                 continue
             t1 = time.perf_counter()
-            rec, raw, cold = ocp_jump(d, protocol, warm)
+            try:
+                rec, raw, cold = ocp_jump(d, protocol, warm)
+            except Exception as exc:  # flagged with the reason, the sweep goes on
+                rec, raw, cold = check_record(failed(f"error_{type(exc).__name__}")), None, True
+                run.errors.append(f"{','.join(d.key)}: {type(exc).__name__}: {exc}")
             store.append(d, rec, time.perf_counter() - t1)
             if cold and warm is not None and rec["status"] == "ok":
                 run.notes.append(f"{','.join(d.key)}: warm start failed, cold start succeeded")
