@@ -162,3 +162,15 @@ def test_simulated_trajectory_round_trips(tmp_path, jump):
         assert key in back.series
     assert "energy_total_j" in back.series
     assert back.metadata["robot_sha256"]
+
+
+def test_ballistic_fast_forward_changes_nothing_but_the_cost(rig):
+    kw = dict(robot=rig, full_series=False)
+    full = simulate_jump(paper_params(), 24.8, 120.0, "mars", LOSS, **kw)
+    fast = simulate_jump(paper_params(), 24.8, 120.0, "mars", LOSS, ballistic_flight=True, **kw)
+    assert fast.metrics["ballistic_periods"] > 1000  # most of the 2.4 s flight
+    assert full.metrics["ballistic_periods"] == 0
+    for key in ("apex_body_height_m", "paw_clearance_m", "max_penetration_m"):
+        assert fast.metrics[key] == pytest.approx(full.metrics[key], abs=1e-5), key
+    assert fast.events["touchdown"] == pytest.approx(full.events["touchdown"], abs=0.0021)
+    assert fast.metrics["rk4_steps"] < 0.7 * full.metrics["rk4_steps"]

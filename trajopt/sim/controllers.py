@@ -187,6 +187,12 @@ class PaperProtocol(_JointController):
             ("jump", tm.jump_time_s, math.inf),
         ]
 
+    @property
+    def holds_posture_in_flight(self) -> bool:
+        """After the jump command the setpoint is constant (nominal); without an integral
+        term the torque at rest is constant too, so a flight at rest is rigid-body motion."""
+        return self.gains.ki_nm_per_rad_s == 0.0
+
     def reset(self, sim, q0, v0) -> None:
         self._bind(sim)
         self._legs = [
@@ -250,6 +256,10 @@ class MaxEffort(PaperProtocol):
     def reset(self, sim, q0, v0) -> None:
         super().reset(sim, q0, v0)
         self._pushing: bool | None = None  # None: jump command not yet given
+
+    @property
+    def holds_posture_in_flight(self) -> bool:
+        return self._pushing is False and self.gains.ki_nm_per_rad_s == 0.0
 
     def __call__(self, t, q, v, contact) -> np.ndarray:
         if t < self.jump_time_s or self._pushing is False:

@@ -130,11 +130,14 @@ def simulate_jump(
     landing_time_s: float = LANDING_TIME_S,
     robot: RobotModel | None = None,
     progress=None,
+    ballistic_flight: bool = False,
 ) -> Trajectory:
     """One jump with the paper's protocol (or max-effort); returns the Trajectory.
 
     `params` default: the paper's biped on the vertical rail, hips locked, k = 435 N/m
     (planar gantry when `forward_deg` > 0). `loss` default: the calibrated LossModel.
+    `ballistic_flight`: fill the flight in analytically once the legs are at rest (see
+    `Simulator.run`; same metrics, faster).
     """
     if not (torque_limit_nm > 0.0 and math.isfinite(torque_limit_nm)):
         raise ValueError(f"torque_limit_nm must be a positive number, got {torque_limit_nm}")
@@ -162,6 +165,7 @@ def simulate_jump(
         liftoff_deadline_s=timing.jump_time_s + 1.0,
         full_series=full_series,
         progress=progress,
+        ballistic_flight=ballistic_flight,
     )
     traj.metrics.update(
         {
@@ -251,6 +255,7 @@ def simulate_paper_jump(
             options=options,
             full_series=False,
             use_symmetry=use_symmetry,
+            ballistic_flight=True,
         )
     except SimulationError as exc:
         base["failure"] = f"simulation: {exc}"

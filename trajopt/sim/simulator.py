@@ -76,6 +76,8 @@ class SimOptions:
     closure_projection_m: float = 1e-8  # beyond this q, v are projected back onto the closure
     ground_height_m: float = 0.0
     min_flight_s: float = 0.05  # stop condition: a flight at least this long is the jump
+    ballistic_joint_speed: float = 1e-4  # rad/s: "legs at rest" for the ballistic fast-forward
+    ballistic_joint_accel: float = 1e-2  # rad/s^2
 
     def __post_init__(self) -> None:
         if not self.control_period_s > 0.0:
@@ -204,6 +206,17 @@ class Simulator:
         pin.initConstraintDynamics(model, self.data, self._cmodels, self._cdatas)
         self._prox = pin.ProximalSettings(o.proximal_accuracy, o.proximal_mu, o.proximal_max_iter)
         self._ground = o.ground_height_m
+        # Translational base coordinates (rail: z; gantry: x, z) for the ballistic flight.
+        names = set(model.names)
+        self._base_q = [robot.idx_q(j) if j in names else -1 for j in ("base_x", "", "base_z")]
+        self._base_v = [robot.idx_v(j) if j in names else -1 for j in ("base_x", "", "base_z")]
+        base_joints = {"base_x", "base_z", "base_pitch"} & names
+        self._translational_base = (
+            robot.base_type in ("rail", "planar") and "base_pitch" not in names
+        )
+        self._joint_v = np.array(
+            [i for i in range(nv) if i not in {robot.idx_v(j) for j in base_joints}], dtype=int
+        )
         self._contact = self.loss.contact
         self._info: tuple | None = None
 
@@ -284,6 +297,39 @@ class Simulator:
         """Constrained acceleration for commanded actuator torques (no anchor update)."""
         return np.array(self._rhs(np.asarray(q, float), np.asarray(v, float), tau_cmd))
 
+    # ------------------------------------------------------------------ ballistic flight
+    def _ballistic_periods(self, height_m: float, v: np.ndarray, period: float, left: int) -> int:
+        """Whole control periods before the paws, `height_m` above the contact margin and
+        moving with the base, get there under gravity (one period kept in reserve)."""
+        vz, g = float(v[self._base_v[2]]), self.gravity_m_s2
+        t_hit = (vz + math.sqrt(vz * vz + 2.0 * g * height_m)) / g
+        return min(int(t_hit / period) - 1, left)
+
+    def _fill_ballistic(self, rec: _Record, k: int, n: int, q, v, period: float) -> None:
+        """Samples k+1 .. k+n of a rigid flight from sample k (base translations only)."""
+        g = self.gravity_m_s2
+        ix, iz = self._base_q[0], self._base_q[2]
+        vx = float(v[self._base_v[0]]) if ix >= 0 else 0.0
+        vz = float(v[self._base_v[2]])
+        tau = np.arange(1, n + 1) * period
+        dz = vz * tau - 0.5 * g * tau * tau
+        dx = vx * tau
+        sl = slice(k + 1, k + n + 1)
+        rec.t[sl] = rec.t[k] + tau
+        rec.q[sl] = q
+        rec.q[sl, iz] += dz
+        rec.v[sl] = v
+        rec.v[sl, self._base_v[2]] = vz - g * tau
+        if ix >= 0:
+            rec.q[sl, ix] += dx
+        rec.tau[sl] = rec.tau[k]
+        rec.force[sl] = 0.0
+        rec.body[sl] = rec.body[k]
+        rec.body[sl, 0] += dx
+        rec.body[sl, 2] += dz
+        rec.paw_z[sl] = rec.paw_z[k] + dz[:, None]
+        rec.closure[sl] = rec.closure[k]
+
     # ------------------------------------------------------------------ kinematics helpers
     def paw_heights(self, q: np.ndarray) -> np.ndarray:
         """Height above the ground of each paw's lowest point (sphere centre minus radius)."""
@@ -341,6 +387,7 @@ class Simulator:
         stop_after_touchdown_s: float | None = None,
         liftoff_deadline_s: float | None = None,
         full_series: bool = True,
+        ballistic_flight: bool = False,
         progress=None,
     ) -> Trajectory:
         """Simulate `duration_s` from (q0, v0) under `controller`; returns a Trajectory.
@@ -349,6 +396,11 @@ class Simulator:
         follows a lift-off (after the controller's `jump_time_s`, if it has one); with
         `liftoff_deadline_s` it ends at that time if the robot has not lifted off by then.
         `full_series` adds energies and spring forces (post-processing, slower).
+        `ballistic_flight`: once in flight with every joint at rest (below
+        `ballistic_joint_speed` and `ballistic_joint_accel`) and a controller that declares
+        `holds_posture_in_flight`, the flight until the paws are `contact_margin_m` above the
+        ground is filled in analytically (a rigid body under gravity on a translational base:
+        the rail or the gantry); the samples stay on the 500 Hz grid.
         `progress` is called as progress(t, duration_s) every simulated 0.1 s.
         """
         if not duration_s > 0.0:
@@ -364,6 +416,8 @@ class Simulator:
         controller.reset(self, q, v)
         self.projections = 0
         rk4_steps = 0
+        ballistic_periods = 0
+        ballistic_ok = ballistic_flight and self._translational_base
         period = o.control_period_s
         n_steps = int(math.ceil(duration_s / period - 1e-9))
         rec = _Record(n_steps + 1, m.nq, m.nv, len(self.robot.actuators), len(self.paws))
@@ -379,7 +433,8 @@ class Simulator:
         next_report = 0.1
         k = 0
         t = 0.0
-        for k in range(n_steps + 1):
+        k = 0
+        while True:
             t = k * period
             tau_cmd = np.asarray(controller(t, q, v, contact_flags), dtype=float)
             a1 = self._rhs(q, v, tau_cmd, record=True)
@@ -441,6 +496,23 @@ class Simulator:
             if progress is not None and t >= next_report:
                 progress(t, duration_s)
                 next_report += 0.1
+            # ---- ballistic fast-forward: in flight with the legs at rest, holding a posture
+            if (
+                ballistic_ok
+                and not any_contact
+                and min_low > margin
+                and t >= (jump_time or 0.0)
+                and getattr(controller, "holds_posture_in_flight", False)
+                and np.max(np.abs(v[self._joint_v])) < o.ballistic_joint_speed
+                and np.max(np.abs(np.asarray(a1)[self._joint_v])) < o.ballistic_joint_accel
+            ):
+                n_skip = self._ballistic_periods(min_low - margin, v, period, n_steps - k)
+                if n_skip >= 2:
+                    self._fill_ballistic(rec, k, n_skip, q, v, period)
+                    q, v = rec.q[k + n_skip].copy(), rec.v[k + n_skip].copy()
+                    ballistic_periods += n_skip
+                    k += n_skip
+                    continue
             # ---- integrate one control period (zero-order hold on tau_cmd)
             n_sub = o.flight_substeps
             if min_low < margin and np.max(np.abs(v)) > quiet:
@@ -462,12 +534,14 @@ class Simulator:
                 a4 = np.array(self._rhs(q4, v4, tau_cmd))
                 q = integrate(m, q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
                 v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            k += 1
         n = k + 1
         traj = self._trajectory(rec, n, controller, full_series)
         traj.metrics["wall_time_s"] = time.perf_counter() - wall0
         traj.metrics["closure_projections"] = self.projections
         traj.metrics["rk4_steps"] = rk4_steps
         traj.metrics["control_periods"] = n
+        traj.metrics["ballistic_periods"] = ballistic_periods
         return traj
 
     def _trajectory(self, rec: _Record, n: int, controller, full_series: bool) -> Trajectory:
