@@ -169,3 +169,23 @@ def test_plot_cli(leg, tmp_path, capsys):
     assert main([*args, "--labels", "only-one"]) == 2
     assert main(["plot", str(tmp_path / "missing.npz"), "--out", str(out)]) == 2
     assert "no such trajectory file" in capsys.readouterr().err
+
+
+def test_time_window_keeps_only_the_jump(leg, tmp_path, capsys):
+    robot, traj = leg
+    fig = jump_figure(traj, window="jump")
+    body = lines_by_gid(fig)["body_height_m:body"]
+    t = body.get_xdata()
+    assert t[0] >= traj.events["liftoff"] - 0.3 - 1e-12
+    assert t[-1] <= traj.events["touchdown"] + 0.3 + 1e-12
+    keep = (traj.t >= t[0]) & (traj.t <= t[-1])
+    np.testing.assert_array_equal(t, traj.t[keep])
+    fig = jump_figure(traj, window=(0.2, 0.4))
+    assert lines_by_gid(fig)["body_height_m:body"].get_xdata().min() >= 0.2
+    with pytest.raises(ValueError, match="fewer than 2 samples"):
+        jump_figure(traj, window=(50.0, 60.0))
+    traj.save(tmp_path / "a")
+    out = tmp_path / "w.png"
+    assert main(["plot", str(tmp_path / "a.npz"), "--out", str(out), "--window", "jump"]) == 0
+    assert main(["plot", str(tmp_path / "a.npz"), "--out", str(out), "--window", "1,0"]) == 2
+    assert "T1 > T0" in capsys.readouterr().err

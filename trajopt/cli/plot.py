@@ -27,9 +27,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="comparison time axis: from each start, or from each lift-off",
     )
     parser.add_argument("--title", help="figure title")
+    parser.add_argument(
+        "--window",
+        metavar="jump|T0,T1",
+        help="time span to plot: 'jump' (command/lift-off to touchdown) or T0,T1 seconds (write --window=-0.4,1 for a negative T0)",
+    )
     parser.add_argument("--robot", metavar="URDF", help="robot for results without robot metadata")
     parser.add_argument("--dpi", type=int, default=100, help="resolution (50..400)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _window(text: str | None, n_results: int):
+    if text is None:
+        return None
+    if text == "jump":
+        if n_results > 1:
+            raise UsageError("--window jump is for one result; give T0,T1 for a comparison")
+        return "jump"
+    try:
+        t0, t1 = (float(x) for x in text.split(","))
+    except ValueError:
+        raise UsageError(f"--window must be 'jump' or T0,T1 in seconds, got {text!r}") from None
+    if not t1 > t0:
+        raise UsageError(f"--window needs T1 > T0, got {text!r}")
+    return (t0, t1)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -46,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
         labels = [s.strip() for s in args.labels.split(",")]
         if len(labels) != len(args.results):
             raise UsageError(f"--labels has {len(labels)} names for {len(args.results)} results")
+    window = _window(args.window, len(args.results))
     trajs = [Trajectory.load(p) for p in args.results]
     robots = None
     if args.robot:
@@ -59,9 +81,13 @@ def run(args: argparse.Namespace) -> int:
     ]
     try:
         if len(trajs) == 1:
-            fig = jump_figure(trajs[0], robots[0] if robots else None, title=args.title or names[0])
+            fig = jump_figure(
+                trajs[0], robots[0] if robots else None, title=args.title or names[0], window=window
+            )
         else:
-            fig = comparison_figure(trajs, names, robots, align=args.align, title=args.title)
+            fig = comparison_figure(
+                trajs, names, robots, align=args.align, title=args.title, window=window
+            )
     except MissingRobotError as exc:
         raise UsageError(f"{exc}; pass --robot URDF") from None
     path = save_png(fig, args.out, dpi=args.dpi)

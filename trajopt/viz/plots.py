@@ -87,11 +87,48 @@ def _gravity(traj: Trajectory) -> float | None:
     return float(g) if g is not None else None
 
 
+def jump_window(traj: Trajectory, margin_s: float = 0.3) -> tuple[float, float]:
+    """The jump itself: from before the jump command (or lift-off) to after touchdown."""
+    start = traj.metrics.get("jump_time_s", traj.events.get("liftoff", traj.t[0]))
+    end = traj.events.get("touchdown", traj.t[-1])
+    return float(start) - margin_s, float(end) + margin_s
+
+
+def time_slice(traj: Trajectory, t0: float, t1: float) -> Trajectory:
+    """The samples of `traj` with t0 <= t <= t1 (events, phases, metrics kept)."""
+    if not t1 > t0:
+        raise ValueError(f"time window must have t1 > t0, got ({t0}, {t1})")
+    keep = (traj.t >= t0) & (traj.t <= t1)
+    if keep.sum() < 2:
+        raise ValueError(
+            f"time window ({t0:.3f}, {t1:.3f}) s holds fewer than 2 samples of a result spanning "
+            f"({traj.t[0]:.3f}, {traj.t[-1]:.3f}) s"
+        )
+    return Trajectory(
+        t=traj.t[keep],
+        q=traj.q[keep],
+        v=traj.v[keep],
+        series={k: np.asarray(a)[keep] for k, a in traj.series.items()},
+        phases=list(traj.phases),
+        events=dict(traj.events),
+        metrics=dict(traj.metrics),
+        metadata=traj.metadata,
+    )
+
+
 def jump_figure(
-    traj: Trajectory, robot: RobotModel | None = None, title: str | None = None
+    traj: Trajectory,
+    robot: RobotModel | None = None,
+    title: str | None = None,
+    window: str | tuple[float, float] | None = None,
 ) -> Figure:
-    """The paper-style figure of one jump (see the module docstring)."""
+    """The paper-style figure of one jump (see the module docstring).
+
+    `window`: None (the whole result), "jump" (:func:`jump_window`) or (t0, t1) in seconds.
+    """
     robot = robot_for(traj, robot)
+    if window is not None:
+        traj = time_slice(traj, *(jump_window(traj) if window == "jump" else window))
     kin = jump_kinematics(robot, traj)
     t = traj.t
     fig = Figure(figsize=(13, 14), layout="constrained")
@@ -216,6 +253,8 @@ def jump_figure(
             for name in ("liftoff", "touchdown"):
                 if name in traj.events:
                     ax.axvline(traj.events[name], color="0.3", lw=0.8, ls=":")
+            if "jump_time_s" in traj.metrics:  # the jump command (the paper's dotted line)
+                ax.axvline(traj.metrics["jump_time_s"], color="k", lw=1.0, ls="--")
             ax.set_xlabel("time (s)")
     _summary(axes[3, 1], [(title or _label(traj), traj)], notes)
     fig.suptitle(title or _label(traj))
@@ -269,10 +308,12 @@ def comparison_figure(
     robots: list[RobotModel | None] | None = None,
     align: str = "start",
     title: str | None = None,
+    window: tuple[float, float] | None = None,
 ) -> Figure:
     """Several results overlaid: heights, a motor's torque and speed, ground and spring force.
 
-    `align="liftoff"` shifts each result's time so that its `liftoff` event is at t = 0.
+    `align="liftoff"` shifts each result's time so that its `liftoff` event is at t = 0;
+    `window` = (t0, t1) keeps that span of the (shifted) time axis.
     """
     if align not in ALIGNMENTS:
         raise ValueError(f"align must be one of {ALIGNMENTS}, got {align!r}")
@@ -295,6 +336,8 @@ def comparison_figure(
             shift = traj.events["liftoff"]
         else:
             shift = traj.t[0]
+        if window is not None:
+            traj = time_slice(traj, window[0] + shift, window[1] + shift)
         t = traj.t - shift
         colour = RESULT_COLOURS[i]
         kin = jump_kinematics(robot, traj)
