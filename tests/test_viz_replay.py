@@ -225,3 +225,25 @@ def test_compare_aligned_at_liftoff(leg):
         bare = kinematic_jump(robot)
         bare.events = {}
         recorded(traj, compare=bare, options=ReplayOptions(align="liftoff"))
+
+
+def test_apex_of_a_result_without_flight_samples_is_the_stated_one(leg):
+    """An OCP with a closed-form flight ends at lift-off: the marker uses its stated apex."""
+    from trajopt.viz.plots import jump_figure, time_slice
+
+    robot, traj = leg
+    stance = time_slice(traj, traj.t[0], traj.events["liftoff"])
+    scene, commands = recorded(stance)
+    mark = scene.results[0].apex
+    assert not mark.sampled
+    assert mark.height_m == pytest.approx(traj.metrics["apex_body_height_m"])
+    assert mark.height_m > stance.q[:, robot.idx_q("base_z")].max() + 0.3
+    transforms = {c["path"]: c for c in commands if c["type"] == "set_transform"}
+    label = np.array(transforms["/meshcat/result0/apex/label"]["matrix"]).reshape(4, 4).T
+    assert label[2, 3] == pytest.approx(mark.height_m + 0.09)
+    assert scene.phase_table()[0]["apex_sampled"] is False
+    assert recorded(traj)[0].results[0].apex.sampled  # the full preview reaches its apex
+    fig = jump_figure(stance)
+    assert any("flight is not sampled" in n for n in fig.trajopt_notes)
+    (line,) = [x for ax in fig.axes for x in ax.get_lines() if x.get_gid() == "stated_apex_m"]
+    assert line.get_ydata()[0] == pytest.approx(traj.metrics["apex_body_height_m"])

@@ -21,6 +21,7 @@ from trajopt.trajectory import Trajectory
 from trajopt.viz.scene import OTHER_PHASE_RGB, PHASE_RGB
 from trajopt.viz.series import (
     Curve,
+    apex_of,
     body_height,
     contact_phases,
     jump_kinematics,
@@ -141,13 +142,24 @@ def jump_figure(
     _lines(ax, t, bh, "body_height_m", color="k", lw=2)
     _lines(ax, t, ph, "paw_height_m", ls="--")
     k = int(np.argmax(bh.values[:, 0]))
+    mark = apex_of(traj, kin)
     ax.plot([t[k]], [bh.values[k, 0]], "k*", ms=10)
     ax.annotate(
-        f"apex {bh.values[k, 0]:.3f} m",
+        f"{'apex' if mark.sampled else 'highest sample'} {bh.values[k, 0]:.3f} m",
         (t[k], bh.values[k, 0]),
         textcoords="offset points",
         xytext=(6, -12),
     )
+    if not mark.sampled:
+        (line,) = ax.plot(
+            [t[0], t[-1]],
+            [mark.height_m] * 2,
+            color="0.3",
+            ls="--",
+            label=f"stated apex {mark.height_m:.3f} m (flight not sampled)",
+        )
+        line.set_gid("stated_apex_m")
+        notes.append("heights: the flight is not sampled; the apex is the result's metric")
     ax.set_title(f"heights ({bh.source}; paws {ph.source})")
     ax.set_ylabel("height above ground (m)")
     handles = [

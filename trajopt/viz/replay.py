@@ -91,7 +91,8 @@ _OVERLAY_JS = """
     for (var i = 0; i < info.results.length; i++) {
       var r = info.results[i];
       rows.push('<span style="color:' + r.colour + '">&#9632;</span> ' + r.label +
-                "   apex " + r.apex_m.toFixed(3) + " m   " + phaseAt(r, t));
+                "   apex " + r.apex_m.toFixed(3) + " m" +
+                (r.apex_sampled ? "" : " (stated; flight not sampled)") + "   " + phaseAt(r, t));
     }
     overlay.innerHTML = rows.join("\\n");
     requestAnimationFrame(draw);

@@ -29,7 +29,14 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from trajopt.model.robot import RobotModel
 from trajopt.trajectory import Trajectory
-from trajopt.viz.series import JumpKinematics, contact_phases, jump_kinematics, phase_at
+from trajopt.viz.series import (
+    Apex,
+    JumpKinematics,
+    apex_of,
+    contact_phases,
+    jump_kinematics,
+    phase_at,
+)
 
 PHASE_RGB = {
     "stance": (0.15, 0.40, 0.85),
@@ -83,9 +90,8 @@ class ShownResult:
     phases: list[tuple[str, float, float]] | None = None  # stance / flight / landing
 
     @property
-    def apex(self) -> tuple[float, np.ndarray]:
-        k = int(np.argmax(self.kin.body[:, 2]))
-        return float(self.traj.t[k]), self.kin.body[k]
+    def apex(self) -> Apex:
+        return apex_of(self.traj, self.kin)
 
 
 def _rgb_int(rgb) -> int:
@@ -209,7 +215,7 @@ class JumpScene:
     # ---- static scene -------------------------------------------------------------------
     def build(self) -> None:
         vis = self.vis
-        top = max(float(np.max(r.kin.body[:, 2])) for r in self.results)
+        top = max(r.apex.height_m for r in self.results)
         xs = [r.kin.body[:, 0] + self.offset(i)[0] for i, r in enumerate(self.results)]
         x_min, x_max = min(float(x.min()) for x in xs), max(float(x.max()) for x in xs)
         x_mid, width = 0.5 * (x_min + x_max), x_max - x_min
@@ -252,14 +258,20 @@ class JumpScene:
         vis[f"{root}/trails/body"].set_object(
             mg.Line(mg.PointsGeometry(r.kin.body.T), mg.LineBasicMaterial(color=trail, opacity=0.5))
         )
-        t_apex, apex = r.apex
+        mark = r.apex
+        apex = mark.position
         ends = np.array([apex - [0.25, 0, 0], apex + [0.25, 0, 0]]).T
         vis[f"{root}/apex/line"].set_object(
             mg.Line(mg.PointsGeometry(ends), mg.LineBasicMaterial(color=trail))
         )
         prefix = f"{r.label}: " if len(self.results) > 1 else ""
         vis[f"{root}/apex/label"].set_object(
-            _label_object(f"{prefix}apex {apex[2]:.2f} m", (0.2, 0.2, 0.2), height_m=0.05)
+            _label_object(
+                f"{prefix}apex {apex[2]:.2f} m"
+                + ("" if mark.sampled else " (flight not in result)"),
+                (0.2, 0.2, 0.2),
+                height_m=0.05,
+            )
         )
         vis[f"{root}/apex/label"].set_transform(_translation(apex + [0.0, 0.0, 0.09]))
         for name in self.phase_names(r):
@@ -335,7 +347,8 @@ class JumpScene:
                 ],
                 "t0": float(r.traj.t[0]),
                 "start": self.start_time(i),
-                "apex_m": float(r.apex[1][2]),
+                "apex_m": r.apex.height_m,
+                "apex_sampled": r.apex.sampled,
                 "colour": f"#{TRAIL_RGB[i]:06x}",
             }
             for i, r in enumerate(self.results)

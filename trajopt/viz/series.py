@@ -39,6 +39,38 @@ class JumpKinematics:
     spring_tension_n: dict[str, np.ndarray] = field(default_factory=dict)
 
 
+APEX_TOLERANCE_M = 0.01
+
+
+@dataclass(frozen=True)
+class Apex:
+    """Where the jump's apex is marked.
+
+    `sampled` is False when the result states (metrics `apex_body_height_m`) an apex higher
+    than any of its samples: an OCP whose flight is closed-form ends at lift-off. The marker
+    then stands above the last sample at the stated height, and says so.
+    """
+
+    height_m: float
+    time_s: float | None
+    position: np.ndarray
+    sampled: bool
+
+
+def apex_of(traj: Trajectory, kin: JumpKinematics) -> Apex:
+    """The highest body sample, or the result's stated apex when its flight is not sampled."""
+    k = int(np.argmax(kin.body[:, 2]))
+    best = Apex(float(kin.body[k, 2]), float(traj.t[k]), kin.body[k].copy(), True)
+    claim = traj.metrics.get("apex_body_height_m")
+    if not isinstance(claim, (int, float)) or not np.isfinite(claim):
+        return best
+    if claim <= best.height_m + APEX_TOLERANCE_M:
+        return best
+    position = kin.body[-1].copy()
+    position[2] = float(claim)
+    return Apex(float(claim), traj.events.get("apex"), position, False)
+
+
 def frame_positions(robot: RobotModel, q: np.ndarray, frames: list[str]) -> dict[str, np.ndarray]:
     """World positions (N, 3) of the named frames along the configurations q (N, nq)."""
     model, data = robot.model, robot.model.createData()
