@@ -33,6 +33,8 @@ def with_forces(robot, traj):
     force = np.zeros((n, 1, 3))
     force[:, 0, 2] = np.where(out.t < out.events["liftoff"], 150.0, 0.0)
     out.series["contact_force"] = force
+    out.series["energy_kinetic_j"] = np.linspace(0.0, 5.0, n)
+    out.series["energy_total_j"] = np.full(n, 7.0)
     return out
 
 
@@ -97,6 +99,12 @@ def test_jump_figure_plots_the_trajectory_data(leg, tmp_path):
     assert np.interp(0.0, w, tau) == pytest.approx(24.8)
     assert np.interp(225 * np.pi / 30, w, tau) == pytest.approx(24.8, rel=1e-3)
     assert np.interp(382 * np.pi / 30, w, tau) == pytest.approx(0.0, abs=1e-6)
+    np.testing.assert_array_equal(
+        lines["energy_total_j"].get_ydata(), traj.series["energy_total_j"]
+    )
+    np.testing.assert_array_equal(
+        lines["energy_kinetic_j"].get_ydata(), traj.series["energy_kinetic_j"]
+    )
     assert fig.trajopt_notes == []
     out = save_png(fig, tmp_path / "jump.png")
     assert_png_has_content(out)
@@ -106,7 +114,7 @@ def test_missing_series_leave_a_note_not_a_crash(leg, tmp_path):
     robot, traj = leg  # kinematic preview: no tau, no contact forces
     fig = jump_figure(traj)
     notes = " ".join(fig.trajopt_notes)
-    assert "'tau'" in notes and "'contact_force'" in notes
+    assert "'tau'" in notes and "'contact_force'" in notes and "'energy_*'" in notes
     texts = [t.get_text() for ax in fig.axes for t in ax.texts]
     assert any("no 'tau'" in t for t in texts) and any("no 'contact_force'" in t for t in texts)
     # Spring tension from q: k * (knee distance - natural length), the knee distance from FK.

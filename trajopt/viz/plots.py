@@ -132,10 +132,10 @@ def jump_figure(
         traj = time_slice(traj, *(jump_window(traj) if window == "jump" else window))
     kin = jump_kinematics(robot, traj)
     t = traj.t
-    fig = Figure(figsize=(13, 14), layout="constrained")
-    axes = fig.subplots(4, 2)
+    fig = Figure(figsize=(13, 16), layout="constrained")
+    axes = fig.subplots(5, 2, gridspec_kw={"height_ratios": [1, 1, 1, 1, 0.55]})
     notes: list[str] = []
-    time_axes = [axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1], axes[2, 1], axes[3, 0]]
+    time_axes = [axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1], axes[2, 1], axes[3, 0], axes[3, 1]]
 
     ax = axes[0, 0]
     bh, ph = body_height(robot, traj, kin), paw_heights(robot, traj, kin)
@@ -259,6 +259,25 @@ def jump_figure(
         ax.set_ylabel("force (N)")
         ax.legend(fontsize=7)
 
+    ax = axes[3, 1]
+    energy = {k: v for k, v in traj.series.items() if k.startswith("energy_")}
+    if not energy:
+        notes.append(_missing(ax, "energies", "energy_*"))
+    else:
+        for name in sorted(energy, key=lambda k: (k == "energy_total_j", k)):
+            total = name == "energy_total_j"
+            (line,) = ax.plot(
+                t,
+                np.asarray(energy[name], dtype=float).reshape(len(t), -1).sum(axis=1),
+                lw=2 if total else 1,
+                color="k" if total else None,
+                label=name.removeprefix("energy_").removesuffix("_j"),
+            )
+            line.set_gid(name)
+        ax.set_title("energies (saved energy_* series)")
+        ax.set_ylabel("energy (J)")
+        ax.legend(fontsize=7, ncol=2)
+
     for ax in time_axes:
         if ax.has_data():
             _phase_bands(ax, traj)
@@ -268,7 +287,10 @@ def jump_figure(
             if "jump_time_s" in traj.metrics:  # the jump command (the paper's dotted line)
                 ax.axvline(traj.metrics["jump_time_s"], color="k", lw=1.0, ls="--")
             ax.set_xlabel("time (s)")
-    _summary(axes[3, 1], [(title or _label(traj), traj)], notes)
+    grid = axes[4, 0].get_gridspec()
+    for ax in axes[4]:
+        ax.remove()
+    _summary(fig.add_subplot(grid[4, :]), [(title or _label(traj), traj)], notes, columns=2)
     fig.suptitle(title or _label(traj))
     fig.trajopt_notes = notes  # what was left out, for callers and tests
     return fig
@@ -278,7 +300,9 @@ def _label(traj: Trajectory) -> str:
     return str(traj.metadata.get("label") or traj.metadata.get("source") or "trajectory")
 
 
-def _summary(ax, labelled: list[tuple[str, Trajectory]], notes: list[str]) -> None:
+def _summary(
+    ax, labelled: list[tuple[str, Trajectory]], notes: list[str], columns: int = 1
+) -> None:
     ax.axis("off")
     lines = []
     for label, traj in labelled:
@@ -302,16 +326,18 @@ def _summary(ax, labelled: list[tuple[str, Trajectory]], notes: list[str]) -> No
         lines.append("")
         lines.append("left out:")
         lines.extend(f"  {n}" for n in notes)
-    ax.text(
-        0.0,
-        1.0,
-        "\n".join(lines),
-        va="top",
-        ha="left",
-        family="monospace",
-        fontsize=8,
-        transform=ax.transAxes,
-    )
+    per_column = -(-len(lines) // columns)
+    for c in range(columns):
+        ax.text(
+            c / columns,
+            1.0,
+            "\n".join(lines[c * per_column : (c + 1) * per_column]),
+            va="top",
+            ha="left",
+            family="monospace",
+            fontsize=8,
+            transform=ax.transAxes,
+        )
 
 
 def comparison_figure(
