@@ -184,15 +184,29 @@ def test_replay_cli_html_and_bad_input(leg, tmp_path, capsys):
     assert "names no robot" in capsys.readouterr().err
 
 
+def server_commands(vis) -> list[tuple[str, str]]:
+    """(type, path) of every command in the scene dump of a live meshcat server."""
+    import base64
+    import re
+
+    page = vis.window.get_scene()
+    blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", page)
+    return [(c["type"], c["path"]) for c in (umsgpack.unpackb(base64.b64decode(b)) for b in blobs)]
+
+
 def test_live_server_holds_the_robot_and_shuts_down(leg):
     """meshcat's own server (127.0.0.1) holds every link's visual; the recorder agrees with it."""
     robot, traj = leg
     with LiveReplay(traj) as live:
         assert live.url.startswith("http://127.0.0.1:")
         paths = set(live.scene_paths())
+        dump = server_commands(live.vis)
         proc = live.vis.window.server_proc
         assert proc.poll() is None
     assert proc.wait(timeout=10) is not None, "the meshcat server is still running"
+    _, commands = recorded(traj)
+    assert dump == [(c["type"], c["path"]) for c in commands], "recorder and server differ"
+    assert ("set_animation", "") in dump
     links = {robot.model.frames[g.parentFrame].name for g in robot.visual_model.geometryObjects}
     assert {"body", "leg_thigh_front", "leg_calf_front", "leg_thigh_rear", "leg_calf_rear"} <= links
     for geom in robot.visual_model.geometryObjects:
@@ -247,3 +261,13 @@ def test_apex_of_a_result_without_flight_samples_is_the_stated_one(leg):
     assert any("flight is not sampled" in n for n in fig.trajopt_notes)
     (line,) = [x for ax in fig.axes for x in ax.get_lines() if x.get_gid() == "stated_apex_m"]
     assert line.get_ydata()[0] == pytest.approx(traj.metrics["apex_body_height_m"])
+
+
+def test_replay_cli_serves_live_and_prints_the_url(leg, tmp_path, capsys):
+    import json
+
+    robot, traj = leg
+    traj.save(tmp_path / "jump")
+    assert main(["replay", str(tmp_path / "jump.npz"), "--serve-seconds", "0.3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["url"].startswith("http://127.0.0.1:")
