@@ -295,3 +295,19 @@ def test_squat_path_check_catches_a_leg_that_jams_mid_squat():
     rec = energy_bound_jump(make_design(0.12, 0.15, 800), JumpProtocol())
     assert rec["status"] == "cannot_close_during_squat"
     assert energy_bound_jump(make_design(0.10, 0.15, 800), JumpProtocol())["status"] == "ok"
+
+
+def test_compare_maps_ranks_and_figure(tmp_path):
+    from trajopt.design.heatmaps import plot_comparison
+    from trajopt.design.summary import compare_maps
+
+    run_grid(SMALL, JumpProtocol(), tmp_path / "a.csv", evaluator=toy_jump, progress=False)
+    a = read_grid_csv(tmp_path / "a.csv")
+    same = compare_maps(a, a)
+    assert same["spearman_rank_correlation"] == pytest.approx(1.0)
+    assert same["mean_gain_b_minus_a_m"] == 0.0 and same["top_a"][0]["rank_in_other"] == 1
+    flipped = [dict(r, body_max_m=10.0 - r["body_max_m"]) for r in a]
+    opposite = compare_maps(a, flipped)
+    assert opposite["spearman_rank_correlation"] < -0.9
+    png = plot_comparison([("a", a), ("b", flipped)], tmp_path / "c.png", "toy")
+    assert png.stat().st_size > 10_000

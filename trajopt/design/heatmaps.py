@@ -83,3 +83,51 @@ def plot_heatmaps(rows: list[dict], path: str | Path, title: str, value_label: s
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path
+
+
+def plot_comparison(
+    maps: list[tuple[str, list[dict]]], path: str | Path, title: str, ks: list[float] | None = None
+) -> Path:
+    """Rows of heatmaps, one row per map (e.g. PID protocol, OCP-optimal), the same stiffness
+    columns `ks` (default: those common to all maps), one colour scale per row."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if ks is None:
+        common = set.intersection(*({r["k_n_per_m"] for r in rows} for _, rows in maps))
+        ks = sorted(common)
+    if not ks:
+        raise ValueError("the maps share no spring stiffness")
+    fig, axes = plt.subplots(
+        len(maps), len(ks), figsize=(3.2 * len(ks) + 1.4, 3.4 * len(maps)), squeeze=False
+    )
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.8")
+    for row_axes, (label, rows) in zip(axes, maps, strict=True):
+        sel = [r for r in rows if r["k_n_per_m"] in ks]
+        l1, l3, kk, apex = apex_grids(sel)
+        finite = apex[np.isfinite(apex)]
+        vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+        mesh = None
+        for ax, k in zip(row_axes, ks, strict=True):
+            grid = apex[list(kk).index(k)]
+            ext = [l1[0], l1[-1], l3[0], l3[-1]]
+            mesh = ax.imshow(
+                np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap,
+                vmin=vmin, vmax=vmax, extent=ext if len(l1) > 1 and len(l3) > 1 else None,
+            )  # fmt: skip
+            if np.isfinite(grid).any():
+                j, i = np.unravel_index(np.nanargmax(grid), grid.shape)
+                ax.plot(l1[i], l3[j], marker="*", color="red", ms=11, mec="white", ls="none")
+                ax.set_title(f"{label}, k = {k:.0f}: max {grid[j, i]:.2f} m", fontsize=8)
+            ax.plot(PAPER_DESIGN["l1_m"], PAPER_DESIGN["l3_m"], "o", mfc="none", mec="red", ms=9)
+            ax.set_xlabel("l1 (m)", fontsize=8)
+            ax.set_ylabel("l3 (m)", fontsize=8)
+        fig.colorbar(mesh, ax=row_axes.tolist(), label=f"{label}: body apex (m)")
+    fig.suptitle(title + "   (grey: failed; star: best; circle: paper design)", fontsize=10)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return path

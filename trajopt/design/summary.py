@@ -151,3 +151,47 @@ def markdown(summary: dict, title: str) -> str:
             f" The paper reports ~{PAPER_BEST_RATIO}."
         )
     return "\n".join(lines) + "\n"
+
+
+def _rank(values: np.ndarray) -> np.ndarray:
+    order = np.argsort(-values, kind="stable")
+    ranks = np.empty(len(values))
+    ranks[order] = np.arange(1, len(values) + 1)
+    return ranks
+
+
+def compare_maps(a: list[dict], b: list[dict], top: int = 5) -> dict:
+    """How two maps of the same designs (e.g. PID protocol vs OCP-optimal) rank them.
+
+    Returns the designs both solved, the Spearman rank correlation of their apexes, each
+    map's top designs with their rank in the other map, and the apex gain b - a at each.
+    """
+    key = lambda r: (round(r["l1_m"], 4), round(r["l3_m"], 4), round(r["k_n_per_m"], 1))  # noqa: E731
+    ok_a = {key(r): r for r in a if r["status"] == "ok" and math.isfinite(r["body_max_m"])}
+    ok_b = {key(r): r for r in b if r["status"] == "ok" and math.isfinite(r["body_max_m"])}
+    both = sorted(set(ok_a) & set(ok_b))
+    if len(both) < 2:
+        raise ValueError("the maps share fewer than two solved designs")
+    ha = np.array([ok_a[k]["body_max_m"] for k in both])
+    hb = np.array([ok_b[k]["body_max_m"] for k in both])
+    ra, rb = _rank(ha), _rank(hb)
+    rho = float(np.corrcoef(ra, rb)[0, 1])
+
+    def tops(rank_own, rank_other, h_own, h_other):
+        idx = np.argsort(rank_own)[:top]
+        return [
+            {"l1_m": both[i][0], "l3_m": both[i][1], "k_n_per_m": both[i][2],
+             "apex_body_height_m": float(h_own[i]), "rank_here": int(rank_own[i]),
+             "rank_in_other": int(rank_other[i]), "other_apex_body_height_m": float(h_other[i])}
+            for i in idx
+        ]  # fmt: skip
+
+    return {
+        "designs_in_both": len(both),
+        "only_a_solved": len(set(ok_a) - set(ok_b)),
+        "only_b_solved": len(set(ok_b) - set(ok_a)),
+        "spearman_rank_correlation": round(rho, 4),
+        "top_a": tops(ra, rb, ha, hb),
+        "top_b": tops(rb, ra, hb, ha),
+        "mean_gain_b_minus_a_m": round(float(np.mean(hb - ha)), 4),
+    }
