@@ -26,6 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from trajopt.sim import calibration  # noqa: E402
+from trajopt.sim.controllers import Gains  # noqa: E402
 from trajopt.sim.losses import LOSS_FIT_FILE, LossModel  # noqa: E402
 from trajopt.sim.protocol import paper_params, simulate_jump  # noqa: E402
 from trajopt.sim.simulator import SimOptions  # noqa: E402
@@ -49,6 +50,7 @@ SIX_SCENARIOS = (
 def run(label, k, torque, squat, gravity, loss, forward_deg=0.0, **kw):
     t0 = time.perf_counter()
     base = "planar" if forward_deg > 0.0 else "rail"
+    kw.setdefault("ballistic_flight", True)  # same metrics (tested), faster
     traj = simulate_jump(
         paper_params(k, base=base), torque, squat, gravity, loss, forward_deg=forward_deg, **kw
     )
@@ -139,7 +141,7 @@ def main(argv=None) -> int:
         if e.paw_clearance_m is not None:
             lines.append(
                 row(
-                    f"experiment {e.label}, k 435",
+                    f"experiment {e.label}, k 435 (not fitted)",
                     "paw clearance [m]",
                     e.paw_clearance_m,
                     tr.metrics["paw_clearance_m"],
@@ -235,6 +237,71 @@ def main(argv=None) -> int:
             cells += [tr.metrics["distance_m"], tr.metrics["apogee_m"]]
         six.append((torque, squat, cells))
 
+    # why the forward apogee differs: launch decomposition, friction sensitivity
+    k_lo = int(np.searchsorted(fwd.t, fwd.events["liftoff"]))
+    h0_body = float(fwd.series["body_height_m"][k_lo])
+    g_mars = fm["gravity_m_s2"]
+    rise_30 = (launch_speed * np.cos(np.radians(30.0))) ** 2 / (2.0 * g_mars)
+    apogee_30 = h0_body + rise_30
+    f = fwd.series["contact_force"]
+    k_j = int(np.searchsorted(fwd.t, fm["jump_time_s"]))
+    mu = loss.contact.friction_coefficient
+    push = f[k_j:k_lo]
+    slipping = float(np.mean(np.abs(push[:, :, 0]) >= mu * push[:, :, 2] - 1e-9))
+    grippy = run(
+        "forward, same, paw friction mu 1.2",
+        435.0,
+        24.8,
+        120.0,
+        "mars",
+        loss.with_(contact_friction_coefficient=1.2),
+        forward_deg=30.0,
+        full_series=False,
+    ).metrics
+
+    print("max-effort heuristic and gain sensitivity:")
+    effort = []
+    for label, k, g in (
+        ("k 435, Earth", 435.0, "earth"),
+        ("k 435, Mars", 435.0, "mars"),
+        ("k 870, Earth", 870.0, "earth"),
+        ("k 870, Mars", 870.0, "mars"),
+    ):
+        paper_tr = keep.get(f"24.8 Nm, 120 deg, {label}")
+        tr = run(
+            f"max-effort 24.8 Nm 120 deg {label}",
+            k,
+            24.8,
+            120.0,
+            g,
+            loss,
+            protocol="max-effort",
+            use_symmetry=True,
+            full_series=False,
+        )
+        effort.append(
+            (
+                label,
+                paper_tr.metrics["apex_body_height_m"],
+                tr.metrics["apex_body_height_m"],
+                tr.metrics["paw_clearance_m"],
+            )
+        )
+    gains_rows = []
+    for kd in (1.0, 2.0, 3.0):
+        tr = run(
+            f"18 Nm 115 deg, kd {kd:g}",
+            435.0,
+            18.0,
+            115.0,
+            "earth",
+            loss,
+            gains=Gains(kd_nms_per_rad=kd),
+            use_symmetry=True,
+            full_series=False,
+        )
+        gains_rows.append((kd, tr.metrics["apex_body_height_m"]))
+
     # numerical check: the same case with 4x finer contact steps
     fine = run(
         "check: 18 Nm 115 deg, 8 RK4 steps per period",
@@ -319,14 +386,53 @@ def main(argv=None) -> int:
         *lines,
         *pred,
         "",
-        f"Forward jump: launch (COM velocity at lift-off) {launch_speed:.2f} m/s at "
-        f"{launch_deg:.1f} deg from vertical. The paper's pair (4.95 m, 2.65 m) implies a launch "
-        "of about 4.6 m/s at 30 deg from a body height of about 0.5 m (ballistic: distance / "
-        "(apogee - h0) = 4 tan 30 deg). Our speed matches; our push line (paw on a line 30 deg "
-        "behind the body reference, thighs rotated) gives a launch a few degrees flatter, because "
-        "the centre of mass is not on that line and the tilted leg starts lower, which trades "
-        "apogee for distance. The paper does not say how its Simscape forward jump was set up "
-        "(attitude, push direction); we did not tune the angle to match.",
+        "Squat angle actually reached (P-only joint control under the spring and body load, "
+        "kp 85 Nm/rad): "
+        + ", ".join(f"{e.label} {tr.metrics['squat_reached_deg']:.1f} deg" for e, tr in exp_trajs)
+        + ". The paper reports the commanded angle; the extra depth is part of what the fit "
+        "absorbs.",
+        "",
+        "### Why the forward apogee misses",
+        "",
+        "How the 30 deg push is produced: the biped is on a pitch-locked planar gantry (x, z "
+        "free, body level) and both thighs of each leg are rotated backwards by the same angle "
+        "phi(theta) so that the paw stays on the line 30 deg behind the vertical through the body "
+        "reference while the leg squats and extends (the paper does not say how its Simscape "
+        "forward jump held the attitude or aimed the push).",
+        "",
+        f"- Launch (COM velocity at lift-off): {launch_speed:.2f} m/s at {launch_deg:.1f} deg "
+        "from vertical. The paper's pair (4.95 m, 2.65 m) is ballistic for a launch of about "
+        "4.6 m/s at 30 deg from a body height of about 0.5 m (distance / (apogee - h0) = "
+        "4 tan 30 deg). The launch speeds agree within 2 %.",
+        f"- Our body reference is {h0_body:.3f} m above the ground at lift-off (the tilted, not "
+        f"fully extended leg), about {0.5 - h0_body:.2f} m lower than the paper's implied 0.5 m.",
+        f"- Our launch is {launch_deg - 30.0:.1f} deg flatter than the push line: the centre of "
+        "mass is below the body reference, off the line, and the legs' own momentum is not along "
+        f"it. At exactly 30 deg with our speed and lift-off height the apogee would be "
+        f"{apogee_30:.2f} m; the rest of the gap is the lower lift-off height.",
+        f"- Paw friction is not the cause: the paws slip in {100 * slipping:.0f} % of the push "
+        f"samples at mu = {mu:g}; with mu = 1.2 the apogee is {grippy['apogee_m']:.3f} m and "
+        f"the distance {grippy['distance_m']:.3f} m (+{err(grippy['apogee_m'], fm['apogee_m']):.1f} "
+        f"%, +{err(grippy['distance_m'], fm['distance_m']):.1f} %).",
+        "",
+        "We did not tune the push angle to match: the distance is within target, the apogee is "
+        f"{-err(fm['apogee_m'], 2.65):.0f} % low for the geometric reasons above.",
+        "",
+        "## The max-effort heuristic (no PD braking during the push), 24.8 Nm, 120 deg",
+        "",
+        "| case | paper protocol apex [m] | max-effort apex [m] | max-effort paw clearance [m] |",
+        "|---|---|---|---|",
+        *[f"| {lab} | {a:.3f} | {b:.3f} | {c:.3f} |" for lab, a, b, c in effort],
+        "",
+        "## Gains and damping trade off (the issue's warning), 18 Nm / 115 deg, losses fixed",
+        "",
+        "| kd [Nms/rad] | apex [m] |",
+        "|---|---|",
+        *[f"| {kd:g} | {apex:.3f} |" for kd, apex in gains_rows],
+        "",
+        "During the saturated push the derivative term brakes the motors like viscous damping: "
+        "a different kd would be fitted with a different motor damping; the fit is only "
+        "meaningful together with the gains it was made with (kp 85, kd 2).",
         "",
         "## Six scenarios of the simulation figure (predictions, k 435)",
         "",

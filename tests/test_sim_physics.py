@@ -219,3 +219,49 @@ def test_leg_joint_angles_close_the_loop_at_the_start():
     assert np.min(sim.paw_heights(q)) == pytest.approx(0.05 - 0.015)
     angles = leg_joint_angles(NOMINAL_THETA, FiveBar.from_leg(robot.legs[0]))
     assert angles["motor_front"] == pytest.approx(-NOMINAL_THETA)
+
+
+def test_gantry_stands_on_its_paws():
+    """The pitch-locked planar base (forward jumps) drops onto its paws and stands: the two
+    normal forces carry the weight, the closures hold."""
+    robot = build_sim_robot(paper_params(base="planar"), lock_pitch=True)
+    q0 = standing_q(robot, NOMINAL_THETA, 0.02)
+    traj = Simulator(robot, LossModel()).run(JointPD(q0), q0, duration_s=1.0, full_series=False)
+    assert traj.metrics["max_closure_residual_m"] < 1e-6
+    fn = traj.series["contact_force"][-25:, :, 2].sum(axis=1).mean()
+    assert fn == pytest.approx(robot.total_mass_kg * 9.81, rel=2e-3)
+    assert np.max(np.abs(traj.v[-25:])) < 1e-2
+
+
+@pytest.mark.parametrize("base", ["planar", "free_flyer"])
+def test_floating_bases_conserve_momentum_in_flight(base):
+    """In the air, with the legs driven by PD to a squat (internal torques only), the COM
+    falls ballistically and the centroidal angular momentum stays constant."""
+    params = OlympusParams(base=base, lock_hips=base == "planar")
+    robot = build_sim_robot(params)
+    q0 = standing_q(robot, NOMINAL_THETA, 3.0)
+    v0 = np.zeros(robot.nv)
+    v0[2 if base == "planar" else 4] = 1.5  # pitch rate (planar: base_pitch; free flyer: wy)
+    v0[1 if base == "planar" else 2] = 2.0  # upwards
+    from trajopt.model.closure import project_velocity
+
+    v0 = project_velocity(robot, q0, v0)
+    target = standing_q(robot, np.radians(80.0), 3.0)
+    sim = Simulator(robot, LossModel(), "earth")
+    traj = sim.run(JointPD(target), q0, v0, duration_s=0.5, full_series=False)
+    m, d = sim.model, sim.data
+    com, momentum = [], []
+    for q, v in zip(traj.q, traj.v, strict=True):
+        pin.computeCentroidalMomentum(m, d, q, v)
+        com.append(d.com[0].copy())
+        momentum.append(d.hg.angular.copy())
+    com, momentum = np.array(com), np.array(momentum)
+    t = traj.t
+    pin.centerOfMass(m, d, traj.q[0], traj.v[0])
+    ballistic = com[0, 2] + d.vcom[0][2] * t - 0.5 * 9.81 * t**2
+    i_front = robot.idx_q(robot.legs[0]["motor_front"])
+    assert abs(traj.q[-1, i_front] - q0[i_front]) > 0.5  # the legs did squat in the air
+    assert np.max(np.abs(com[:, 2] - ballistic)) < 1e-5
+    assert np.max(np.abs(momentum - momentum[0])) < 1e-5 * max(1.0, np.max(np.abs(momentum)))
+    assert np.max(np.abs(momentum[0])) > 0.05  # there is angular momentum to conserve
+    assert traj.metrics["max_closure_residual_m"] < 1e-6
