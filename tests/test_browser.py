@@ -113,3 +113,30 @@ def test_robot_moves_up_between_squat_and_apex(shots):
     # At the apex the legs are extended: the drawn robot is taller than in the deep squat.
     height = {k: np.ptp(np.nonzero(m)[0]) for k, m in (("squat", squat), ("apex", apex))}
     assert height["apex"] > 1.2 * height["squat"], height
+
+
+def test_compare_page_draws_two_robots_in_distinguishable_colours(tmp_path):
+    """--compare side by side: a robot in each half, the second one tinted blue."""
+    robot = build_robot(LEG_RIG)
+    a = kinematic_jump(robot, KinematicJump(landing_s=0.1))
+    b = kinematic_jump(robot, KinematicJump(landing_s=0.1, liftoff_velocity_m_s=2.0))
+    pages = {}
+    for name, keep_robots in (("both", True), ("none", False)):
+        scene = build_scene(recording_visualizer(), a, compare=b, labels=("a", "b"))
+        if not keep_robots:
+            scene.vis["result0/robot"].delete()
+            scene.vis["result1/robot"].delete()
+        pages[name] = tmp_path / f"{name}.html"
+        pages[name].write_text(scene_page(scene))
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        both, none = pool.map(
+            lambda n: screenshot(pages[n], 0.05, tmp_path / f"{n}.png", tmp_path / f"p_{n}"),
+            ("both", "none"),
+        )
+    mask = robot_mask(both, none)
+    left, right = mask[:, :400], mask[:, 400:]
+    assert left.sum() > 300 and right.sum() > 300, (left.sum(), right.sum())
+    rgb_left = both[:, :400][left].mean(axis=0)
+    rgb_right = both[:, 400:][right].mean(axis=0)
+    assert rgb_right[2] > rgb_right[0] + 20, f"second robot not tinted blue: {rgb_right}"
+    assert rgb_left[0] > rgb_right[0] + 20, f"robots not distinguishable: {rgb_left} vs {rgb_right}"
