@@ -197,3 +197,20 @@ def test_time_window_keeps_only_the_jump(leg, tmp_path, capsys):
     assert main(["plot", str(tmp_path / "a.npz"), "--out", str(out), "--window", "jump"]) == 0
     assert main(["plot", str(tmp_path / "a.npz"), "--out", str(out), "--window", "1,0"]) == 2
     assert "T1 > T0" in capsys.readouterr().err
+
+
+def test_gallery_writes_a_figure_per_saved_result(leg, tmp_path):
+    from trajopt.viz.gallery import main as gallery_main
+    from trajopt.viz.gallery import result_files
+
+    robot, traj = leg
+    src = tmp_path / "results"
+    traj.save(src / "jump")
+    np.savez(src / "jump.warm.npz", x=np.zeros(3))  # a warm start: not a trajectory
+    (src / "summary.json").write_text("{}")
+    assert [p.name for p in result_files(src)] == ["jump.npz"]
+    assert gallery_main([str(src), "--out", str(tmp_path / "fig")]) == 0
+    assert_png_has_content(tmp_path / "fig" / "jump.png")
+    index = (tmp_path / "fig" / "index.md").read_text()
+    assert f"| jump | {traj.metrics['apex_body_height_m']:.3f} |" in index
+    assert gallery_main([str(tmp_path / "fig"), "--out", str(tmp_path / "x")]) == 2
