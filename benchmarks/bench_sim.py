@@ -2,7 +2,7 @@
 
     python benchmarks/bench_sim.py [--repeat N]
 
-Prints a table: wall time per jump, simulated time, real-time factor (simulated / wall),
+Prints a table: wall and CPU time per jump, simulated time, real-time factor (simulated / CPU),
 control periods and RK4 steps, time per RK4 step and per right-hand side (4 per step), and
 the bare ``pin.constraintDynamics`` call (two closures for the biped, one for the rig)
 measured in the same process. Best of N repeats (the machine is shared).
@@ -34,12 +34,15 @@ from trajopt.sim.simulator import Simulator  # noqa: E402
 
 
 def best(fn, repeat):
-    times, out = [], None
+    """(best wall time, best CPU time of this process, last result): the CPU time is what
+    the run costs when the machine is shared (wall time then includes waiting)."""
+    walls, cpus, out = [], [], None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return min(walls), min(cpus), out
 
 
 def bare_calls(params, n=20000):
@@ -75,7 +78,7 @@ def main(argv=None) -> int:
         print(f"{name:<28s} {1e6 * cd:15.2f} us {1e6 * rhs:7.2f} us")
     print()
     head = (
-        f"{'case':<40s} {'wall s':>7s} {'sim s':>6s} {'RTF':>6s} {'periods':>8s} "
+        f"{'case':<40s} {'wall s':>7s} {'CPU s':>6s} {'sim s':>6s} {'RTF':>6s} {'periods':>8s} "
         f"{'RK4 steps':>9s} {'us/step':>8s} {'apex m':>7s}"
     )
     print(head)
@@ -86,27 +89,39 @@ def main(argv=None) -> int:
         ("biped, same, no series (metrics only)", biped, "mars", False, False),
         ("rig, paper 18 Nm 115 deg, Earth", biped, "earth", True, False),
         ("rig, paper 24.8 Nm 120 deg, Mars", biped, "mars", True, False),
+        ("rig, Mars, ballistic flight (grid path)", biped, "mars", True, None),
     ]
     for label, p, g, sym, full in cases:
+        fast = full is None
         squat, torque = (115.0, 18.0) if g == "earth" else (120.0, 24.8)
-        wall, traj = best(
-            lambda p=p, g=g, sym=sym, full=full, squat=squat, torque=torque: simulate_jump(
-                p, torque, squat, g, loss, use_symmetry=sym, full_series=full
+        wall, cpu, traj = best(
+            lambda p=p, g=g, sym=sym, full=full, squat=squat, torque=torque, fast=fast: (
+                simulate_jump(
+                    p, torque, squat, g, loss, use_symmetry=sym, full_series=bool(full),
+                    ballistic_flight=fast,
+                )
             ),
             args.repeat,
-        )
+        )  # fmt: skip
         m = traj.metrics
         sim_t = m["simulated_time_s"]
         print(
-            f"{label:<40s} {wall:7.3f} {sim_t:6.2f} {sim_t / wall:6.1f} {m['control_periods']:8d} "
-            f"{m['rk4_steps']:9d} {1e6 * wall / m['rk4_steps']:8.1f} {m['apex_body_height_m']:7.3f}"
+            f"{label:<40s} {wall:7.3f} {cpu:6.3f} {sim_t:6.2f} {sim_t / cpu:6.1f} "
+            f"{m['control_periods']:8d} {m['rk4_steps']:9d} {1e6 * cpu / m['rk4_steps']:8.1f} "
+            f"{m['apex_body_height_m']:7.3f}"
         )
     print()
     for g in ("earth", "mars"):
-        wall, m = best(lambda g=g: simulate_paper_jump(biped, 22.5, 120.0, g, loss), args.repeat)
-        print(
-            f"simulate_paper_jump (grid entry), 22.5 Nm 120 deg, {g:<5s}: {wall:.3f} s per design"
+        wall, cpu, m = best(
+            lambda g=g: simulate_paper_jump(biped, 22.5, 120.0, g, loss), args.repeat
         )
+        print(
+            f"simulate_paper_jump (grid entry), 22.5 Nm 120 deg, {g:<5s}: {wall:.3f} s wall, "
+            f"{cpu:.3f} s CPU per design"
+        )
+    with open("/proc/loadavg") as f:
+        load = f.read().split()[:3]
+    print(f"\nRTF and us/step use CPU time; load average during the run: {' '.join(load)}")
     return 0
 
 

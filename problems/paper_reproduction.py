@@ -360,8 +360,9 @@ def main(argv=None) -> int:
     md = [
         "# The paper's jumps reproduced in trajopt's simulator",
         "",
-        "Produced by `python problems/paper_reproduction.py` (fit + predictions, "
-        f"{time.perf_counter() - wall0:.0f} s on this machine). Biped on the vertical rail, hips "
+        "Produced by `python problems/paper_reproduction.py` ("
+        + ("predictions with the committed fit" if args.no_fit else "fit + predictions")
+        + f", {time.perf_counter() - wall0:.0f} s on this shared machine). Biped on the vertical rail, hips "
         "locked, paper protocol (PID to 17.5 deg, squat over 1.3 s, hold 0.5 s, setpoint back to "
         "17.5 deg at the torque limit), PD gains fixed at kp 85 Nm/rad, kd 2 Nms/rad, no integral "
         "term, 500 Hz zero-order hold, AK70-10 torque-speed envelope, knee damping 0.1 Nms/rad.",

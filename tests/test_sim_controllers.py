@@ -173,4 +173,5 @@ def test_ballistic_fast_forward_changes_nothing_but_the_cost(rig):
     for key in ("apex_body_height_m", "paw_clearance_m", "max_penetration_m"):
         assert fast.metrics[key] == pytest.approx(full.metrics[key], abs=1e-5), key
     assert fast.events["touchdown"] == pytest.approx(full.events["touchdown"], abs=0.0021)
+    assert fast.t[-1] == pytest.approx(full.t[-1], abs=0.0021)  # same stop after landing
     assert fast.metrics["rk4_steps"] < 0.7 * full.metrics["rk4_steps"]

@@ -221,6 +221,8 @@ def simulate_paper_jump(
     protocol: str = "paper",
     use_symmetry: bool = True,
     options: SimOptions | None = None,
+    timing: JumpTiming = DEFAULT_TIMING,
+    landing_time_s: float = LANDING_TIME_S,
 ) -> dict:
     """Metrics of one rail jump of design `params`, for design grids (no series kept).
 
@@ -228,6 +230,8 @@ def simulate_paper_jump(
     `failure` (None or the reason), `apex_body_height_m`, `paw_clearance_m`, body
     nominal/min/max heights, paw min/max heights, `squat_reached_deg`, lift-off time and
     velocity, `wall_time_s`, ... . A failed design has None heights, never 0.
+    `landing_time_s` is simulated after the first touchdown (the landing's penetration peak
+    comes within ~50 ms); the flight is filled in ballistically once the legs are at rest.
     """
     base = {
         "ok": False,
@@ -256,6 +260,8 @@ def simulate_paper_jump(
             full_series=False,
             use_symmetry=use_symmetry,
             ballistic_flight=True,
+            timing=timing,
+            landing_time_s=landing_time_s,
         )
     except SimulationError as exc:
         base["failure"] = f"simulation: {exc}"

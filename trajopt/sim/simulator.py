@@ -499,6 +499,7 @@ class Simulator:
             # ---- ballistic fast-forward: in flight with the legs at rest, holding a posture
             if (
                 ballistic_ok
+                and touchdown_t is None  # the jump's flight only, not bounces after it
                 and not any_contact
                 and min_low > margin
                 and t >= (jump_time or 0.0)
