@@ -122,18 +122,25 @@ class JumpTranscription:
     def _bounds(self, lo, x, hi):
         self.opti.subject_to(self.opti.bounded(lo, x, hi))
 
-    def _phase(self, spec, kind: str) -> PhaseVariables:
+    def _phase(self, spec, kind: str, q0=None, v0=None) -> PhaseVariables:
+        """Variables of one phase; `q0`, `v0` share the first knot with the previous phase
+        (no duplicate equality constraints, which would make the constraint Jacobian rank
+        deficient and IPOPT crawl)."""
         f, opti = self.fns, self.opti
         n = spec.knots
         lo, hi = spec.duration_s
         duration = opti.variable()
         self._bounds(lo, duration, hi)
-        q = opti.variable(f.nq, n + 1)
-        v = opti.variable(f.nv, n + 1)
+        q_new = opti.variable(f.nq, n + (q0 is None))
+        v_new = opti.variable(f.nv, n + (v0 is None))
+        q = q_new if q0 is None else ca.horzcat(q0, q_new)
+        v = v_new if v0 is None else ca.horzcat(v0, v_new)
         tau = self.torque_limit * opti.variable(f.na, n)
         lam = f.weight_n * opti.variable(f.nc, n)
         force = f.weight_n * opti.variable(2 * f.n_paws, n) if kind != "flight" else None
-        return PhaseVariables(spec.name, kind, n, duration, q, v, tau, lam, force)
+        ph = PhaseVariables(spec.name, kind, n, duration, q, v, tau, lam, force)
+        ph.extras.update(first_new_knot=0 if q0 is None else 1, q_new=q_new, v_new=v_new)
+        return ph
 
     @property
     def torque_limit(self) -> float:
@@ -148,9 +155,10 @@ class JumpTranscription:
         acc = (v[:, 1:] - v[:, :-1]) / h
         res = f.dynamics_residual.map(n)(q[:, 1:], v[:, 1:], acc, ph.tau, ph.lam, force)
         self.opti.subject_to(ca.vec(res) / f.weight_n == 0)
+        k0 = ph.extras["first_new_knot"]
         if f.nc:
-            self.opti.subject_to(ca.vec(f.closure.map(n + 1)(q)) == 0)
-        self._posture_limits(q)
+            self.opti.subject_to(ca.vec(f.closure.map(n + 1 - k0)(q[:, k0:])) == 0)
+        self._posture_limits(q[:, k0:])
         self._torque_limits(ph.tau, v[:, 1:])
 
     def _posture_limits(self, q) -> None:
@@ -231,10 +239,8 @@ class JumpTranscription:
         q_to, v_to = stance.q[:, -1], stance.v[:, -1]
         self._flight_closed_form(q_to, v_to)
         if isinstance(p.flight, Flight) and not p.flight.closed_form:
-            flight = self._phase(p.flight, "flight")
+            flight = self._phase(p.flight, "flight", q_to, v_to)
             self.phases.append(flight)
-            opti.subject_to(flight.q[:, 0] == q_to)
-            opti.subject_to(flight.v[:, 0] == v_to)
             self._dynamics(flight)
             paws = f.paw_position.map(flight.knots + 1)(flight.q)
             for i in range(f.n_paws):
@@ -334,14 +340,12 @@ class JumpTranscription:
             opti.subject_to(ca.mtimes(jc, v_plus) == 0)
         opti.subject_to(ca.mtimes(jp_xz, v_plus) == 0)
         self._contact_cone(ca.reshape(impulse_p, -1, 1))
-        landing = self._phase(p.landing, "landing")
+        landing = self._phase(p.landing, "landing", q_td, v_plus)
         self.phases.append(landing)
         anchor = f.paw_position(q_td)[0::3]
         landing.extras.update(anchor_x=anchor, v_plus=v_plus, impulse=impulse_p)
-        opti.subject_to(landing.q[:, 0] == q_td)
-        opti.subject_to(landing.v[:, 0] == v_plus)
         self._dynamics(landing)
-        self._anchor(landing.q, anchor)
+        self._anchor(landing.q[:, 1:], anchor)  # knot 0 is the touchdown itself
         self._contact_cone(landing.force)
         opti.subject_to(landing.v[:, -1] == 0)
         self._static(landing.q[:, -1], "rest")
@@ -405,38 +409,40 @@ class JumpTranscription:
         opti.set_initial(stance.v, vs)
         opti.set_initial(stance.force[1::2, :], f.weight_n / f.n_paws)
         last_q, last_v = qs[:, -1], vs[:, -1]
+        q_land = standing_q(self.robot, f, math.radians(30.0))
         for ph in self.phases[1:]:
             m = ph.knots
             if ph.kind == "flight":
-                t_f = float(
-                    np.clip(
-                        2 * max(last_v[f.base_idx["base_z"]], 1.0) / self.g, *p.flight.duration_s
-                    )
-                )
+                # legs held at the take-off posture, the body ballistic, touchdown at the end
+                iz = f.base_idx["base_z"]
+                vz = last_v[iz]
+                t_f = float(np.clip(2 * max(vz, 1.0) / self.g, *p.flight.duration_s))
                 tt = np.linspace(0, t_f, m + 1)
                 qf = np.repeat(last_q[:, None], m + 1, axis=1)
-                vz = last_v[f.base_idx["base_z"]]
-                iz = f.base_idx["base_z"]
                 qf[iz, :] = last_q[iz] + vz * tt - 0.5 * self.g * tt**2
-                q_land = standing_q(self.robot, f, math.radians(30.0))
                 qf[iz, -1] = q_land[iz]
                 vf = np.zeros_like(qf)
                 vf[:, 1:] = np.diff(qf, axis=1) / (t_f / m)
                 opti.set_initial(ph.duration, t_f)
-                opti.set_initial(ph.q, qf)
-                opti.set_initial(ph.v, vf)
+                self._set_knots(ph, qf, vf)
                 last_q = qf[:, -1]
             else:
                 theta_l = np.linspace(math.radians(30.0), math.radians(60.0), m + 1)
                 ql = np.column_stack([standing_q(self.robot, f, th) for th in theta_l])
                 opti.set_initial(ph.duration, float(np.mean(p.landing.duration_s)))
-                opti.set_initial(ph.q, ql)
+                self._set_knots(ph, ql, None)
                 opti.set_initial(ph.force[1::2, :], f.weight_n / f.n_paws)
         q0 = qs[:, 0]
         opti.set_initial(self.expr["initial_force"][1::2], f.weight_n / f.n_paws)
         if "q_apex_free" in self.expr:
             opti.set_initial(self.expr["q_apex_free"], self.q_nominal_rel)
         del q0
+
+    def _set_knots(self, ph: PhaseVariables, q: np.ndarray, v: np.ndarray | None) -> None:
+        k0 = ph.extras["first_new_knot"]
+        self.opti.set_initial(ph.extras["q_new"], q[:, k0:])
+        if v is not None:
+            self.opti.set_initial(ph.extras["v_new"], v[:, k0:])
 
     def set_warm_start(self, values: dict[str, np.ndarray]) -> None:
         """Initial guess from a previous solution's raw variable values (same problem shape)."""
