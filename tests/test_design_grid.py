@@ -311,3 +311,12 @@ def test_compare_maps_ranks_and_figure(tmp_path):
     assert opposite["spearman_rank_correlation"] < -0.9
     png = plot_comparison([("a", a), ("b", flipped)], tmp_path / "c.png", "toy")
     assert png.stat().st_size > 10_000
+
+
+def test_a_hop_that_never_reaches_standing_height_is_flagged():
+    from trajopt.design.evaluate import check_record
+
+    hop = toy_jump(make_design(0.18, 0.30, 800), JumpProtocol())
+    hop["body_max_m"] = hop["body_nominal_m"] - 0.1
+    rec = check_record(hop)
+    assert rec["status"] == "apex_below_nominal" and rec["jump_height_m"] == pytest.approx(-0.1)

@@ -106,4 +106,8 @@ def check_record(rec: dict) -> dict:
         if bad:
             raise ValueError(f"record with status ok has non-finite {bad}")
     out["jump_height_m"] = out["body_max_m"] - out["body_nominal_m"]
+    if status == "ok" and out["jump_height_m"] <= 0.0:
+        # A hop out of the squat that never gets back to the standing height is no jump (the
+        # paper: a squat "that inhibits the motors' ability to revert to a standing position").
+        out["status"] = "apex_below_nominal"
     return out
