@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Protocol
 
 import numpy as np
@@ -36,6 +37,16 @@ from trajopt.trajectory import Trajectory, provenance
 from trajopt.units import gravity_m_s2
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+# The force laws are written for an array module (numpy / casadi); on Python floats this
+# namespace evaluates them several times faster than numpy's scalar path.
+SCALAR_MATH = SimpleNamespace(
+    fmax=max,
+    sign=lambda x: float((x > 0.0) - (x < 0.0)),
+    exp=math.exp,
+    log1p=math.log1p,
+    fabs=abs,
+    tanh=math.tanh,
+)
 
 
 class SimulationError(RuntimeError):
@@ -262,8 +273,8 @@ class Simulator:
             jac = (delta / length) @ (
                 pin.getFrameJacobian(m, d, f1, LWA)[:3] - pin.getFrameJacobian(m, d, f2, LWA)[:3]
             )
-            tension = spring_law(length, float(jac @ v), spring, None, np)[1]
-            tau -= jac * float(tension)
+            tension = spring_law(length, float(jac @ v), spring, None, SCALAR_MATH)[1]
+            tau -= jac * tension
         forces = None
         contact = self._contact
         for i, paw in enumerate(self.paws):
