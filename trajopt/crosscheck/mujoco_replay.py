@@ -114,6 +114,8 @@ def load_replay(robot: RobotModel, options: ReplayOptions | None = None) -> Mujo
             if j < 0:
                 raise ValueError(f"joint override: robot {robot.name!r} has no joint {name!r}")
             getattr(m, attr)[m.jnt_dofadr[j]] = value
+    if opt.gravity_m_s2 is not None:
+        m.opt.gravity[:] = (0.0, 0.0, -opt.gravity_m_s2)
     return MujocoReplay(
         robot=robot,
         model=m,
@@ -164,8 +166,6 @@ def replay(
         )
     commands = tau_series if tau_series.shape[1] == n_act else tau_series[:, s.actuated_v]
     m, d = s.model, s.data
-    if opt.gravity_m_s2 is not None:
-        m.opt.gravity[:] = (0.0, 0.0, -opt.gravity_m_s2)
     mujoco.mj_resetData(m, d)
     v0 = np.zeros(robot.nv) if v0 is None else np.asarray(v0, dtype=float)
     d.qpos[:] = qpos_from_q(robot, np.asarray(q0, dtype=float))
@@ -363,3 +363,41 @@ def push_profile(
     return Trajectory(
         t=t, q=np.zeros((t.size, robot.nq)), v=np.zeros((t.size, robot.nv)), series={"tau": tau}
     )
+
+
+def run_lean(
+    session: MujocoReplay,
+    torques: Trajectory,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    duration_s: float,
+    control_period_s: float = 0.002,
+    envelope: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+) -> float:
+    """Wall seconds of MuJoCo simulating `duration_s` as a user would time it: per control
+    period one torque update (the envelope at the current speeds), then `mj_step` with
+    nstep; no recording. Returns the body height at the end (to keep the work observable)."""
+    mujoco = _mujoco()
+    m, d = session.model, session.data
+    robot = session.robot
+    mujoco.mj_resetData(m, d)
+    d.qpos[:] = qpos_from_q(robot, q0)
+    d.qvel[:] = qvel_from_v(robot, q0, v0)
+    nstep = max(1, int(round(control_period_s / m.opt.timestep)))
+    n_act = len(session.actuators)
+    tau = np.asarray(torques.series["tau"], dtype=float)
+    commands = tau if tau.shape[1] == n_act else tau[:, session.actuated_v]
+    bounds = np.array([a.peak_torque_nm for a in session.actuators])
+    iv = session.actuated_v
+    t = 0.0
+    while t < duration_s - 1e-12:
+        k = max(int(np.searchsorted(torques.t, t + 1e-12, "right")) - 1, 0)
+        cmd = commands[k]
+        if envelope is not None:
+            cmd = envelope(cmd, d.qvel[iv])
+        d.ctrl[:] = np.clip(cmd, -bounds, bounds)
+        mujoco.mj_step(m, d, nstep)
+        t += nstep * m.opt.timestep
+    if not np.all(np.isfinite(d.qpos)):
+        raise FloatingPointError("MuJoCo lean run diverged")
+    return float(d.qpos[0])

@@ -1,0 +1,99 @@
+"""The vertical-jump OCP on four solver backends against the project's IPOPT (MUMPS) solve.
+
+Baseline: `trajopt.ocp.solve.solve(vertical_jump(knots=N))`, IPOPT with MUMPS on the Opti
+transcription. Ours: the same NLP in stage order (`trajopt.crosscheck.backends`) solved by
+IPOPT, FATROP (stage-wise Riccati), and both on CasADi-generated C compiled with gcc (cached
+under ~/.cache/trajopt/casadi; a first compilation takes about a minute per N and solver and is
+reported as `compile_s`, never inside the solve time). Every row says whether the backend
+converged and how far its optimum (the body apex) is from the baseline's.
+Usage: python benchmarks/bench_backends.py [--quick] [--json]
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from _rows import row, unavailable  # noqa: E402
+
+KNOTS = (20, 40)
+SAME_OPTIMUM_RTOL = 1e-6
+MAX_ITER = 500  # IPOPT needs ~40; a backend still iterating at 500 has not converged
+
+
+def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
+    try:
+        from trajopt.crosscheck.backends import (
+            BACKENDS,
+            NotCompiled,
+            build_stagewise,
+            solve_backend,
+        )
+        from trajopt.ocp.library import vertical_jump
+        from trajopt.ocp.solve import solve
+    except ImportError as exc:
+        return [unavailable("vertical jump OCP backends", f"trajopt.ocp: {exc}")]
+    allow = (not quick) if allow_compile is None else allow_compile
+    repeats = 3 if quick else 5
+    out = []
+    for n in KNOTS:
+        problem = vertical_jump(knots=n)
+        runs = [solve(problem) for _ in range(repeats)]
+        base = runs[0]
+        if not base.success:
+            out.append(unavailable(f"vertical jump OCP N={n}", f"baseline status {base.status}"))
+            continue
+        base_s = statistics.median(r.solve_time_s for r in runs)
+        base_apex = float(base.metrics["apex_body_height_m"])
+        baseline = "trajopt.ocp IPOPT-MUMPS (Opti)"
+        nlp = build_stagewise(problem)
+        for backend in BACKENDS:
+            name = f"vertical jump OCP N={n}: {backend}"
+            try:
+                results = [solve_backend(nlp, backend, MAX_ITER, allow)]
+                if results[0].success:  # a failed solve is reported once, not timed
+                    results += [
+                        solve_backend(nlp, backend, MAX_ITER, allow) for _ in range(repeats - 1)
+                    ]
+            except NotCompiled as exc:
+                out.append(unavailable(name, f"{exc}; run benchmarks/run.py once without --quick"))
+                continue
+            r = results[0]
+            diff = abs(r.apex_body_height_m - base_apex) / base_apex
+            note = f"{r.iterations} vs {base.iterations} iterations"
+            if not r.success:
+                note = f"did not converge (status {r.status!r}, {r.iterations} iterations)"
+            elif diff > SAME_OPTIMUM_RTOL:
+                note += f"; optimum differs by {diff:.1e}"
+            out.append(
+                row(
+                    name,
+                    backend,
+                    statistics.median(x.solve_time_s for x in results),
+                    baseline,
+                    base_s,
+                    "s per solve",
+                    note=note,
+                    status=r.status,
+                    success=r.success,
+                    iterations=r.iterations,
+                    baseline_iterations=base.iterations,
+                    apex_m=r.apex_body_height_m,
+                    baseline_apex_m=base_apex,
+                    optimum_relative_difference=diff,
+                    same_optimum=bool(r.success and diff <= SAME_OPTIMUM_RTOL),
+                    compile_s=max(x.compile_time_s for x in results),
+                    build_s=statistics.median(x.build_time_s for x in results),
+                )
+            )
+    return out
+
+
+if __name__ == "__main__":
+    import json
+
+    print(json.dumps(rows("--quick" in sys.argv), indent=1, default=float))
