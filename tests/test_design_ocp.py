@@ -49,3 +49,12 @@ def test_ocp_grid_streams_a_complete_file(tmp_path):
     rows = read_grid_csv(tmp_path / "o.csv")
     assert [r["status"] for r in rows] == ["ok", "ok"]
     assert np.all(np.diff([r["body_max_m"] for r in rows]) > 0)  # longer thigh, higher (Mars)
+
+
+def test_squat_height_is_the_closed_form_body_height():
+    from trajopt.design.ocp_grid import squat_height_m
+
+    d = make_design(0.18, 0.30, 800)
+    assert squat_height_m(d, 120.0) == pytest.approx(
+        energy_bound_jump(d, JumpProtocol())["body_min_m"]
+    )

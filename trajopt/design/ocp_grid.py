@@ -11,7 +11,8 @@ IPOPT's status, never given a number.
 
 Records use the grid's columns (:mod:`trajopt.design.store`): `body_max_m` is the OCP's
 apex (recomputed by Pinocchio from the take-off state), `body_min_m` and `body_nominal_m`
-the closed-form squat and nominal heights, `paw_min_m` 0 (the stance keeps the paws on the
+the closed-form heights at the OCP's initial squat (its choice, up to the squat limit) and at
+nominal, `paw_min_m` 0 (the stance keeps the paws on the
 ground), `landed` False (the OCP has no landing phase), `squat_reached_deg` the optimal
 initial squat. Results stream to a resumable CSV; a resumed sweep warm-starts from scratch
 at its first design, so its numbers may differ from an uninterrupted run within IPOPT's
@@ -34,8 +35,10 @@ from trajopt.design.evaluate import JumpProtocol, check_record, failed
 from trajopt.design.grid import GridRun, grid_meta
 from trajopt.design.space import Design, GridSpec, design_params
 from trajopt.design.store import GridStore
+from trajopt.model.olympus import OlympusParams
 
 OCP_EVALUATOR = "ocp"
+PAW_RADIUS_M = OlympusParams().paw_radius_m
 
 
 def snake_order(spec: GridSpec) -> list[int]:
@@ -49,6 +52,15 @@ def snake_order(spec: GridSpec) -> list[int]:
                 order.append((i1 * n3 + i3) * nk + ik)
             row += 1
     return order
+
+
+def squat_height_m(design: Design, squat_deg: float) -> float:
+    """Body height with the paws on the ground at squat angle `squat_deg` (closed form)."""
+    from trajopt.model.fivebar import FiveBar
+
+    th = math.radians(squat_deg)
+    fivebar = FiveBar(design.l0_m, design.l1_m, design.l2_m, design.l3_m, design.l4_m)
+    return PAW_RADIUS_M - float(fivebar.paw(-th, th)[1])
 
 
 def ocp_problem(design: Design, protocol: JumpProtocol):
@@ -83,16 +95,17 @@ def ocp_jump(design: Design, protocol: JumpProtocol, warm: dict | None = None):
         rec.update(paw_max_m=math.nan, lifted_off=False, landed=False, squatted=False)
         return check_record(rec), None, False
     m = result.metrics
+    squat = m.get("initial_squat_deg", math.nan)
     rec = {
         "body_max_m": m["apex_body_height_m"] if result.success else math.nan,
-        "body_min_m": bound["body_min_m"],
+        "body_min_m": squat_height_m(design, squat) if result.success else math.nan,
         "body_nominal_m": bound["body_nominal_m"],
         "paw_max_m": m["paw_clearance_m"] if result.success else math.nan,
         "paw_min_m": 0.0,
         "squatted": result.success,
         "lifted_off": result.success,
         "landed": False,
-        "squat_reached_deg": m.get("initial_squat_deg", math.nan),
+        "squat_reached_deg": squat,
         "liftoff_velocity_m_s": m.get("takeoff_speed_m_s", math.nan),
         "peak_motor_speed_rad_s": m.get("peak_motor_speed_rad_s", math.nan),
         "status": "ok" if result.success else f"ocp_{result.status}",
