@@ -1,11 +1,13 @@
 """Forward jump: the longest jump of the biped free in the sagittal plane.
 
 Methods (the paper's forward-jump simulations, with an optimal controller): the planar
-one-leg rig (base x, z and pitch free; both legs of the biped coincide in the sagittal plane),
-at rest on its paw, pushes with the motors under the torque limit and the AK70-10 envelope; it
-takes off at 30 deg from vertical (the paper) or at the best angle; the legs hold the nominal
-posture in flight and the body must land within 20 deg of level. Distance: body travel from the
-start to touchdown (body back at its standing height); apogee: the body apex. Earth and Mars.
+one-leg rig (both legs of the biped coincide in the sagittal plane), at rest on its paw, pushes
+with the motors under the torque limit and the AK70-10 envelope; it takes off at 30 deg from
+vertical (the paper) or at the best angle; the legs hold the nominal posture in flight. Two
+bodies: on a gantry (pitch locked, the simulator's forward-jump rig, the counterpart of the
+vertical rail), and free in pitch, which must land within 20 deg of level. Distance: body
+travel from the start to touchdown (body back at its standing height); apogee: the body apex.
+Earth and Mars; the calibrated joint losses; each optimum replayed in the simulator.
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free
@@ -30,38 +32,45 @@ def build_problem(**options):
 
 def main() -> int:
     from trajopt.ocp.solve import solve
+    from trajopt.ocp.validate import replay
 
     rows = []
-    for gravity in ("earth", "mars"):
-        for angle in (30.0, None):
-            result = solve(forward_jump(gravity=gravity, takeoff_angle_deg=angle))
-            row = {
-                "gravity": gravity,
-                "takeoff_angle": "free" if angle is None else angle,
-                "status": result.status,
-                "success": result.success,
-                "iterations": result.iterations,
-                "solve_time_s": result.solve_time_s,
-            }
-            row.update(
-                {
-                    k: result.metrics.get(k)
-                    for k in (
-                        "distance_m",
-                        "apogee_m",
-                        "paw_clearance_m",
-                        "takeoff_angle_deg",
-                        "pitch_touchdown_deg",
-                        "stance_duration_s",
-                        "takeoff_speed_m_s",
-                    )
+    for gantry in (True, False):
+        for gravity in ("earth", "mars"):
+            for angle in (30.0, None):
+                problem = forward_jump(
+                    gravity=gravity, takeoff_angle_deg=angle, gantry=gantry, losses="calibrated"
+                )
+                result = solve(problem)
+                row = {
+                    "body": "gantry" if gantry else "free pitch",
+                    "gravity": gravity,
+                    "takeoff_angle": "free" if angle is None else angle,
+                    "status": result.status,
+                    "success": result.success,
+                    "iterations": result.iterations,
+                    "solve_time_s": result.solve_time_s,
                 }
-            )
-            if result.success:
-                tag = "free" if angle is None else f"{angle:g}deg"
-                result.save(ROOT / "results" / "ocp" / f"forward_{gravity}_{tag}")
-            rows.append(row)
-            print(json.dumps(row), flush=True)
+                keys = (
+                    "distance_m",
+                    "apogee_m",
+                    "paw_clearance_m",
+                    "takeoff_angle_deg",
+                    "pitch_touchdown_deg",
+                    "stance_duration_s",
+                    "takeoff_speed_m_s",
+                )
+                row.update({k: result.metrics.get(k) for k in keys})
+                if result.success:
+                    for mode in ("open-loop", "feedforward-pd"):
+                        rep = replay(result, mode)
+                        row[f"sim_{mode}_apex_m"] = rep["sim_apex_body_height_m"]
+                        row[f"sim_{mode}_distance_m"] = rep.get("sim_distance_m")
+                    tag = "free" if angle is None else f"{angle:g}deg"
+                    body = "gantry" if gantry else "pitch"
+                    result.save(ROOT / "results" / "ocp" / f"forward_{body}_{gravity}_{tag}")
+                rows.append(row)
+                print(json.dumps(row), flush=True)
     out = ROOT / "results" / "ocp" / "forward_jump.json"
     out.write_text(json.dumps(rows, indent=1) + "\n")
     print(f"wrote {out}")

@@ -31,10 +31,11 @@ def build_problem(**options):
 
 def main() -> int:
     from trajopt.ocp.solve import solve
+    from trajopt.ocp.validate import replay_landing
 
     rows = []
     for gravity in ("earth", "mars"):
-        result = solve(jump_and_land(gravity=gravity))
+        result = solve(jump_and_land(gravity=gravity, losses="calibrated"))
         traj = result.trajectory
         row = {
             "gravity": gravity,
@@ -45,9 +46,11 @@ def main() -> int:
             "apex_body_height_m": result.metrics["apex_body_height_m"],
             "stance_duration_s": result.metrics["stance_duration_s"],
             "events": traj.events,
-            "peak_landing_torque_nm": float(abs(traj.series["tau"][-31:]).max()),
         }
         if result.success:
+            rep = replay_landing(result)
+            rep.pop("trajectory")
+            row.update(rep)
             result.save(ROOT / "results" / "ocp" / f"jump_and_land_{gravity}")
         rows.append(row)
         print(json.dumps(row), flush=True)

@@ -36,7 +36,9 @@ def main() -> int:
     for base in ("rail", "planar"):
         for gravity in ("earth", "mars"):
             for spring in (435.0, 870.0):
-                problem = vertical_jump(gravity=gravity, spring_n_per_m=spring, base=base)
+                problem = vertical_jump(
+                    gravity=gravity, spring_n_per_m=spring, base=base, losses="calibrated"
+                )
                 result = solve(problem)
                 row = {
                     "base": base,

@@ -40,7 +40,7 @@ def test_forward_jump_at_30_deg():
 
 @pytest.fixture(scope="module")
 def landing():
-    problem = jump_and_land(knots=15, flight_knots=15, landing_knots=15)
+    problem = jump_and_land(knots=30, flight_knots=15, landing_knots=15)
     result = solve(problem)
     assert result.success, result.status
     return problem, result
@@ -121,3 +121,15 @@ def test_cli_bad_input_exits_2_with_one_line(args, needle):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], proc.stderr
+
+
+@pytest.mark.slow
+def test_landing_replays_in_the_simulator(landing):
+    """Feedforward + PD with an event-triggered landing: same apex (2 %), comes to rest."""
+    from trajopt.ocp.validate import replay_landing
+
+    _, result = landing
+    rep = replay_landing(result)
+    assert abs(rep["sim_apex_body_height_m"] / result.metrics["apex_body_height_m"] - 1) < 0.02
+    assert rep["sim_final_body_speed_m_s"] < 0.05
+    assert abs(rep["sim_final_body_height_m"] - rep["ocp_rest_body_height_m"]) < 0.05

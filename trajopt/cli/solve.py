@@ -210,7 +210,15 @@ def run(args: argparse.Namespace) -> int:
         _print(out, args.json)
         return 1
     sim_traj = None
-    if not args.no_sim:
+    if not args.no_sim and problem.landing is not None:
+        from trajopt.ocp.validate import replay_landing
+
+        rep = replay_landing(result)
+        sim_traj = rep.pop("trajectory")
+        for k, v in rep.items():
+            result.trajectory.metrics[k] = v
+            out[k] = v
+    elif not args.no_sim:
         from trajopt.ocp.validate import replay
 
         for mode, prefix in (("open-loop", "sim"), ("feedforward-pd", "sim_pd")):
@@ -238,7 +246,7 @@ def run(args: argparse.Namespace) -> int:
 
         result.trajectory.metadata["label"] = "OCP"
         if sim_traj is not None:
-            sim_traj.metadata["label"] = "simulator (open loop)"
+            sim_traj.metadata["label"] = "simulator"
         out["html_file"] = str(write_html(result.trajectory, args.html, compare=sim_traj))
     _print(out, args.json)
     return 0

@@ -73,8 +73,13 @@ def forward_jump(
     knots: int = 40,
     losses="urdf",
     target_distance_m: float | None = None,
+    gantry: bool = False,
 ) -> JumpProblem:
-    """Longest forward jump (planar rig), at a take-off angle from vertical or a free one."""
+    """Longest forward jump (planar rig), at a take-off angle from vertical or a free one.
+
+    `gantry`: the body pitch locked (the simulator's forward-jump gantry, the counterpart of
+    the vertical rail); otherwise the pitch is free and must be within 20 deg at touchdown.
+    """
     return JumpProblem(
         name="forward_jump",
         robot=leg_rig("planar", spring_n_per_m),
@@ -86,6 +91,7 @@ def forward_jump(
         takeoff_angle_deg=takeoff_angle_deg,
         losses=losses,
         target_distance_m=target_distance_m,
+        lock_pitch=gantry,
     )
 
 

@@ -56,7 +56,10 @@ def flight_metrics(fns, problem, q0, q_takeoff, v_takeoff, q_apex) -> dict:
     ang = float(data.hg.angular[1])
     pin.ccrba(model, data, q_apex, np.zeros(model.nv))
     inertia = float(data.Ig.inertia[1, 1])
-    pitch0 = float(q_takeoff[fns.base_idx["base_pitch"]])
+    if "base_pitch" in fns.base_idx:
+        pitch0 = float(q_takeoff[fns.base_idx["base_pitch"]])
+    else:  # gantry: the pitch is locked, the gantry's moment absorbs the angular momentum
+        pitch0, ang = 0.0, 0.0
     out.update(
         distance_m=body_x_td - body_x0,
         apogee_m=body_apex,

@@ -36,6 +36,8 @@ class JumpLimits:
     friction_coefficient: float = 0.8
     torque_speed: bool = True
     max_landing_pitch_deg: float = 20.0  # planar jumps: body pitch at touchdown
+    friction_use: float = 0.75  # share of the friction cone the stance may use (slip margin)
+    min_normal_force_fraction: float = 0.5  # stance normal force >= this x weight per paw
 
     def __post_init__(self) -> None:
         checks = (
@@ -45,10 +47,15 @@ class JumpLimits:
             ("knee_margin_deg", self.knee_margin_deg, 0.0, 30.0, "deg"),
             ("friction_coefficient", self.friction_coefficient, 0.05, 3.0, ""),
             ("max_landing_pitch_deg", self.max_landing_pitch_deg, 0.0, 90.0, "deg"),
+            ("friction_use", self.friction_use, 0.0, 1.0, "(share of the cone)"),
         )
         for name, value, lo, hi, unit in checks:
             if not (lo < value <= hi) or math.isnan(value):
                 raise ValueError(f"{name} must be in ({lo}, {hi}] {unit}, got {value}")
+        if not (0.0 <= self.min_normal_force_fraction < 1.0):
+            raise ValueError(
+                f"min_normal_force_fraction must be in [0, 1), got {self.min_normal_force_fraction}"
+            )
         if self.min_opening_deg >= self.squat_deg:
             raise ValueError(
                 f"min_opening_deg ({self.min_opening_deg}) must be below squat_deg ({self.squat_deg})"
@@ -97,6 +104,7 @@ class JumpProblem:
     friction_smoothing_rad_s: float = 0.05
     losses: object = "urdf"  # "urdf" | "calibrated" | a trajopt.sim.losses.LossModel
     regularisation: float = 1e-4
+    lock_pitch: bool = False  # planar only: the body pitch locked (a gantry, as the simulator's)
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -139,6 +147,8 @@ class JumpProblem:
             raise ValueError(
                 f"spring_smoothing_m must be in (0, 0.02] m, got {self.spring_smoothing_m}"
             )
+        if self.lock_pitch and self.robot.base != "planar":
+            raise ValueError("lock_pitch needs a planar robot (base='planar')")
         if self.robot.base not in ("rail", "planar"):
             raise ValueError(f"the OCP supports base 'rail' or 'planar', got {self.robot.base!r}")
 

@@ -95,12 +95,22 @@ def standing_q(robot: RobotModel, fns: RobotFunctions, theta_rad: float) -> np.n
     return q
 
 
+def problem_robot(problem: JumpProblem) -> RobotModel:
+    """The robot of a problem: its OLYMPUS variant, with the pitch joint fixed for a gantry
+    (the simulator's own gantry builder, so both see the same robot)."""
+    if problem.lock_pitch:
+        from trajopt.sim.protocol import build_sim_robot
+
+        return build_sim_robot(problem.robot, lock_pitch=True)
+    return build_robot(problem.robot)
+
+
 class JumpTranscription:
     """The NLP of a `JumpProblem`: variables, constraints, objective and metric expressions."""
 
     def __init__(self, problem: JumpProblem, robot: RobotModel | None = None) -> None:
         self.problem = problem
-        self.robot = robot if robot is not None else build_robot(problem.robot)
+        self.robot = robot if robot is not None else problem_robot(problem)
         self.losses = joint_losses(self.robot, problem.losses)
         self.fns = RobotFunctions(
             self.robot,
@@ -188,7 +198,11 @@ class JumpTranscription:
             self.opti.subject_to(-tau[i, :] <= k * (w0 + w))
 
     def _contact_cone(self, force) -> None:
-        mu = self.problem.limits.friction_coefficient
+        """f_z >= 0 and |f_x| <= mu_used f_z, mu_used = friction_use * friction_coefficient:
+        a margin, so the compliant paw of the simulator does not slip where the rigid contact
+        of the OCP would sit on the cone's edge."""
+        lim = self.problem.limits
+        mu = lim.friction_coefficient * lim.friction_use
         fx, fz = force[0::2, :], force[1::2, :]
         self.opti.subject_to(fz >= 0)
         self.opti.subject_to(fx <= mu * fz)
@@ -230,6 +244,10 @@ class JumpTranscription:
         self._dynamics(stance)
         self._anchor(stance.q, anchor)
         self._contact_cone(stance.force)
+        # Contact kept with a margin until the lift-off knot: a rigid contact may sit at zero
+        # force with the paw "on" the ground, which a compliant paw turns into an early hop.
+        f_min = self.problem.limits.min_normal_force_fraction * f.weight_n / f.n_paws
+        opti.subject_to(stance.force[1::2, :-1] >= f_min)
         opti.subject_to(stance.v[:, 0] == 0)
         self._static(stance.q[:, 0], "initial")
         # Lift-off: the normal force has reached zero at the last stance knot.
@@ -299,11 +317,14 @@ class JumpTranscription:
         body_x_td = c[0] + vc[0] * t_flight - com_dx
         q0 = self.phases[0].q[:, 0]
         distance = body_x_td - f.body_position(q0)[0]
-        inertia = self._pitch_inertia(q_a)
-        spin = f.angular_momentum_about_com(q_to, v_to) / inertia
-        pitch_td = f.body_pitch(q_to) + spin * t_flight
-        lim = math.radians(p.limits.max_landing_pitch_deg)
-        self._bounds(-lim, pitch_td, lim)
+        if "base_pitch" in f.base_idx:
+            inertia = self._pitch_inertia(q_a)
+            spin = f.angular_momentum_about_com(q_to, v_to) / inertia
+            pitch_td = f.body_pitch(q_to) + spin * t_flight
+            lim = math.radians(p.limits.max_landing_pitch_deg)
+            self._bounds(-lim, pitch_td, lim)
+        else:  # gantry: the body stays level
+            pitch_td = ca.MX(0.0)
         if p.takeoff_angle_deg is not None:
             a = math.radians(p.takeoff_angle_deg)
             self.opti.subject_to(vc[0] * math.cos(a) - vc[2] * math.sin(a) == 0)

@@ -171,11 +171,11 @@ def replay(
     result: OcpResult, mode: str = "open-loop", robot=None, loss=None, landing_time_s: float = 0.05
 ) -> dict:
     """Simulate the OCP's torques; returns the simulator's jump metrics plus the deviations."""
-    from trajopt.model.olympus import build_robot
+    from trajopt.ocp.transcription import problem_robot
     from trajopt.sim.simulator import SimOptions, Simulator
 
     p = result.problem
-    robot = robot if robot is not None else build_robot(p.robot)
+    robot = robot if robot is not None else problem_robot(p)
     loss = loss if loss is not None else loss_model_for(p)
     sim = Simulator(robot, loss, p.gravity_m_s2, SimOptions(contact_substeps=4))
     traj = result.trajectory
@@ -201,9 +201,14 @@ def replay(
         "sim_apex_body_height_m": m.get("apex_body_height_m"),
         "sim_paw_clearance_m": m.get("paw_clearance_m"),
         "sim_liftoff_time_s": m.get("liftoff_time_s"),
-        "sim_distance_m": m.get("distance_m"),
+        "sim_flight_distance_m": m.get("distance_m"),
         "sim_max_closure_residual_m": m.get("max_closure_residual_m"),
     }
+    if "touchdown" in sim_traj.events and "body_position_m" in sim_traj.series:
+        # the OCP's distance: body travel from the start of the stance to touchdown
+        k = int(np.searchsorted(sim_traj.t, sim_traj.events["touchdown"]))
+        body_x = sim_traj.series["body_position_m"][:, 0]
+        out["sim_distance_m"] = float(body_x[min(k, len(body_x) - 1)] - body_x[0])
     apex = result.metrics["apex_body_height_m"]
     if out["sim_apex_body_height_m"] is not None:
         out["apex_relative_error"] = (out["sim_apex_body_height_m"] - apex) / apex
@@ -211,3 +216,121 @@ def replay(
         out["apex_relative_error"] = math.nan
     out["trajectory"] = sim_traj
     return out
+
+
+class _Segment:
+    """One phase of an OCP trajectory with the scheme's interpolant: q piecewise linear, v and
+    tau piecewise constant, the value at knot k acting on (t[k-1], t[k]]."""
+
+    def __init__(self, t, q, v, tau):
+        self.t, self.q, self.v, self.tau = t, q, v, tau
+
+    def torque(self, t0: float, t1: float) -> np.ndarray:
+        """Mean torque over [t0, t1] (clamped to the segment)."""
+        a0, a1 = max(t0, self.t[0]), min(t1, self.t[-1])
+        if a1 <= a0:
+            return self.tau[-1] if t0 >= self.t[-1] else self.tau[1]
+        total = np.zeros(self.tau.shape[1])
+        for k in range(len(self.t) - 1):
+            a, b = max(a0, self.t[k]), min(a1, self.t[k + 1])
+            if b > a:
+                total += (b - a) * self.tau[k + 1]
+        return total / (a1 - a0)
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        tc = min(max(t, self.t[0]), self.t[-1])
+        q = np.array([np.interp(tc, self.t, self.q[:, i]) for i in range(self.q.shape[1])])
+        k = min(max(int(np.searchsorted(self.t, tc)), 1), len(self.t) - 1)
+        return q, self.v[k] if t <= self.t[-1] else np.zeros(self.v.shape[1])
+
+
+class OcpLandingReplay:
+    """Jump-and-land in the simulator: feedforward + PD along the OCP's stance and flight,
+    then, from the touchdown the contact sensor reports, along the OCP's landing (its clock
+    restarted at the real touchdown, as an event-triggered controller would), then PD hold
+    of the rest posture with the OCP's static holding torque."""
+
+    def __init__(
+        self, result: OcpResult, kp: float = 85.0, kd: float = 2.0, period_s: float = 0.002
+    ):
+        p, traj = result.problem, result.trajectory
+        ns, nf = p.stance.knots, p.flight.knots
+        tau = traj.series["tau"]
+        self.stance = _Segment(traj.t[: ns + 1], traj.q[: ns + 1], traj.v[: ns + 1], tau[: ns + 1])
+        self.flight = _Segment(
+            traj.t[ns : ns + nf + 1],
+            traj.q[ns : ns + nf + 1],
+            traj.v[ns : ns + nf + 1],
+            tau[ns : ns + nf + 1],
+        )
+        self.landing = _Segment(
+            traj.t[ns + nf + 1 :], traj.q[ns + nf + 1 :], traj.v[ns + nf + 1 :], tau[ns + nf + 1 :]
+        )
+        self.liftoff_s = float(traj.t[ns])
+        self.touchdown_ocp_s = float(traj.t[ns + nf])
+        self.kp, self.kd, self.period_s = kp, kd, period_s
+        self.limit = p.limits.torque_limit_nm
+        self.jump_time_s = 0.0
+        self.touchdown_sim_s: float | None = None
+
+    def reset(self, sim, q0, v0) -> None:
+        acts = sim.robot.actuators
+        self._iq = np.array([a.idx_q for a in acts], dtype=int)
+        self._iv = np.array([a.idx_v for a in acts], dtype=int)
+        self.touchdown_sim_s = None
+
+    def _track(self, seg: _Segment, t: float, q, v) -> np.ndarray:
+        ff = seg.torque(t, t + self.period_s)[self._iv]
+        q_ref, v_ref = seg.reference(t + 0.5 * self.period_s)
+        tau = (
+            ff
+            + self.kp * (q_ref[self._iq] - q[self._iq])
+            + self.kd * (v_ref[self._iv] - v[self._iv])
+        )
+        return np.clip(tau, -self.limit, self.limit)
+
+    def __call__(self, t, q, v, contact) -> np.ndarray:
+        if t < self.liftoff_s:
+            return self._track(self.stance, t, q, v)
+        if self.touchdown_sim_s is None and np.any(contact) and t > self.liftoff_s + 0.05:
+            self.touchdown_sim_s = t
+        if self.touchdown_sim_s is None:
+            return self._track(self.flight, t, q, v)
+        shifted = t - self.touchdown_sim_s + self.touchdown_ocp_s
+        return self._track(self.landing, shifted, q, v)
+
+    def settings(self) -> dict:
+        return {"kp": self.kp, "kd": self.kd, "touchdown_ocp_s": self.touchdown_ocp_s}
+
+
+def replay_landing(result: OcpResult, loss=None, settle_s: float = 0.5) -> dict:
+    """Simulate a jump-and-land solution (feedforward + PD, event-triggered landing)."""
+    from trajopt.ocp.transcription import problem_robot
+    from trajopt.sim.simulator import SimOptions, Simulator
+
+    p, traj = result.problem, result.trajectory
+    if p.landing is None:
+        raise ValueError("replay_landing needs a jump-and-land result (a Landing phase)")
+    robot = problem_robot(p)
+    loss = loss if loss is not None else loss_model_for(p)
+    sim = Simulator(robot, loss, p.gravity_m_s2, SimOptions(contact_substeps=4))
+    q0 = traj.q[0].copy()
+    q0[robot.idx_q("base_z")] -= float(traj.series["contact_force"][0, 0, 2]) / (
+        loss.contact.stiffness_n_per_m
+    )
+    ctrl = OcpLandingReplay(result)
+    duration = float(traj.t[-1]) + settle_s
+    sim_traj = sim.run(ctrl, q0, duration_s=duration, full_series=False)
+    iz = robot.idx_q("base_z")
+    return {
+        "sim_apex_body_height_m": sim_traj.metrics.get("apex_body_height_m"),
+        "ocp_touchdown_s": ctrl.touchdown_ocp_s,
+        "sim_touchdown_s": ctrl.touchdown_sim_s,
+        "ocp_rest_body_height_m": float(traj.q[-1, iz]),
+        "sim_final_body_height_m": float(sim_traj.q[-1, iz]),
+        "sim_final_max_speed": float(np.max(np.abs(sim_traj.v[-1]))),
+        "sim_final_body_speed_m_s": float(abs(sim_traj.v[-1, robot.idx_v("base_z")])),
+        "sim_peak_torque_nm": float(np.max(np.abs(sim_traj.series["tau"]))),
+        "sim_max_penetration_m": sim_traj.metrics.get("max_penetration_m"),
+        "trajectory": sim_traj,
+    }
