@@ -11,9 +11,12 @@ import pytest
 from trajopt.model.fivebar import FiveBar
 from trajopt.sim.calibration import EXPERIMENTS
 from trajopt.sim.controllers import (
+    PAPER_GAINS,
     FeedforwardPD,
+    Gains,
     JumpTiming,
     LegSetpoints,
+    MaxEffort,
     PaperProtocol,
     TorqueReplay,
     check_squat_deg,
@@ -52,8 +55,9 @@ def test_open_loop_replay_reproduces_the_jump(rig, jump):
     assert replay.metrics["apex_body_height_m"] == pytest.approx(
         jump.metrics["apex_body_height_m"], abs=1e-6
     )
-    # a 10 % weaker push is visibly lower: the check can fail
-    weak = Trajectory(jump.t, jump.q, jump.v, series={"tau": 0.9 * jump.series["tau"]})
+    # a 10 % weaker push (same squat) is visibly lower: the check can fail
+    scale = np.where(jump.t >= jump.metrics["jump_time_s"], 0.9, 1.0)[:, None]
+    weak = Trajectory(jump.t, jump.q, jump.v, series={"tau": scale * jump.series["tau"]})
     lower = sim.run(TorqueReplay(weak), q0, duration_s=jump.t[-1], full_series=False)
     assert lower.metrics["apex_body_height_m"] < jump.metrics["apex_body_height_m"] - 0.05
 
@@ -175,3 +179,88 @@ def test_ballistic_fast_forward_changes_nothing_but_the_cost(rig):
     assert fast.events["touchdown"] == pytest.approx(full.events["touchdown"], abs=0.0021)
     assert fast.t[-1] == pytest.approx(full.t[-1], abs=0.0021)  # same stop after landing
     assert fast.metrics["rk4_steps"] < 0.7 * full.metrics["rk4_steps"]
+
+
+@pytest.mark.parametrize("spring", [435.0, 870.0])
+def test_pid_squat_reaches_the_commanded_angle_within_the_torque_limit(spring):
+    """Under the spring and the body's weight the PID's integral removes the static squat
+    error by the end of the 0.5 s hold (a PD squat goes 2.5-12 deg deeper); the torque,
+    commanded and applied, never exceeds the limit."""
+    params = paper_params(spring)
+    for torque, squat in ((14.4, 90.0), (18.0, 115.0), (24.8, 120.0)):
+        m = simulate_paper_jump(params, torque, squat, "earth", LOSS)
+        assert m["ok"], m["failure"]
+        assert m["squat_reached_deg"] == pytest.approx(squat, abs=1.0), (torque, squat)
+        assert m["peak_motor_torque_nm"] <= torque + 1e-9
+    pd = simulate_paper_jump(params, 24.8, 120.0, "earth", LOSS, gains=Gains())
+    assert pd["squat_reached_deg"] > 123.0  # without the integral: deeper than commanded
+
+
+def _bound_protocol(rig, cls=PaperProtocol, **kw):
+    c = cls(10.0, 90.0, **kw)
+    c.reset(Simulator(rig, LOSS), None, None)
+    return c
+
+
+def test_pid_anti_windup_and_reset_at_the_jump_command(rig):
+    c = _bound_protocol(rig)
+    ki, lim = PAPER_GAINS.ki_nm_per_rad_s, c.torque_limit_nm
+    q = standing_q(rig, math.radians(17.5), 0.0)
+    v = np.zeros(rig.nv)
+    on_ground = np.ones(1, dtype=bool)
+    # a small error in stance integrates: ki * err * t
+    q_small = q.copy()
+    q_small[c._iq] -= 0.002 * np.array([-1.0, 1.0])  # 0.002 rad deeper than nominal
+    for k in range(51):
+        c(0.002 * k, q_small, v, on_ground)
+    assert c.integral_torque_nm == pytest.approx(ki * 0.002 * 0.1 * np.array([-1.0, 1.0]))
+    # a saturating error (the leg held 1 rad off) does not wind the integral up
+    before = c.integral_torque_nm.copy()
+    q_far = q.copy()
+    q_far[c._iq] -= 1.0 * np.array([-1.0, 1.0])
+    for k in range(51, 500):
+        tau = c(0.002 * k, q_far, v, on_ground)
+        assert np.all(np.abs(tau) <= lim + 1e-12)
+    np.testing.assert_array_equal(c.integral_torque_nm, before)
+    # airborne: the integral is zero (PD hold of the posture)
+    c(1.0, q_small, v, np.zeros(1, dtype=bool))
+    assert not np.any(c.integral_torque_nm)
+    # the clamp: a long unsaturated error never makes ki * I exceed the limit
+    c = _bound_protocol(rig, gains=Gains(kp_nm_per_rad=1.0, kd_nms_per_rad=0.0, ki_nm_per_rad_s=50))
+    q_mid = q.copy()
+    q_mid[c._iq] -= 0.05 * np.array([-1.0, 1.0])
+    for k in range(1000):
+        c(0.002 * k, q_mid, v, on_ground)
+    assert np.max(np.abs(c.integral_torque_nm)) <= lim + 1e-12
+    # the jump command resets the integral
+    c = _bound_protocol(rig)
+    for k in range(51):
+        c(0.002 * k, q_small, v, on_ground)
+    assert np.any(c.integral_torque_nm)
+    c(c.jump_time_s, q_small, v, on_ground)
+    assert np.max(np.abs(c.integral_torque_nm)) <= ki * 0.002 * 0.002 * (1 + 1e-9)
+
+
+def _run_controller(rig, controller, gravity="earth"):
+    sim = Simulator(rig, LOSS, gravity)
+    q0 = standing_q(rig, 0.0, DROP_HEIGHT_M)
+    return sim.run(
+        controller, q0, duration_s=5.0, stop_after_touchdown_s=0.05, full_series=False,
+        ballistic_flight=True,
+    )  # fmt: skip
+
+
+def test_stance_only_integral_equals_the_always_on_pid(rig):
+    """Holding the integral at zero in flight (default) is the always-on PID up to ~1 mm: in
+    free fall nothing loads the joints; it keeps the ballistic fast-forward usable."""
+    stance = _run_controller(rig, PaperProtocol(24.8, 120.0))
+    always = _run_controller(rig, PaperProtocol(24.8, 120.0, integrate_in_flight=True))
+    for key, tol in (("apex_body_height_m", 5e-4), ("paw_clearance_m", 2e-3)):
+        assert stance.metrics[key] == pytest.approx(always.metrics[key], abs=tol), key
+    assert stance.metrics["apex_body_height_m"] != always.metrics["apex_body_height_m"]
+    assert stance.metrics["ballistic_periods"] > 200
+    # max-effort shares the squat: it reaches the commanded angle too
+    effort = _run_controller(rig, MaxEffort(24.8, 120.0))
+    k = int(np.searchsorted(effort.t, 2.3))
+    theta = 0.5 * (effort.q[k, 3] - effort.q[k, 1])
+    assert math.degrees(theta) == pytest.approx(120.0, abs=1.0)

@@ -2,7 +2,8 @@
 
 The paper tuned "joint friction and motor damping" of its Simscape model until it matched
 its experiments and gives no values; we do the same, openly: at most three LossModel fields
-(`FIT_PARAMETERS`) are fitted, with the PD gains fixed (kp 85 Nm/rad, kd 2 Nms/rad), by
+(`FIT_PARAMETERS`) are fitted, with the protocol's PID gains fixed (`PAPER_GAINS`: kp 85 Nm/rad,
+kd 2 Nms/rad, ki 400 Nm/(rad s)), by
 ``scipy.optimize.least_squares`` on the relative errors of the body apex heights of the four
 experiments (biped on the vertical rail, hips locked, k = 435 N/m; run on the equivalent
 one-leg rig). A fit that does not converge raises; it is never saved as a calibration.
@@ -12,12 +13,13 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import least_squares
 
+from trajopt.sim.controllers import PAPER_GAINS
 from trajopt.sim.losses import LOSS_FIT_FILE, LossModel
 from trajopt.sim.protocol import paper_params, simulate_paper_jump
 from trajopt.trajectory import provenance
@@ -120,7 +122,7 @@ def fit(
         "description": "LossModel fitted to the paper's four experiments (trajopt.sim.calibration)",
         "fitted_parameters": dict(zip(parameters, res.x.tolist(), strict=True)),
         "loss_model": loss.to_dict(),
-        "gains": {"kp_nm_per_rad": 85.0, "kd_nms_per_rad": 2.0, "ki_nm_per_rad_s": 0.0},
+        "gains": asdict(PAPER_GAINS),
         "spring_n_per_m": EXPERIMENT_SPRING_N_PER_M,
         "experiments": [
             {

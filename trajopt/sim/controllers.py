@@ -14,8 +14,25 @@ then applies the motors' physics (peak torque and torque-speed envelope).
 * `FeedforwardPD`: a Trajectory's torques plus PD tracking of its q, v.
 
 Gains (the paper gives none): kp = 85 Nm/rad, kd = 2 Nms/rad, the authors' later simulators.
-No integral term by default (ki = 0): during the saturated push an integrator only winds up,
-and the squat error it would remove is part of what the four experiments calibrate.
+The paper's protocol is a PID ("PID at 500 Hz"): `PAPER_GAINS` adds ki = 400 Nm/(rad s), an
+integral time kp/ki = 0.21 s. Under the static spring and body load a PD squat goes deeper
+than commanded (92.5 deg for 90, ~126 for 120 at k 435); with this integral the error left at
+the end of the 0.5 s hold is below 0.2 deg at 90-120 deg and k 435-870 (a ramp load of
+a Nm/s leaves a/ki rad at the end of the 1.3 s squat, which then decays with kp/ki), and the
+loop keeps a wide stability margin (kp kd > J ki for the leg's reflected inertia J).
+Anti-windup: the integral only changes while the command is inside the torque limit (or where
+the change moves a saturated command back towards it), and its torque ki * I is clamped to
+the torque limit. At the jump command the integral is reset to zero: it held the squat's
+static load, which the jump leaves behind, and kept it would act as a bias of that load at
+the end of the push and in flight. The push is saturated either way; where it desaturates
+just before lift-off the integral acts again. The integrator runs only while a paw touches
+the ground (the contact flags the controller gets): a static load to remove exists only in
+stance; in flight the integral is zero and the PD part holds the nominal posture exactly
+(nothing loads the joints in free fall, the knee spring is slack at nominal).
+`integrate_in_flight=True` gives the always-on PID instead: it changes the apex by ~0.1 mm and
+the paw clearance by ~1 mm (tests/test_sim_controllers.py), but its slow integral mode keeps
+the legs moving through an Earth flight, which disables the simulator's ballistic
+fast-forward. `JointPD` and `FeedforwardPD` default to PD (ki = 0).
 """
 
 from __future__ import annotations
@@ -31,6 +48,7 @@ from trajopt.trajectory import Trajectory
 
 KP_NM_PER_RAD = 85.0
 KD_NMS_PER_RAD = 2.0
+KI_NM_PER_RAD_S = 400.0
 
 
 @dataclass(frozen=True)
@@ -45,6 +63,9 @@ class Gains:
         for name, value in asdict(self).items():
             if not value >= 0.0:
                 raise ValueError(f"Gains.{name} must be >= 0, got {value}")
+
+
+PAPER_GAINS = Gains(ki_nm_per_rad_s=KI_NM_PER_RAD_S)  # the paper protocol's PID
 
 
 class _JointController:
@@ -67,20 +88,34 @@ class _JointController:
         self._t_last = 0.0
         self.robot = sim.robot
 
-    def _pid(self, t, q, v, q_ref, v_ref) -> np.ndarray:
+    def _pid(self, t, q, v, q_ref, v_ref, integrate: bool = True) -> np.ndarray:
+        """Saturated PID; `integrate=False` holds the integral (its clock restarts)."""
         g = self.gains
+        lim = self.torque_limit_nm
         err = q_ref - q[self._iq]
         tau = g.kp_nm_per_rad * err + g.kd_nms_per_rad * (v_ref - v[self._iv])
-        if g.ki_nm_per_rad_s > 0.0:
-            dt = t - self._t_last
-            tau_i = tau + g.ki_nm_per_rad_s * self._integral
-            # conditional integration (anti-windup): integrate only while not saturated
-            free = np.abs(tau_i) < self.torque_limit_nm
-            self._integral[free] += err[free] * dt
-            tau = tau + g.ki_nm_per_rad_s * self._integral
+        if g.ki_nm_per_rad_s > 0.0 and integrate:
+            ki = g.ki_nm_per_rad_s
+            bound = lim / ki  # clamp: the integral torque never exceeds the torque limit
+            candidate = np.clip(self._integral + err * (t - self._t_last), -bound, bound)
+            u = tau + ki * candidate
+            # conditional integration (anti-windup): integrate while the command is inside
+            # the limit, or where integrating moves a saturated command back towards it
+            ok = (np.abs(u) < lim) | (err * u < 0.0)
+            self._integral[ok] = candidate[ok]
+        tau = tau + g.ki_nm_per_rad_s * self._integral
         self._t_last = t
-        lim = self.torque_limit_nm
         return np.clip(tau, -lim, lim)
+
+    def reset_integral(self, t: float) -> None:
+        """Forget the integral (and restart its clock at t)."""
+        self._integral[:] = 0.0
+        self._t_last = t
+
+    @property
+    def integral_torque_nm(self) -> np.ndarray:
+        """The integral term's torque ki * I per actuator (diagnostics, tests)."""
+        return self.gains.ki_nm_per_rad_s * self._integral
 
     def settings(self) -> dict:
         return {"torque_limit_nm": self.torque_limit_nm, **asdict(self.gains)}
@@ -159,18 +194,23 @@ class LegSetpoints:
 
 
 class PaperProtocol(_JointController):
-    """The paper's jump: squat, hold, then setpoint back to nominal at saturated torque."""
+    """The paper's jump: squat, hold, then setpoint back to nominal at saturated torque.
+
+    PID with `PAPER_GAINS` by default; the integral is reset at the jump command and runs
+    only in stance unless `integrate_in_flight` (module docstring)."""
 
     def __init__(
         self,
         torque_limit_nm: float,
         squat_deg: float,
-        gains: Gains = Gains(),
+        gains: Gains = PAPER_GAINS,
         timing: JumpTiming = JumpTiming(),
         forward_deg: float = 0.0,
+        integrate_in_flight: bool = False,
     ):
         super().__init__(gains, torque_limit_nm)
         check_squat_deg(squat_deg, timing.nominal_deg)
+        self.integrate_in_flight = bool(integrate_in_flight)
         if not (0.0 <= forward_deg < 60.0):
             raise ValueError(f"forward_deg must be in [0, 60) deg, got {forward_deg}")
         self.squat_deg = float(squat_deg)
@@ -189,12 +229,15 @@ class PaperProtocol(_JointController):
 
     @property
     def holds_posture_in_flight(self) -> bool:
-        """After the jump command the setpoint is constant (nominal); without an integral
-        term the torque at rest is constant too, so a flight at rest is rigid-body motion."""
-        return self.gains.ki_nm_per_rad_s == 0.0
+        """After the jump command the setpoint is constant (nominal). In flight nothing loads
+        the joints (free fall, the knee spring slack at nominal), so at rest the PID error is
+        zero, its integral stands still and the torque is constant: a flight at rest is
+        rigid-body motion (tested against the full integration)."""
+        return self._jumped
 
     def reset(self, sim, q0, v0) -> None:
         self._bind(sim)
+        self._jumped = False
         self._legs = [
             (
                 LegSetpoints(leg, self.forward_deg),
@@ -230,22 +273,37 @@ class PaperProtocol(_JointController):
                 v_ref[self._slot[iqr]] = (r2 - rear) / h * rate
         return q_ref, v_ref
 
+    def _jump_command(self, t: float) -> None:
+        """Called every period; at the first period at or after the jump command it resets
+        the integral (see the module docstring)."""
+        if not self._jumped and t >= self.jump_time_s:
+            self._jumped = True
+            self.reset_integral(t)
+
     def __call__(self, t, q, v, contact) -> np.ndarray:
+        self._jump_command(t)
+        stance = bool(np.any(contact))
+        if not (stance or self.integrate_in_flight):
+            self.reset_integral(t)  # airborne: no static load, the integral is zero
         theta, rate = self.theta_ref(t)
         q_ref, v_ref = self._refs(theta, rate)
-        return self._pid(t, q, v, q_ref, v_ref)
+        return self._pid(t, q, v, q_ref, v_ref, integrate=stance or self.integrate_in_flight)
 
     def settings(self) -> dict:
         return {
             **super().settings(),
             "squat_deg": self.squat_deg,
             "forward_deg": self.forward_deg,
+            "integrate_in_flight": self.integrate_in_flight,
             **asdict(self.timing),
         }
 
 
 class MaxEffort(PaperProtocol):
     """Paper squat, then full torque towards nominal until lift-off, then hold nominal.
+
+    The squat and the hold use the paper protocol's PID (`PAPER_GAINS` by default); the
+    integral is reset at the jump command and the hold after the push starts from zero.
 
     "Full torque" is the torque limit in the direction that extends the leg (the sign of each
     motor's error to the nominal setpoint at the jump command); the motors' torque-speed
@@ -259,11 +317,13 @@ class MaxEffort(PaperProtocol):
 
     @property
     def holds_posture_in_flight(self) -> bool:
-        return self._pushing is False and self.gains.ki_nm_per_rad_s == 0.0
+        return self._pushing is False
 
     def __call__(self, t, q, v, contact) -> np.ndarray:
         if t < self.jump_time_s or self._pushing is False:
             return super().__call__(t, q, v, contact)
+        self._jump_command(t)
+        self._t_last = t  # the integral restarts (from zero) when the PID hold takes over
         q_nom, _ = self._refs(math.radians(self.timing.nominal_deg), 0.0)
         err = q_nom - q[self._iq]
         if self._pushing is None:

@@ -33,7 +33,7 @@ from trajopt.model.fivebar import FiveBar
 from trajopt.model.load import load_robot
 from trajopt.model.olympus import OlympusParams, SpringModel, generate_urdf, params_dict
 from trajopt.model.robot import RobotModel
-from trajopt.sim.controllers import Gains, JumpTiming, MaxEffort, PaperProtocol
+from trajopt.sim.controllers import PAPER_GAINS, Gains, JumpTiming, MaxEffort, PaperProtocol
 from trajopt.sim.losses import LossModel
 from trajopt.sim.simulator import SimOptions, SimulationError, Simulator
 from trajopt.trajectory import Trajectory
@@ -42,7 +42,7 @@ from trajopt.units import gravity_m_s2
 PROTOCOLS = ("paper", "max-effort")
 DROP_HEIGHT_M = 0.05  # authors' data: paw point 0.05 m above the ground at the start
 LANDING_TIME_S = 0.3  # simulated after touchdown
-DEFAULT_GAINS = Gains()
+DEFAULT_GAINS = PAPER_GAINS
 DEFAULT_TIMING = JumpTiming()
 
 
@@ -223,6 +223,7 @@ def simulate_paper_jump(
     options: SimOptions | None = None,
     timing: JumpTiming = DEFAULT_TIMING,
     landing_time_s: float = LANDING_TIME_S,
+    gains: Gains = DEFAULT_GAINS,
 ) -> dict:
     """Metrics of one rail jump of design `params`, for design grids (no series kept).
 
@@ -230,6 +231,7 @@ def simulate_paper_jump(
     `failure` (None or the reason), `apex_body_height_m`, `paw_clearance_m`, body
     nominal/min/max heights, paw min/max heights, `squat_reached_deg`, lift-off time and
     velocity, `wall_time_s`, ... . A failed design has None heights, never 0.
+    `gains`: the joint PID (default the paper protocol's, `controllers.PAPER_GAINS`).
     `landing_time_s` is simulated after the first touchdown (the landing's penetration peak
     comes within ~50 ms); the flight is filled in ballistically once the legs are at rest.
     """
@@ -262,6 +264,7 @@ def simulate_paper_jump(
             ballistic_flight=True,
             timing=timing,
             landing_time_s=landing_time_s,
+            gains=gains,
         )
     except SimulationError as exc:
         base["failure"] = f"simulation: {exc}"
