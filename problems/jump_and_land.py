@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def build_problem(**options):
     """The CLI entry point: `trajopt solve jump-and-land [options]`."""
-    for unused in ("base", "flight_posture", "takeoff_angle_deg"):
+    for unused in ("base", "flight_posture", "takeoff_angle_deg", "gantry"):
         options.pop(unused, None)
     return jump_and_land(**options)
 

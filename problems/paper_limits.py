@@ -9,7 +9,7 @@ rail (symmetric one-leg rig, hips locked):
 3. the paper's measured or simulated height.
 The loss model is the simulator's calibrated fit (results/loss_fit.json) when it exists,
 otherwise the simulator's default LossModel (knee damping 0.1 Nms/rad, no motor friction):
-the table says which. The protocol's PD squat overshoots the commanded angle under the
+the table says which. A PD squat can overshoot the commanded angle under the
 spring and the weight, so the OCP is also solved with the squat limit the protocol actually
 reached (like for like). Writes results/ocp_vs_paper.md and results/ocp/paper_limits.json.
 
@@ -48,7 +48,16 @@ def loss_model():
     from trajopt.sim.losses import LOSS_FIT_FILE, LossModel
 
     if LOSS_FIT_FILE.is_file():
-        return LossModel.calibrated(), "calibrated (results/loss_fit.json)"
+        import hashlib
+
+        loss = LossModel.calibrated()
+        digest = hashlib.sha256(LOSS_FIT_FILE.read_bytes()).hexdigest()[:12]
+        return loss, (
+            f"calibrated (results/loss_fit.json, sha256 {digest}...: motor damping "
+            f"{loss.motor_damping_nms_per_rad:.4g} Nms/rad, motor friction "
+            f"{loss.motor_friction_nm:.3g} Nm, knee damping {loss.knee_damping_nms_per_rad:.3g} "
+            f"Nms/rad)"
+        )
     return LossModel(), "simulator default LossModel() (no calibration file yet)"
 
 
@@ -144,7 +153,7 @@ def write_markdown(rows, loss_name, path, conv=None):
         "protocol in our simulator; **max-effort** = full torque until lift-off in our",
         "simulator; **OCP** = the optimal jump under the stated squat limit, with its replay in the",
         "simulator open loop (**sim OL**) and with feedforward + PD (**sim FF+PD**);",
-        "**squat PID** = the squat the protocol's PD actually reached (it overshoots the",
+        "**squat PID** = the squat the protocol's PD actually reached (a PD can overshoot the",
         "command under the spring and the weight); **OCP@reached** = the OCP allowed that squat,",
         "the like-for-like bound for PID and max-effort. Gains are OCP@reached over PID and over",
         "max-effort.",
@@ -166,25 +175,30 @@ def write_markdown(rows, loss_name, path, conv=None):
             f"{fmt(r.get('ocp_sim_feedforward-pd_apex_m'))} | {fmt(best)} | "
             f"{fmt(gain_pid)} | {fmt(gain_max)} |"
         )
-    if conv is not None:
-        r = conv["row"]
+    if conv:
+        knots = conv[0]["knots"]
         lines += [
             "",
             "## Transcription error (why OCP@reached can sit a little below max-effort)",
             "",
             "The OCP's implicit Euler is first order and numerically dissipative, so at 40 stance",
-            "knots it under-predicts what its own torques do in the RK4 simulator. Refining the",
-            f"grid for the case {r['torque_limit_nm']:g} Nm / {r['spring_n_per_m']:g} N/m /"
-            f" {r['gravity']} (squat limit {r['ocp_reached_squat_limit_deg']:.1f} deg):",
+            "knots it under-predicts what its own torques do in the RK4 simulator. OCP@reached",
+            "on refined stance grids, with the Richardson extrapolation 2 apex(2N) - apex(N):",
             "",
-            "| stance knots | " + " | ".join(str(n) for n in conv["knots"]) + " | Richardson |",
-            "|---|" + "---|" * (len(conv["knots"]) + 1),
-            "| OCP@reached apex m | "
-            + " | ".join(fmt(a) for a in conv["apex_m"])
-            + f" | {fmt(conv['richardson_apex_m'])} |",
+            "| case | " + " | ".join(f"N = {n}" for n in knots) + " | Richardson | max-effort |",
+            "|---|" + "---|" * (len(knots) + 2),
+        ]
+        for c in conv:
+            r = c["row"]
+            lines.append(
+                f"| {r['torque_limit_nm']:g} Nm, {r['spring_n_per_m']:g} N/m, {r['gravity']} | "
+                + " | ".join(fmt(a) for a in c["apex_m"])
+                + f" | {fmt(c['richardson_apex_m'])} | {fmt(r['max_effort_apex_m'])} |"
+            )
+        lines += [
             "",
-            f"max-effort in the simulator: {fmt(r['max_effort_apex_m'])} m. The converged OCP",
-            "is above it: the gap at 40 knots is discretisation error, not a better heuristic.",
+            "The converged OCP is at or above max-effort: the gap at 40 knots is discretisation",
+            "error of the scheme, not a better heuristic.",
         ]
     path.write_text("\n".join(lines) + "\n")
 
@@ -202,16 +216,18 @@ def main() -> int:
         )
     out = ROOT / "results" / "ocp" / "paper_limits.json"
     out.parent.mkdir(parents=True, exist_ok=True)
-    conv = convergence(rows[5], loss)
-    conv["row"] = rows[5]
-    print(f"convergence: {json.dumps({k: v for k, v in conv.items() if k != 'row'})}")
+    conv = []
+    for i in (5, 7):  # 24.8 Nm, 120 deg, k = 870 on Earth; k = 435 on Mars
+        c = convergence(rows[i], loss)
+        print(f"convergence: {json.dumps(c)}", flush=True)
+        conv.append({**c, "row": rows[i]})
     write_markdown(rows, loss_name, ROOT / "results" / "ocp_vs_paper.md", conv)
     out.write_text(
         json.dumps(
             {
                 "loss_model": loss_name,
                 "rows": rows,
-                "convergence": {k: v for k, v in conv.items() if k != "row"},
+                "convergence": [{k: v for k, v in c.items() if k != "row"} for c in conv],
             },
             indent=1,
         )

@@ -25,6 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def build_problem(**options):
     """The CLI entry point: `trajopt solve vertical-jump [options]`."""
+    for unused in ("gantry", "takeoff_angle_deg"):  # forward-jump options
+        options.pop(unused, None)
     return vertical_jump(**options)
 
 

@@ -67,6 +67,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="DEG|free",
         help="forward jump: take-off angle from vertical (default 30) or 'free'",
     )
+    parser.add_argument(
+        "--free-pitch",
+        action="store_true",
+        help="forward jump: body pitch free (default: the pitch-locked gantry)",
+    )
     parser.add_argument("--base", default=None, help="vertical jump: rail (default) or planar")
     parser.add_argument(
         "--target-height",
@@ -154,6 +159,8 @@ def problem_options(args: argparse.Namespace) -> dict:
                 ) from None
     if args.base is not None:
         opts["base"] = args.base
+    if args.free_pitch:
+        opts["gantry"] = False
     if args.target_height is not None:
         opts["target_height_m"] = args.target_height
     if args.target_distance is not None:

@@ -73,12 +73,13 @@ def forward_jump(
     knots: int = 40,
     losses="urdf",
     target_distance_m: float | None = None,
-    gantry: bool = False,
+    gantry: bool = True,
 ) -> JumpProblem:
     """Longest forward jump (planar rig), at a take-off angle from vertical or a free one.
 
-    `gantry`: the body pitch locked (the simulator's forward-jump gantry, the counterpart of
-    the vertical rail); otherwise the pitch is free and must be within 20 deg at touchdown.
+    `gantry` (default): the body pitch locked (the simulator's forward-jump gantry, the
+    counterpart of the vertical rail); otherwise the pitch is free and must be within 20 deg
+    at touchdown (open-loop unstable in pitch: the simulator replay then falls over).
     """
     return JumpProblem(
         name="forward_jump",

@@ -201,10 +201,13 @@ def replay(
         "sim_apex_body_height_m": m.get("apex_body_height_m"),
         "sim_paw_clearance_m": m.get("paw_clearance_m"),
         "sim_liftoff_time_s": m.get("liftoff_time_s"),
-        "sim_flight_distance_m": m.get("distance_m"),
         "sim_max_closure_residual_m": m.get("max_closure_residual_m"),
     }
-    if "touchdown" in sim_traj.events and "body_position_m" in sim_traj.series:
+    planar = robot.model.existJointName("base_x")
+    if planar:
+        out["sim_flight_distance_m"] = m.get("distance_m")  # the simulator's lift-off to touchdown
+        out["sim_distance_m"] = None
+    if planar and "touchdown" in sim_traj.events and "body_position_m" in sim_traj.series:
         # the OCP's distance: body travel from the start of the stance to touchdown
         k = int(np.searchsorted(sim_traj.t, sim_traj.events["touchdown"]))
         body_x = sim_traj.series["body_position_m"][:, 0]
