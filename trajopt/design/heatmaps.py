@@ -33,6 +33,14 @@ def apex_grids(rows: list[dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
     return l1, l3, ks, apex
 
 
+def edges(v: np.ndarray) -> np.ndarray:
+    """Cell edges around grid values `v` (for pcolormesh)."""
+    if len(v) == 1:
+        return np.array([v[0] - 0.0025, v[0] + 0.0025])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+
 def plot_heatmaps(rows: list[dict], path: str | Path, title: str, value_label: str = "") -> Path:
     """Write the per-stiffness heatmaps of `rows` to `path` (PNG)."""
     import matplotlib
@@ -48,12 +56,6 @@ def plot_heatmaps(rows: list[dict], path: str | Path, title: str, value_label: s
     n = len(ks)
     fig, axes = plt.subplots(1, n, figsize=(3.2 * n + 1.2, 3.8), squeeze=False, sharey=True)
     cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.8")
-
-    def edges(v: np.ndarray) -> np.ndarray:
-        if len(v) == 1:
-            return np.array([v[0] - 0.0025, v[0] + 0.0025])
-        mid = 0.5 * (v[1:] + v[:-1])
-        return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
 
     mesh = None
     for ax, k, grid in zip(axes[0], ks, apex, strict=True):
@@ -101,8 +103,9 @@ def plot_comparison(
     if not ks:
         raise ValueError("the maps share no spring stiffness")
     fig, axes = plt.subplots(
-        len(maps), len(ks), figsize=(3.2 * len(ks) + 1.4, 3.4 * len(maps)), squeeze=False
-    )
+        len(maps), len(ks), figsize=(3.2 * len(ks) + 1.4, 3.4 * len(maps)), squeeze=False,
+        layout="constrained",
+    )  # fmt: skip
     cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.8")
     for row_axes, (label, rows) in zip(axes, maps, strict=True):
         sel = [r for r in rows if r["k_n_per_m"] in ks]
@@ -112,15 +115,13 @@ def plot_comparison(
         mesh = None
         for ax, k in zip(row_axes, ks, strict=True):
             grid = apex[list(kk).index(k)]
-            ext = [l1[0], l1[-1], l3[0], l3[-1]]
-            mesh = ax.imshow(
-                np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap,
-                vmin=vmin, vmax=vmax, extent=ext if len(l1) > 1 and len(l3) > 1 else None,
-            )  # fmt: skip
+            mesh = ax.pcolormesh(
+                edges(l1), edges(l3), np.ma.masked_invalid(grid), cmap=cmap, vmin=vmin, vmax=vmax
+            )
             if np.isfinite(grid).any():
                 j, i = np.unravel_index(np.nanargmax(grid), grid.shape)
                 ax.plot(l1[i], l3[j], marker="*", color="red", ms=11, mec="white", ls="none")
-                ax.set_title(f"{label}, k = {k:.0f}: max {grid[j, i]:.2f} m", fontsize=8)
+                ax.set_title(f"{label}, k = {k:.0f} N/m\nmax {grid[j, i]:.2f} m", fontsize=8)
             ax.plot(PAPER_DESIGN["l1_m"], PAPER_DESIGN["l3_m"], "o", mfc="none", mec="red", ms=9)
             ax.set_xlabel("l1 (m)", fontsize=8)
             ax.set_ylabel("l3 (m)", fontsize=8)
@@ -128,6 +129,6 @@ def plot_comparison(
     fig.suptitle(title + "   (grey: failed; star: best; circle: paper design)", fontsize=10)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100, bbox_inches="tight")
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
