@@ -69,6 +69,10 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
                 note = f"did not converge (status {r.status!r}, {r.iterations} iterations)"
             elif diff > SAME_OPTIMUM_RTOL:
                 note += f"; optimum differs by {diff:.1e}"
+            else:
+                note += f"; same optimum (apex rel. diff {diff:.0e})"
+            if not r.success and backend.startswith("fatrop"):
+                note += " (FATROP return code)"
             out.append(
                 row(
                     name,

@@ -134,3 +134,25 @@ def test_compiled_backends_reach_the_same_optimum(stagewise_jump, backend):
     assert result.apex_body_height_m == pytest.approx(
         reference.metrics["apex_body_height_m"], rel=1e-6
     )
+
+
+def test_benchmark_rows_carry_the_required_fields(paper_jump):
+    """`benchmarks/run.py --json` rows: name, ours_s, baseline, baseline_s, ratio; the MuJoCo
+    cross-check rows add apex_relative_difference (built here from a real comparison)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from bench_mujoco import _comparison_row
+    from run import markdown
+
+    robot, sim, ctrl, reference, duration = paper_jump
+    options = mujoco_options_like(sim, 5e-4)
+    c = compare_jump(robot, sim, reference, ctrl.jump_time_s, duration, mujoco_options=options)
+    r = _comparison_row("paper", c, "x")
+    for key in ("name", "ours_s", "baseline", "baseline_s", "ratio", "apex_relative_difference"):
+        assert key in r
+    assert r["ratio"] == pytest.approx(r["ours_s"] / r["baseline_s"])
+    assert r["apex_relative_difference"] == pytest.approx(c.apex_relative_difference)
+    table = markdown([r])
+    assert table.count("\n") == 2 and "apex diff" in table

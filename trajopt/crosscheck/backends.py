@@ -1,4 +1,4 @@
-"""One jump NLP, three solver backends: IPOPT (MUMPS), FATROP, and CasADi-generated C.
+"""One jump NLP, four solver backends: IPOPT (MUMPS), FATROP, and both on CasADi-generated C.
 
 FATROP exploits the stage structure of an optimal control problem (a Riccati recursion instead
 of a sparse LDL^T of the whole KKT system), but it needs the variables in stage order
@@ -15,11 +15,15 @@ objective:
 
 so the optimum must equal :func:`trajopt.ocp.solve.solve`'s (a test checks it). Supported:
 `library.vertical_jump` problems on the rail (Stance + closed-form Flight, nominal apex posture,
-body-apex objective).
+body-apex objective). The variables are declared with Opti in stage order and the NLP is
+expanded to SX; FATROP gets the stage dimensions explicitly (`structure_detection="manual"`,
+N, nx, nu, ng per stage, constraints ordered gap-closing then path per stage), which also
+works for the compiled NLP (CasADi's "auto" detection fails on a plain nlpsol).
 
-Compiled backend: the NLP's functions (objective, constraints, their derivatives and the
-Lagrangian Hessian) are generated as C by CasADi, compiled once with gcc -O2 into a cache
-directory keyed by the hash of the generated source, and loaded back as the solver's NLP.
+Compiled backends: the NLP's functions (objective, constraints, their derivatives and the
+Lagrangian Hessian) are generated as C by CasADi, compiled once with gcc (COMPILE_FLAGS) into a
+cache directory keyed by the hash of the generated source, and loaded back as the solver's
+NLP. The expanded NLP is 4-8 MB of C: a first compilation takes about a minute.
 """
 
 from __future__ import annotations
@@ -274,16 +278,17 @@ def compile_c(source: Path, name: str, allow_compile: bool = True) -> tuple[Path
 
 
 def _generate(writer, name: str) -> Path:
-    """Run `writer(filename)` (CasADi writes into the working directory) inside the cache."""
-    CACHE_DIR.mkdir(parents=True, exist_ok=True)
-    source = CACHE_DIR / f"{name}_{os.getpid()}.c"
+    """Run `writer(filename)` in a private directory of the cache (CasADi writes into the
+    working directory and names the file inside the code: the name must not vary)."""
+    work = CACHE_DIR / f"gen-{os.getpid()}"
+    work.mkdir(parents=True, exist_ok=True)
     cwd = os.getcwd()
     try:
-        os.chdir(CACHE_DIR)
-        writer(source.name)
+        os.chdir(work)
+        writer(f"{name}.c")
     finally:
         os.chdir(cwd)
-    return source
+    return work / f"{name}.c"
 
 
 def compiled_function(fun: ca.Function, allow_compile: bool = True) -> tuple[ca.Function, float]:
@@ -292,7 +297,7 @@ def compiled_function(fun: ca.Function, allow_compile: bool = True) -> tuple[ca.
     try:
         lib, seconds = compile_c(source, f"fn_{fun.name()}", allow_compile)
     finally:
-        source.unlink(missing_ok=True)
+        shutil.rmtree(source.parent, ignore_errors=True)
     return ca.external(fun.name(), str(lib)), seconds
 
 
@@ -303,7 +308,7 @@ def _compiled_nlp(nlp: dict, solver: str, options: dict, allow_compile: bool) ->
     try:
         lib, seconds = compile_c(source, "trajopt_nlp", allow_compile)
     finally:
-        source.unlink(missing_ok=True)
+        shutil.rmtree(source.parent, ignore_errors=True)
     return str(lib), seconds
 
 
