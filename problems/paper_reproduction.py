@@ -12,8 +12,10 @@ trajopt.sim.protocol). Experiments are fitted; every other case is predicted wit
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import matplotlib
@@ -26,10 +28,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from trajopt.sim import calibration  # noqa: E402
-from trajopt.sim.controllers import Gains  # noqa: E402
+from trajopt.sim.controllers import PAPER_GAINS  # noqa: E402
 from trajopt.sim.losses import LOSS_FIT_FILE, LossModel  # noqa: E402
 from trajopt.sim.protocol import paper_params, simulate_jump  # noqa: E402
 from trajopt.sim.simulator import SimOptions  # noqa: E402
+from trajopt.viz.plots import jump_figure, jump_window, save_png  # noqa: E402
 
 RESULTS = ROOT / "results"
 EXPERIMENT_TARGET = 0.03
@@ -77,36 +80,60 @@ def row(case, quantity, paper, ours, target):
 
 
 def plot_jump(traj, path, title):
-    t = traj.t
+    """The paper-style figure (trajopt.viz.plots.jump_figure) from 2 s before the jump command
+    (the end of the squat and the hold, where the PID's tracking shows) to after touchdown."""
     t0 = traj.metrics["jump_time_s"]
-    sel = (t > t0 - 2.0) & (t < t0 + 1.2)
-    tt = t[sel] - t0
-    fig, ax = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
-    ax[0].plot(tt, traj.series["body_height_m"][sel], label="body (motor axes)")
-    ax[0].plot(tt, np.min(traj.series["paw_height_m"][sel], axis=1), label="lowest paw point")
-    ax[0].set_ylabel("height [m]")
-    ax[0].legend(loc="upper left")
-    names = traj.metadata["actuators"]
-    for j, name in enumerate(names[:2]):
-        short = name.replace("_actuator", "")
-        ax[1].plot(tt, traj.series["tau"][sel, j], label=short)
-    ax[1].set_ylabel("motor torque [Nm]")
-    ax[1].legend(loc="upper left")
-    nq = traj.q.shape[1]
-    idx = [1, 3] if nq == 5 or nq == 9 else [1, 3]
-    for j, i in enumerate(idx):
-        ax[2].plot(tt, np.degrees(traj.q[sel, i]), label=names[j].replace("_actuator", ""))
-        ax[3].plot(tt, traj.v[sel, i], label=names[j].replace("_actuator", ""))
-    ax[2].set_ylabel("motor angle [deg]")
-    ax[3].set_ylabel("motor velocity [rad/s]")
-    ax[3].set_xlabel("time from jump command [s]")
-    for a in ax:
-        a.grid(alpha=0.3)
-        a.axvline(0.0, color="k", ls=":", lw=1)
-    ax[0].set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    save_png(jump_figure(traj, title=title, window=(t0 - 2.0, jump_window(traj)[1])), path, dpi=80)
+
+
+def paw_clearance_analysis(best) -> list[str]:
+    """Body apex minus paw clearance is the leg's hanging length at the apex: compare ours (legs
+    held at nominal) with the one the paper's pair of numbers implies."""
+    from scipy.optimize import brentq
+
+    from trajopt.model.fivebar import FiveBar
+    from trajopt.sim.protocol import build_sim_robot
+
+    leg = build_sim_robot(paper_params(435.0)).legs[0]
+    geometry = FiveBar.from_leg(leg)
+    radius = leg["paw_radius_m"]
+
+    def centre_drop(theta_deg: float) -> float:  # paw centre below the body reference
+        th = np.radians(theta_deg)
+        return -float(geometry.paw(-th, th)[1])
+
+    m = best.metrics
+    ours = m["apex_body_height_m"] - m["paw_clearance_m"]
+    paper = 1.141 - 0.70
+    nominal = centre_drop(17.5)
+    theta_lowest = brentq(lambda th: centre_drop(th) + radius - paper, 17.5, 60.0)
+    theta_centre = brentq(lambda th: centre_drop(th) - paper, 17.5, 60.0)
+    return [
+        f"The paw clearance is the body apex minus the leg's hanging length: ours is {ours:.3f} m "
+        f"(the legs are back at the nominal 17.5 deg, paw centre {nominal:.3f} m below the body "
+        f"reference plus the {radius:g} m paw radius), the paper's pair (1.141 m, 0.70 m) implies "
+        f"{paper:.3f} m. Our body apex is {err(m['apex_body_height_m'], 1.141):+.1f} % off; the "
+        f"clearance error comes from that {1000 * (ours - paper):.0f} mm difference. It would "
+        f"vanish if the paper measured the paw's centre with the leg at {theta_centre:.1f} deg, or "
+        f"its lowest point with the leg at {theta_lowest:.1f} deg, at the apex (the paper's leg "
+        "still folding, or a different paw point; its simulated pairs for k 870, 1.52/1.06 m and "
+        "3.63/3.17 m, imply 0.46 m, between our paw centre and lowest point). We hold the legs at "
+        "nominal as the protocol says and did not fit this.",
+    ]
+
+
+def identifiability(fitted: dict) -> str:
+    """What the fitted values say about which losses the four heights determine."""
+    at_zero = [k for k, v in fitted.items() if v < 1e-6]
+    free = [k for k in fitted if k not in at_zero]
+    if not at_zero:
+        return "All three parameters are away from their bound 0."
+    return (
+        f"The fit moves {', '.join(f'`{k}`' for k in free) or 'no parameter'} away from 0; "
+        f"{', '.join(f'`{k}`' for k in at_zero)} run to the bound 0: a Coulomb torque lowers "
+        "all four jumps about equally and worsens the fit of the 115 deg one, so these heights "
+        "do not identify it."
+    )
 
 
 def main(argv=None) -> int:
@@ -121,7 +148,12 @@ def main(argv=None) -> int:
         calibration.write_fit(record, LOSS_FIT_FILE)
         print(f"  wrote {LOSS_FIT_FILE}")
     loss = LossModel.calibrated()
-    fit_record = __import__("json").loads(LOSS_FIT_FILE.read_text())
+    fit_record = json.loads(LOSS_FIT_FILE.read_text())
+    if fit_record["gains"] != asdict(PAPER_GAINS):
+        raise SystemExit(
+            f"{LOSS_FIT_FILE} was fitted with gains {fit_record['gains']}, the protocol now uses "
+            f"{asdict(PAPER_GAINS)}: refit (run without --no-fit)"
+        )
 
     lines = []
     print("experiments (fitted), biped on the rail:")
@@ -203,6 +235,10 @@ def main(argv=None) -> int:
             PREDICTION_TARGET,
         )
     )
+    # the launch that the paper's (distance, apogee) pair implies for a 30 deg ballistic flight
+    g_mars = fm["gravity_m_s2"]
+    paper_h0 = 2.65 - 4.95 / (4.0 * np.tan(np.radians(30.0)))
+    paper_speed = float(np.sqrt(2.0 * g_mars * (2.65 - paper_h0)) / np.cos(np.radians(30.0)))
     vcom = fm["liftoff_com_velocity_m_s"]
     launch_deg = float(np.degrees(np.arctan2(vcom[0], vcom[1])))
     launch_speed = float(np.hypot(*vcom))
@@ -240,7 +276,6 @@ def main(argv=None) -> int:
     # why the forward apogee differs: launch decomposition, friction sensitivity
     k_lo = int(np.searchsorted(fwd.t, fwd.events["liftoff"]))
     h0_body = float(fwd.series["body_height_m"][k_lo])
-    g_mars = fm["gravity_m_s2"]
     rise_30 = (launch_speed * np.cos(np.radians(30.0))) ** 2 / (2.0 * g_mars)
     apogee_30 = h0_body + rise_30
     f = fwd.series["contact_force"]
@@ -287,6 +322,17 @@ def main(argv=None) -> int:
                 tr.metrics["paw_clearance_m"],
             )
         )
+    pd_squat = run(
+        "24.8 Nm 120 deg k 435, PD (ki 0) squat",
+        435.0,
+        24.8,
+        120.0,
+        "earth",
+        loss,
+        gains=replace(PAPER_GAINS, ki_nm_per_rad_s=0.0),
+        use_symmetry=True,
+        full_series=False,
+    ).metrics["squat_reached_deg"]
     gains_rows = []
     for kd in (1.0, 2.0, 3.0):
         tr = run(
@@ -296,7 +342,7 @@ def main(argv=None) -> int:
             115.0,
             "earth",
             loss,
-            gains=Gains(kd_nms_per_rad=kd),
+            gains=replace(PAPER_GAINS, kd_nms_per_rad=kd),
             use_symmetry=True,
             full_series=False,
         )
@@ -364,8 +410,16 @@ def main(argv=None) -> int:
         + ("predictions with the committed fit" if args.no_fit else "fit + predictions")
         + f", {time.perf_counter() - wall0:.0f} s on this shared machine). Biped on the vertical rail, hips "
         "locked, paper protocol (PID to 17.5 deg, squat over 1.3 s, hold 0.5 s, setpoint back to "
-        "17.5 deg at the torque limit), PD gains fixed at kp 85 Nm/rad, kd 2 Nms/rad, no integral "
-        "term, 500 Hz zero-order hold, AK70-10 torque-speed envelope, knee damping 0.1 Nms/rad.",
+        "17.5 deg at the torque limit), 500 Hz zero-order hold, AK70-10 torque-speed envelope, "
+        "knee damping 0.1 Nms/rad. PID gains fixed at "
+        f"kp {PAPER_GAINS.kp_nm_per_rad:g} Nm/rad, kd {PAPER_GAINS.kd_nms_per_rad:g} Nms/rad, "
+        f"ki {PAPER_GAINS.ki_nm_per_rad_s:g} Nm/(rad s) (integral time "
+        f"{PAPER_GAINS.kp_nm_per_rad / PAPER_GAINS.ki_nm_per_rad_s:.2f} s); anti-windup by "
+        "conditional integration (no integration while the command saturates) and a clamp "
+        "(ki * I within the torque limit); the integral is reset at the jump command (it held the "
+        "squat's static load, which the jump leaves behind) and runs only while a paw touches the "
+        "ground (in flight nothing loads the joints; the PD part holds nominal). See "
+        "trajopt/sim/controllers.py.",
         "",
         "## Loss calibration (results/loss_fit.json)",
         "",
@@ -376,9 +430,7 @@ def main(argv=None) -> int:
         "",
         f"Solver: {fit_record['solver']['message']} (status {fit_record['solver']['status']}, "
         f"{fit_record['solver']['nfev']} evaluations), rms relative error "
-        f"{100 * fit_record['solver']['rms_relative_error']:.2f} %. The four heights identify "
-        "only the motor damping: the Coulomb terms run to their bound 0 (a Coulomb torque lowers "
-        "all four jumps about equally and worsens the fit of the 115 deg one).",
+        f"{100 * fit_record['solver']['rms_relative_error']:.2f} %. " + identifiability(fitted),
         "",
         "## Experiments (fitted, target 3 %) and the paper's simulations (predicted, target 10 %)",
         "",
@@ -387,11 +439,19 @@ def main(argv=None) -> int:
         *lines,
         *pred,
         "",
-        "Squat angle actually reached (P-only joint control under the spring and body load, "
-        "kp 85 Nm/rad): "
-        + ", ".join(f"{e.label} {tr.metrics['squat_reached_deg']:.1f} deg" for e, tr in exp_trajs)
-        + ". The paper reports the commanded angle; the extra depth is part of what the fit "
-        "absorbs.",
+        "Squat angle reached at the jump command (the PID under the spring and body load): "
+        + ", ".join(f"{e.label} {tr.metrics['squat_reached_deg']:.2f} deg" for e, tr in exp_trajs)
+        + "; 24.8 Nm / 120 deg: "
+        + ", ".join(
+            f"{label.split(', ', 2)[2]} {keep[label].metrics['squat_reached_deg']:.2f} deg"
+            for label, *_ in cases
+        )
+        + f". A PD squat (ki = 0) under the same load goes deeper: {pd_squat:.1f} deg for the "
+        "120 deg command at k 435 (past the paper's 120 deg maximum).",
+        "",
+        "### Why the paw clearance of the 115 deg experiment misses",
+        "",
+        *paw_clearance_analysis(best),
         "",
         "### Why the forward apogee misses",
         "",
@@ -402,22 +462,25 @@ def main(argv=None) -> int:
         "forward jump held the attitude or aimed the push).",
         "",
         f"- Launch (COM velocity at lift-off): {launch_speed:.2f} m/s at {launch_deg:.1f} deg "
-        "from vertical. The paper's pair (4.95 m, 2.65 m) is ballistic for a launch of about "
-        "4.6 m/s at 30 deg from a body height of about 0.5 m (distance / (apogee - h0) = "
-        "4 tan 30 deg). The launch speeds agree within 2 %.",
+        "from vertical. The paper's pair (4.95 m, 2.65 m) is ballistic for a launch of "
+        f"{paper_speed:.2f} m/s at 30 deg from a body height of {paper_h0:.2f} m (distance / "
+        f"(apogee - h0) = 4 tan 30 deg). The launch speeds differ by "
+        f"{err(launch_speed, paper_speed):+.1f} %.",
         f"- Our body reference is {h0_body:.3f} m above the ground at lift-off (the tilted, not "
-        f"fully extended leg), about {0.5 - h0_body:.2f} m lower than the paper's implied 0.5 m.",
+        f"fully extended leg), {paper_h0 - h0_body:.2f} m lower than the paper's implied "
+        f"{paper_h0:.2f} m.",
         f"- Our launch is {launch_deg - 30.0:.1f} deg flatter than the push line: the centre of "
         "mass is below the body reference, off the line, and the legs' own momentum is not along "
         f"it. At exactly 30 deg with our speed and lift-off height the apogee would be "
         f"{apogee_30:.2f} m; the rest of the gap is the lower lift-off height.",
-        f"- Paw friction is not the cause: the paws slip in {100 * slipping:.0f} % of the push "
-        f"samples at mu = {mu:g}; with mu = 1.2 the apogee is {grippy['apogee_m']:.3f} m and "
-        f"the distance {grippy['distance_m']:.3f} m (+{err(grippy['apogee_m'], fm['apogee_m']):.1f} "
-        f"%, +{err(grippy['distance_m'], fm['distance_m']):.1f} %).",
+        f"- Paw friction: the paws slip in {100 * slipping:.0f} % of the push samples at "
+        f"mu = {mu:g}; with mu = 1.2 the apogee is {grippy['apogee_m']:.3f} m and the distance "
+        f"{grippy['distance_m']:.3f} m ({err(grippy['apogee_m'], fm['apogee_m']):+.1f} %, "
+        f"{err(grippy['distance_m'], fm['distance_m']):+.1f} %), so it is not the cause.",
         "",
-        "We did not tune the push angle to match: the distance is within target, the apogee is "
-        f"{-err(fm['apogee_m'], 2.65):.0f} % low for the geometric reasons above.",
+        "We did not tune the push angle to match: the distance is "
+        f"{err(fm['distance_m'], 4.95):+.1f} % and the apogee {err(fm['apogee_m'], 2.65):+.1f} % "
+        "off the paper's values, for the geometric reasons above.",
         "",
         "## The max-effort heuristic (no PD braking during the push), 24.8 Nm, 120 deg",
         "",
@@ -433,7 +496,9 @@ def main(argv=None) -> int:
         "",
         "During the saturated push the derivative term brakes the motors like viscous damping: "
         "a different kd would be fitted with a different motor damping; the fit is only "
-        "meaningful together with the gains it was made with (kp 85, kd 2).",
+        "meaningful together with the gains it was made with (kp "
+        f"{PAPER_GAINS.kp_nm_per_rad:g}, kd {PAPER_GAINS.kd_nms_per_rad:g}, ki "
+        f"{PAPER_GAINS.ki_nm_per_rad_s:g}).",
         "",
         "## Six scenarios of the simulation figure (predictions, k 435)",
         "",
