@@ -103,6 +103,23 @@ def rows(quick: bool = False) -> list[dict]:
         c = compare_jump(robot, sim, ref, ctrl.jump_time_s, duration, label, options)
         out.append(_comparison_row(label, c, version))
 
+    # The paper's best experiment with the losses calibrated to the four experiments.
+    try:
+        from trajopt.sim.losses import LossModel
+
+        calibrated = LossModel.calibrated()
+    except (FileNotFoundError, ValueError, OSError) as exc:
+        out.append(unavailable("cross-check: calibrated losses", str(exc)))
+    else:
+        csim = Simulator(robot, loss=calibrated)
+        ctrl = PaperProtocol(18.0, 115.0)
+        ref = csim.run(ctrl, q0, duration_s=ctrl.jump_time_s + 0.7, full_series=False)
+        duration = ref.events["apex"] - ctrl.jump_time_s + 0.05
+        label = "paper protocol 18 Nm / 115 deg, calibrated losses (biped, rail)"
+        options = mujoco_options_like(csim, CROSSCHECK_TIMESTEP_S)
+        c = compare_jump(robot, csim, ref, ctrl.jump_time_s, duration, label, options)
+        out.append(_comparison_row(label, c, version))
+
     # The OCP optimum replayed in both engines.
     try:
         from trajopt.ocp.library import vertical_jump
