@@ -50,6 +50,10 @@ class EngineComparison:
     def apex_relative_difference(self) -> float:
         return self.relative("apex_body_height_m")
 
+    @property
+    def com_apex_relative_difference(self) -> float:
+        return self.relative("ballistic_com_apex_m")
+
     def as_dict(self) -> dict:
         return {
             "name": self.name,
@@ -58,6 +62,7 @@ class EngineComparison:
             "mujoco": self.mujoco,
             "liftoff_velocity_relative_difference": self.liftoff_velocity_relative_difference,
             "apex_relative_difference": self.apex_relative_difference,
+            "com_apex_relative_difference": self.com_apex_relative_difference,
         }
 
 
@@ -66,6 +71,7 @@ KEYS = (
     "liftoff_vertical_velocity_m_s",
     "apex_body_height_m",
     "paw_clearance_m",
+    "ballistic_com_apex_m",
     "max_closure_residual_m",
     "wall_time_s",
     "simulated_time_s",
@@ -140,12 +146,33 @@ def compare_jump(
     mj = dict(theirs.metrics)
     if "liftoff_velocity_m_s" in mj:
         mj["liftoff_vertical_velocity_m_s"] = mj.pop("liftoff_velocity_m_s")
+    ours_metrics = dict(ours.metrics)
+    for metrics, traj in ((ours_metrics, ours), (mj, theirs)):
+        metrics["ballistic_com_apex_m"] = ballistic_com_apex(robot, traj, sim.gravity_m_s2)
     return EngineComparison(
         name=name,
         simulated_s=duration_s,
-        ours={key: _plain(ours.metrics.get(key)) for key in KEYS},
+        ours={key: _plain(ours_metrics.get(key)) for key in KEYS},
         mujoco={key: _plain(mj.get(key)) for key in KEYS},
     )
+
+
+def ballistic_com_apex(robot: RobotModel, traj: Trajectory, gravity_m_s2: float) -> float | None:
+    """z_com + vz_com^2 / (2 g) at the lift-off sample (Pinocchio on the engine's state).
+
+    The same formula on both engines' states: unlike the body apex, it does not depend on how
+    the legs swing in flight (unpowered legs swing chaotically: tiny differences at lift-off
+    grow into different apex postures).
+    """
+    import pinocchio as pin
+
+    if "liftoff" not in traj.events:
+        return None
+    k = int(np.searchsorted(traj.t, traj.events["liftoff"]))
+    model, data = robot.model, robot.model.createData()
+    pin.centerOfMass(model, data, traj.q[k], traj.v[k])
+    vz = float(data.vcom[0][2])
+    return float(data.com[0][2]) + max(vz, 0.0) ** 2 / (2.0 * gravity_m_s2)
 
 
 def _plain(x):
