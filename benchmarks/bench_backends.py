@@ -31,6 +31,7 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
             BACKENDS,
             NotCompiled,
             build_stagewise,
+            implicit_euler,
             solve_backend,
         )
         from trajopt.ocp.library import vertical_jump
@@ -41,7 +42,7 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
     repeats = 3 if quick else 5
     out = []
     for n in KNOTS:
-        problem = vertical_jump(knots=n)
+        problem = implicit_euler(vertical_jump(knots=n))
         runs = [solve(problem) for _ in range(repeats)]
         base = runs[0]
         if not base.success:
@@ -49,7 +50,7 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
             continue
         base_s = statistics.median(r.solve_time_s for r in runs)
         base_apex = float(base.metrics["apex_body_height_m"])
-        baseline = "trajopt.ocp IPOPT-MUMPS (Opti)"
+        baseline = "trajopt.ocp IPOPT-MUMPS (Opti, implicit Euler)"
         nlp = build_stagewise(problem)
         for backend in BACKENDS:
             name = f"vertical jump OCP N={n}: {backend}"

@@ -64,16 +64,25 @@ def _comparison_row(name: str, c, mujoco_version: str) -> dict:
     )
 
 
-def _ocp_reference(robot_params, result):
-    """The OCP optimum as a torque trajectory: stance torques (ZOH), zero after lift-off."""
+def _ocp_reference(result):
+    """The OCP optimum as a torque trajectory: the scheme's piecewise-constant stance torque
+    (ZOH samples at its breaks), zero after lift-off (the legs are unpowered in flight)."""
     from trajopt.trajectory import Trajectory
 
     traj = result.trajectory
-    n = len(traj.t) - 1  # stance knots 0..N (closed-form flight)
-    t = traj.t[: n + 1]
-    tau = np.zeros((n + 1, traj.q.shape[1]))
-    tau[:n] = traj.series["tau"][1 : n + 1]  # the value at knot k acts on (t[k-1], t[k]]
-    return Trajectory(t=t, q=traj.q[: n + 1], v=traj.v[: n + 1], series={"tau": tau})
+    scheme = str(traj.metadata.get("scheme_name", "implicit-euler"))
+    tau = np.asarray(traj.series["tau"])
+    try:
+        from trajopt.ocp.validate import torque_schedule
+    except ImportError:  # older OCP: implicit Euler only, tau[k] acts on (t[k-1], t[k]]
+        breaks, values = traj.t, tau[1:]
+    else:
+        breaks, values = torque_schedule(traj.t, tau, scheme)
+    t = np.asarray(breaks, dtype=float)
+    samples = np.vstack([values, np.zeros((1, tau.shape[1]))])
+    nq = traj.q.shape[1]
+    return Trajectory(t=t, q=np.zeros((t.size, nq)), v=np.zeros((t.size, traj.v.shape[1])),
+                      series={"tau": samples})  # fmt: skip
 
 
 def rows(quick: bool = False) -> list[dict]:
@@ -136,10 +145,12 @@ def rows(quick: bool = False) -> list[dict]:
         else:
             leg = build_robot(problem.robot)
             leg_sim = Simulator(leg)
-            ref = _ocp_reference(problem.robot, result)
+            ref = _ocp_reference(result)
+            ref.q[0], ref.v[0] = result.trajectory.q[0], result.trajectory.v[0]
             duration = result.trajectory.events["apex"] + 0.05
             options = mujoco_options_like(leg_sim, CROSSCHECK_TIMESTEP_S)
-            label = "OCP optimum, vertical jump N=40 (one-leg rail rig)"
+            scheme = result.trajectory.metadata.get("scheme_name", "implicit-euler")
+            label = f"OCP optimum, vertical jump N=40, {scheme} (one-leg rail rig)"
             c = compare_jump(leg, leg_sim, ref, 0.0, duration, label, options)
             r = _comparison_row(label, c, version)
             r["ocp_apex_m"] = float(result.metrics["apex_body_height_m"])

@@ -100,11 +100,11 @@ def test_mujoco_flight_is_ballistic(paper_jump):
 # ------------------------------------------------------------------ solver backends
 @pytest.fixture(scope="module")
 def stagewise_jump():
-    from trajopt.crosscheck.backends import build_stagewise
+    from trajopt.crosscheck.backends import build_stagewise, implicit_euler
     from trajopt.ocp.library import vertical_jump
     from trajopt.ocp.solve import solve
 
-    problem = vertical_jump(knots=20)
+    problem = implicit_euler(vertical_jump(knots=20))
     return build_stagewise(problem), solve(problem)
 
 

@@ -91,7 +91,20 @@ class BackendResult:
     compile_time_s: float = 0.0
 
 
+def implicit_euler(problem: JumpProblem) -> JumpProblem:
+    """`problem` with the implicit-Euler stance scheme (the one this module writes)."""
+    if hasattr(problem, "scheme"):
+        return problem.with_(scheme="implicit-euler")
+    return problem
+
+
 def _check_supported(problem: JumpProblem) -> None:
+    scheme = getattr(problem, "scheme", "implicit-euler")
+    if scheme != "implicit-euler":
+        raise ValueError(
+            f"the stage-wise NLP writes the implicit-Euler stance, not {scheme!r}: "
+            "pass implicit_euler(problem)"
+        )
     if problem.robot.base != "rail" or len(problem.phases) != 2:
         raise ValueError("the stage-wise NLP covers rail vertical jumps (Stance + Flight)")
     if not problem.flight.closed_form or problem.flight_posture != "nominal":
@@ -127,8 +140,11 @@ def build_stagewise(problem: JumpProblem) -> StagewiseNlp:
             bounded(m, q[k_front], math.pi - m)
             bounded(-(math.pi - m), q[k_rear], -m)
 
+    # The transcription's stance margins (absent in older versions: then no margin).
+    mu = lim.friction_coefficient * getattr(lim, "friction_use", 1.0)
+    f_min = getattr(lim, "min_normal_force_fraction", 0.0) * weight / npaw
+
     def cone(force) -> None:
-        mu = lim.friction_coefficient
         fx, fz = force[0::2], force[1::2]
         opti.subject_to(fz >= 0)
         opti.subject_to(fx <= mu * fz)
@@ -219,6 +235,8 @@ def build_stagewise(problem: JumpProblem) -> StagewiseNlp:
                     opti.subject_to(u["tau"][i] <= slope * (w0 - w[act.idx_v]))
                     opti.subject_to(-u["tau"][i] <= slope * (w0 + w[act.idx_v]))
             cone(u["f"])
+            if k < n - 1 and f_min > 0.0:  # contact kept with a margin until lift-off
+                opti.subject_to(u["f"][1::2] >= f_min)
             if k == n - 1:
                 opti.subject_to(u["f"][1::2] == 0)  # lift-off: no normal force at the end
             if k >= 1:
