@@ -18,8 +18,9 @@ The paper's protocol is a PID ("PID at 500 Hz"): `PAPER_GAINS` adds ki = 400 Nm/
 integral time kp/ki = 0.21 s. Under the static spring and body load a PD squat goes deeper
 than commanded (92.5 deg for 90, ~126 for 120 at k 435); with this integral the error left at
 the end of the 0.5 s hold is below 0.2 deg at 90-120 deg and k 435-870 (a ramp load of
-a Nm/s leaves a/ki rad at the end of the 1.3 s squat, which then decays with kp/ki), and the
-loop keeps a wide stability margin (kp kd > J ki for the leg's reflected inertia J).
+a Nm/s leaves a/ki rad at the end of the 1.3 s squat, which then decays with kp/ki). On the
+design grid's corner designs (l1 0.1-0.3 m, l3 0.15-0.45 m, k 600-1000 N/m) the PID and the PD
+succeed or fail alike; none diverges.
 Anti-windup: the integral only changes while the command is inside the torque limit (or where
 the change moves a saturated command back towards it), and its torque ki * I is clamped to
 the torque limit. At the jump command the integral is reset to zero: it held the squat's
@@ -211,6 +212,7 @@ class PaperProtocol(_JointController):
         super().__init__(gains, torque_limit_nm)
         check_squat_deg(squat_deg, timing.nominal_deg)
         self.integrate_in_flight = bool(integrate_in_flight)
+        self._jumped = False  # the jump command has been given (reset() clears it)
         if not (0.0 <= forward_deg < 60.0):
             raise ValueError(f"forward_deg must be in [0, 60) deg, got {forward_deg}")
         self.squat_deg = float(squat_deg)
