@@ -40,13 +40,12 @@ def test_forward_jump_at_30_deg():
 
 @pytest.fixture(scope="module")
 def landing():
-    problem = jump_and_land(knots=30, flight_knots=15, landing_knots=15)
+    problem = jump_and_land()
     result = solve(problem)
     assert result.success, result.status
     return problem, result
 
 
-@pytest.mark.slow  # the jump-and-land solve takes ~15 s on this machine
 def test_touchdown_impulse_dissipates_and_stops_the_paw(landing):
     problem, result = landing
     tr = JumpTranscription(problem)
@@ -67,7 +66,6 @@ def test_touchdown_impulse_dissipates_and_stops_the_paw(landing):
     assert abs(traj.series["contact_force"][k, 0, 2]) < 1e-9  # no contact force in flight
 
 
-@pytest.mark.slow
 def test_landing_ends_at_rest_within_limits(landing):
     problem, result = landing
     traj = result.trajectory
@@ -103,7 +101,8 @@ def test_cli_vertical_jump_mars_json(tmp_path):
     ):
         assert key in data
     assert data["success"] is True
-    assert abs(data["sim_apex_body_height_m"] / data["apex_body_height_m"] - 1) < 0.02
+    # within 3 %: the calibrated compliant paw costs ~2.5 % against the OCP's rigid contact
+    assert abs(data["sim_apex_body_height_m"] / data["apex_body_height_m"] - 1) < 0.03
     assert (tmp_path / "vj.json").is_file() and (tmp_path / "vj.npz").is_file()
 
 
@@ -123,13 +122,13 @@ def test_cli_bad_input_exits_2_with_one_line(args, needle):
     assert len(lines) == 1 and needle in lines[0], proc.stderr
 
 
-@pytest.mark.slow
 def test_landing_replays_in_the_simulator(landing):
-    """Feedforward + PD with an event-triggered landing: same apex (2 %), comes to rest."""
+    """Feedforward + PD with an event-triggered landing: same apex (3 %: the compliant paw),
+    comes to rest."""
     from trajopt.ocp.validate import replay_landing
 
     _, result = landing
     rep = replay_landing(result)
-    assert abs(rep["sim_apex_body_height_m"] / result.metrics["apex_body_height_m"] - 1) < 0.02
+    assert abs(rep["sim_apex_body_height_m"] / result.metrics["apex_body_height_m"] - 1) < 0.03
     assert rep["sim_final_body_speed_m_s"] < 0.05
     assert abs(rep["sim_final_body_height_m"] - rep["ocp_rest_body_height_m"]) < 0.05

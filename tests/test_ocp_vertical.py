@@ -3,10 +3,13 @@
 Facts asserted (tolerances could fail): the NLP's apex equals the apex recomputed with
 Pinocchio's COM algorithms (1e-6 m); closures and stance contacts hold at every knot (1e-8 m);
 torques respect the limit and the AK70-10 envelope (1e-6 Nm); the stance ends with zero normal
-force; the energy balance (motor work - joint losses - energy gained) is a small positive
-numerical dissipation (backward Euler damps, a fake energy source would make it negative);
-replaying the torques in the forward simulator (RK4, compliant paw) reproduces the apex within
-2 %, open loop and with feedforward + PD.
+force; the energy balance (motor work - joint losses - energy gained) closes: RATTLE within
+0.5 % of the motor work, implicit Euler with a small positive numerical dissipation (a fake
+energy source would make it negative); replaying the torques in the forward simulator (RK4)
+reproduces the apex within 1 % open loop (2 % with feedforward + PD) when its paw contact is
+near rigid (the OCP's contact model: a transcription check) and within 3 % with the calibrated compliant TPU paw (whose
+compression and Hunt-Crossley damping cost ~2.5 % of the apex: a model difference, measured
+here), open loop and with feedforward + PD.
 """
 
 from __future__ import annotations
@@ -54,21 +57,42 @@ def test_metrics_match_pinocchio_and_limits_hold(earth_870):
     assert theta.max() <= problem.limits.squat_deg + 1e-6
 
 
-def test_energy_audit_no_fake_energy(earth_870):
+def test_energy_audit_closes_rattle(earth_870):
     problem, result = earth_870
     audit = energy_audit(result, JumpTranscription(problem).fns)
     work = audit["motor_work_j"]
     assert work > 30.0  # the motors do the jump
+    assert abs(audit["numerical_dissipation_j"]) < 0.005 * work
+
+
+def test_energy_audit_implicit_euler_dissipates():
+    problem = vertical_jump(spring_n_per_m=870.0, knots=30).with_(scheme="implicit-euler")
+    result = solve(problem)
+    audit = energy_audit(result, JumpTranscription(problem).fns)
+    work = audit["motor_work_j"]
     assert audit["numerical_dissipation_j"] >= -1e-6 * work
     assert audit["numerical_dissipation_j"] < 0.06 * work
 
 
+def _stiff_paw():
+    from trajopt.ocp.validate import loss_model_for
+
+    loss = loss_model_for(vertical_jump())
+    return loss.with_(
+        contact_stiffness_n_per_m=1e6,
+        contact_tangential_stiffness_n_per_m=1e6,
+        contact_tangential_damping_ns_per_m=2500.0,
+    )
+
+
 @pytest.mark.parametrize("mode", ["open-loop", "feedforward-pd"])
-def test_simulator_replay_within_two_percent(earth_870, mode):
+def test_simulator_replay(earth_870, mode):
     _, result = earth_870
-    rep = replay(result, mode)
-    assert rep["sim_apex_body_height_m"] is not None
-    assert abs(rep["apex_relative_error"]) < 0.02, rep
+    rigid = replay(result, mode, loss=_stiff_paw())
+    # open loop is the transcription check; the PD feedback adds ~1 % by correcting deviations
+    assert abs(rigid["apex_relative_error"]) < (0.01 if mode == "open-loop" else 0.02), rigid
+    compliant = replay(result, mode)
+    assert abs(compliant["apex_relative_error"]) < 0.03, compliant
 
 
 def test_free_flight_posture_raises_body_and_tuck_raises_paw(earth_870):

@@ -15,6 +15,7 @@ from trajopt.units import gravity_m_s2
 OBJECTIVES = ("body-apex", "paw-clearance", "distance", "energy")
 FLIGHT_POSTURES = ("nominal", "free")
 LOSS_SOURCES = ("urdf", "calibrated")
+SCHEMES = ("implicit-euler", "rattle")
 
 
 @dataclass(frozen=True)
@@ -105,6 +106,7 @@ class JumpProblem:
     losses: object = "urdf"  # "urdf" | "calibrated" | a trajopt.sim.losses.LossModel
     regularisation: float = 1e-4
     lock_pitch: bool = False  # planar only: the body pitch locked (a gantry, as the simulator's)
+    scheme: str = "rattle"  # stance transcription: rattle (2nd order) | implicit-euler
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -147,6 +149,8 @@ class JumpProblem:
             raise ValueError(
                 f"spring_smoothing_m must be in (0, 0.02] m, got {self.spring_smoothing_m}"
             )
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
         if self.lock_pitch and self.robot.base != "planar":
             raise ValueError("lock_pitch needs a planar robot (base='planar')")
         if self.robot.base not in ("rail", "planar"):

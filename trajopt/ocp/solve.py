@@ -25,10 +25,18 @@ from trajopt.ocp.problem import JumpProblem
 from trajopt.ocp.transcription import JumpTranscription, standing_q
 from trajopt.trajectory import Trajectory, provenance
 
-SCHEME = (
-    "implicit-euler: q piecewise linear between knots, v and tau piecewise constant, "
-    "the value at knot k acting on (t[k-1], t[k]]; tau[0] is the static holding torque"
-)
+SCHEMES = {
+    "implicit-euler": (
+        "implicit-euler: q piecewise linear between knots, v and tau piecewise constant, "
+        "the value at knot k acting on (t[k-1], t[k]]; tau[0] is the static holding torque"
+    ),
+    "rattle": (
+        "rattle (stance): q piecewise linear between knots (chord velocities), v at knots the "
+        "mean of the adjacent chords, tau[k] acting on [t[k] - h/2, t[k] + h/2] within the "
+        "stance; the static holding torque is metrics initial_holding_torque_nm; later phases "
+        "implicit-euler"
+    ),
+}
 
 
 class InfeasibleRequest(ValueError):
@@ -282,26 +290,26 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
         tk = t_start + np.linspace(0.0, dur, n + 1)
         q = np.atleast_2d(value(ph.q)).reshape(f.nq, n + 1)
         v = np.atleast_2d(value(ph.v)).reshape(f.nv, n + 1)
-        tau = np.atleast_2d(value(ph.tau)).reshape(f.na, n)
-        lam = np.atleast_2d(value(ph.lam)).reshape(f.nc, n) if f.nc else np.zeros((0, n))
+        m = n + 1 if ph.extras.get("scheme") == "rattle" else n  # knot vs interval values
+        tau = np.atleast_2d(value(ph.tau)).reshape(f.na, m)
+        lam = np.atleast_2d(value(ph.lam)).reshape(f.nc, m) if f.nc else np.zeros((0, m))
         force = (
-            np.atleast_2d(value(ph.force)).reshape(2 * f.n_paws, n)
+            np.atleast_2d(value(ph.force)).reshape(2 * f.n_paws, m)
             if ph.force is not None
-            else np.zeros((2 * f.n_paws, n))
+            else np.zeros((2 * f.n_paws, m))
         )
         first = 0 if not ts else 1
         if ph.kind == "landing":
             first = 0  # keep the touchdown knot twice: v- (flight) then v+ (after the impact)
         tau_full = np.zeros((f.nv, n + 1))
-        tau_full[:, 1:] = f.selection.T @ tau
-        if ph.kind == "stance" and "initial_tau" in tr.expr:
-            tau_full[:, 0] = f.selection.T @ np.atleast_1d(value(tr.expr["initial_tau"]))
+        tau_full[:, n + 1 - m :] = f.selection.T @ tau
         force_full = np.zeros((2 * f.n_paws, n + 1))
-        force_full[:, 1:] = force
-        if ph.kind == "stance":
-            force_full[:, 0] = np.atleast_1d(value(tr.expr["initial_force"]))
+        force_full[:, n + 1 - m :] = force
         lam_full = np.zeros((f.nc, n + 1))
-        lam_full[:, 1:] = lam
+        lam_full[:, n + 1 - m :] = lam
+        if ph.kind == "stance" and m == n:  # implicit Euler: knot 0 holds the static values
+            tau_full[:, 0] = f.selection.T @ np.atleast_1d(value(tr.expr["initial_tau"]))
+            force_full[:, 0] = np.atleast_1d(value(tr.expr["initial_force"]))
         ts.append(tk[first:])
         qs.append(q[:, first:])
         vs.append(v[:, first:])
@@ -334,6 +342,8 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
     )
     metrics = flight_metrics(f, p, q[0], q_to, v_to, q_apex)
     metrics.update(
+        initial_holding_torque_nm=np.atleast_1d(value(tr.expr["initial_tau"])).tolist(),
+        initial_normal_force_n=float(np.sum(np.atleast_1d(value(tr.expr["initial_force"]))[1::2])),
         stance_duration_s=phases[0][2] - phases[0][1],
         nlp_apex_body_height_m=float(value(tr.expr["apex_body_height"])),
         objective=float(value(tr.expr["goal"])),
@@ -371,7 +381,8 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
             base=tr.robot.base_type,
             gravity_m_s2=p.gravity_m_s2,
             problem=_jsonable_problem(p),
-            scheme=SCHEME,
+            scheme=SCHEMES[p.scheme],
+            scheme_name=p.scheme,
             losses={
                 "source": tr.losses.source,
                 "viscous": tr.losses.viscous,
@@ -416,6 +427,7 @@ def dense_torque(traj: Trajectory, t: float) -> np.ndarray:
 __all__ = [
     "InfeasibleRequest",
     "OcpResult",
+    "SCHEMES",
     "StaticsReport",
     "check_statics",
     "dense_torque",

@@ -42,11 +42,18 @@ def energy_audit(result: OcpResult, fns) -> dict:
     n = p.stance.knots
     t, q, v, tau = traj.t[: n + 1], traj.q[: n + 1], traj.v[: n + 1], traj.series["tau"][: n + 1]
     h = np.diff(t)
-    work = float(np.sum(h * np.sum(tau[1:] * v[1:], axis=1)))
     eps = fns.losses.coulomb_velocity_rad_s or p.friction_smoothing_rad_s
     b, c = fns.losses.viscous, fns.losses.coulomb
-    loss_power = np.sum(b * v[1:] ** 2 + c * v[1:] * np.tanh(v[1:] / eps), axis=1)
-    losses = float(np.sum(h * loss_power))
+    loss_power = np.sum(b * v**2 + c * v * np.tanh(v / eps), axis=1)
+    motor_power = np.sum(tau * v, axis=1)
+    if _scheme(result) == "rattle":  # knot values, trapezoidal weights
+        w = np.zeros(len(t))
+        w[:-1] += 0.5 * h
+        w[1:] += 0.5 * h
+    else:  # implicit Euler: the knot k+1 value holds over (t_k, t_k+1]
+        w = np.concatenate([[0.0], h])
+    work = float(np.sum(w * motor_power))
+    losses = float(np.sum(w * loss_power))
     e0 = _energy(fns, q[0], v[0], p.spring_smoothing_m)
     e1 = _energy(fns, q[-1], v[-1], p.spring_smoothing_m)
     gained = sum(e1) - sum(e0)
@@ -103,6 +110,34 @@ def loss_model_for(problem):
     )
 
 
+def torque_schedule(t: np.ndarray, tau: np.ndarray, scheme: str) -> tuple[np.ndarray, np.ndarray]:
+    """(breaks, values): the scheme's piecewise-constant torque, values[j] on [b_j, b_j+1).
+
+    implicit-euler: tau[k] acts on (t[k-1], t[k]]; rattle: tau[k] on [t[k] - h/2, t[k] + h/2].
+    """
+    if scheme == "rattle":
+        mids = 0.5 * (t[:-1] + t[1:])
+        return np.concatenate([[t[0]], mids, [t[-1]]]), tau
+    return t, tau[1:]
+
+
+def mean_torque(breaks: np.ndarray, values: np.ndarray, t0: float, t1: float) -> np.ndarray:
+    """Mean of a piecewise-constant schedule over [t0, t1] (clamped to its span)."""
+    a0, a1 = max(t0, breaks[0]), min(t1, breaks[-1])
+    if a1 <= a0:
+        return values[-1] if t0 >= breaks[-1] else values[0]
+    total = np.zeros(values.shape[1])
+    for j in range(len(breaks) - 1):
+        a, b = max(a0, breaks[j]), min(a1, breaks[j + 1])
+        if b > a:
+            total += (b - a) * values[j]
+    return total / (a1 - a0)
+
+
+def _scheme(result: OcpResult) -> str:
+    return str(result.trajectory.metadata.get("scheme_name", "implicit-euler"))
+
+
 class OcpReplay:
     """Simulator controller: the OCP's torques during the stance, then PD to the apex posture.
 
@@ -126,7 +161,8 @@ class OcpReplay:
         traj = result.trajectory
         n = result.problem.stance.knots
         self.t = traj.t[: n + 1]
-        self.tau = traj.series["tau"][: n + 1]
+        self.scheme = _scheme(result)
+        self.breaks, self.values = torque_schedule(self.t, traj.series["tau"][: n + 1], self.scheme)
         self.q_ref, self.v_ref = traj.q[: n + 1], traj.v[: n + 1]
         self.liftoff_s = float(self.t[-1])
         self.q_apex = np.asarray(traj.metadata["q_apex"], dtype=float)
@@ -139,16 +175,11 @@ class OcpReplay:
         self._iv = np.array([a.idx_v for a in acts], dtype=int)
 
     def _ff(self, t0: float) -> np.ndarray:
-        """Mean scheme torque over [t0, t0 + period] (interval k+1 value on (t_k, t_k+1])."""
+        """Mean scheme torque over [t0, t0 + period] (the exact zero-order-hold equivalent)."""
         t1 = min(t0 + self.period_s, self.liftoff_s)
         if t1 <= t0:
             return np.zeros(len(self._iv))
-        total = np.zeros(self.tau.shape[1])
-        for k in range(len(self.t) - 1):
-            a, b = max(t0, self.t[k]), min(t1, self.t[k + 1])
-            if b > a:
-                total += (b - a) * self.tau[k + 1]
-        return (total / (t1 - t0))[self._iv]
+        return mean_torque(self.breaks, self.values, t0, t1)[self._iv]
 
     def __call__(self, t, q, v, contact) -> np.ndarray:
         if t >= self.liftoff_s:
@@ -158,8 +189,11 @@ class OcpReplay:
         if self.mode == "feedforward-pd":
             tm = t + 0.5 * self.period_s
             q_ref = np.array([np.interp(tm, self.t, self.q_ref[:, i]) for i in self._iq])
-            k = min(int(np.searchsorted(self.t, tm)), len(self.t) - 1)
-            v_ref = self.v_ref[k, self._iv]
+            if self.scheme == "rattle":  # knot velocities: interpolate
+                v_ref = np.array([np.interp(tm, self.t, self.v_ref[:, i]) for i in self._iv])
+            else:  # implicit Euler: v[k] holds on (t[k-1], t[k]]
+                k = min(int(np.searchsorted(self.t, tm)), len(self.t) - 1)
+                v_ref = self.v_ref[k, self._iv]
             tau = tau + self.kp * (q_ref - q[self._iq]) + self.kd * (v_ref - v[self._iv])
         return np.clip(tau, -self.limit, self.limit)
 
@@ -181,7 +215,7 @@ def replay(
     traj = result.trajectory
     q0 = traj.q[0].copy()
     # Preload the compliant paw with the OCP's initial normal force (static penetration).
-    fz0 = float(np.sum(traj.series["contact_force"][0, :, 2]))
+    fz0 = float(result.metrics["initial_normal_force_n"])
     iz = robot.idx_q("base_z")
     q0[iz] -= fz0 / loss.contact.stiffness_n_per_m / max(1, len(robot.legs))
     controller = OcpReplay(result, mode)
@@ -225,20 +259,13 @@ class _Segment:
     """One phase of an OCP trajectory with the scheme's interpolant: q piecewise linear, v and
     tau piecewise constant, the value at knot k acting on (t[k-1], t[k]]."""
 
-    def __init__(self, t, q, v, tau):
-        self.t, self.q, self.v, self.tau = t, q, v, tau
+    def __init__(self, t, q, v, tau, scheme: str = "implicit-euler"):
+        self.t, self.q, self.v = t, q, v
+        self.breaks, self.values = torque_schedule(t, tau, scheme)
 
     def torque(self, t0: float, t1: float) -> np.ndarray:
         """Mean torque over [t0, t1] (clamped to the segment)."""
-        a0, a1 = max(t0, self.t[0]), min(t1, self.t[-1])
-        if a1 <= a0:
-            return self.tau[-1] if t0 >= self.t[-1] else self.tau[1]
-        total = np.zeros(self.tau.shape[1])
-        for k in range(len(self.t) - 1):
-            a, b = max(a0, self.t[k]), min(a1, self.t[k + 1])
-            if b > a:
-                total += (b - a) * self.tau[k + 1]
-        return total / (a1 - a0)
+        return mean_torque(self.breaks, self.values, t0, t1)
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         tc = min(max(t, self.t[0]), self.t[-1])
@@ -259,7 +286,9 @@ class OcpLandingReplay:
         p, traj = result.problem, result.trajectory
         ns, nf = p.stance.knots, p.flight.knots
         tau = traj.series["tau"]
-        self.stance = _Segment(traj.t[: ns + 1], traj.q[: ns + 1], traj.v[: ns + 1], tau[: ns + 1])
+        self.stance = _Segment(
+            traj.t[: ns + 1], traj.q[: ns + 1], traj.v[: ns + 1], tau[: ns + 1], _scheme(result)
+        )
         self.flight = _Segment(
             traj.t[ns : ns + nf + 1],
             traj.q[ns : ns + nf + 1],
@@ -318,7 +347,7 @@ def replay_landing(result: OcpResult, loss=None, settle_s: float = 0.5) -> dict:
     loss = loss if loss is not None else loss_model_for(p)
     sim = Simulator(robot, loss, p.gravity_m_s2, SimOptions(contact_substeps=4))
     q0 = traj.q[0].copy()
-    q0[robot.idx_q("base_z")] -= float(traj.series["contact_force"][0, 0, 2]) / (
+    q0[robot.idx_q("base_z")] -= float(result.metrics["initial_normal_force_n"]) / (
         loss.contact.stiffness_n_per_m
     )
     ctrl = OcpLandingReplay(result)
