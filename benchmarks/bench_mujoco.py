@@ -156,6 +156,18 @@ def rows(quick: bool = False) -> list[dict]:
             r["ocp_apex_m"] = float(result.metrics["apex_body_height_m"])
             r["note"] += f"; OCP predicted {r['ocp_apex_m']:.3f} m"
             out.append(r)
+            # The same torques on a stiff paw in both engines: what is left is the engines.
+            from trajopt.sim.contact import ContactModel
+            from trajopt.sim.losses import LossModel
+
+            stiff = LossModel(
+                contact=ContactModel(stiffness_n_per_m=1e6, hunt_crossley_s_per_m=0.1)
+            )
+            stiff_sim = Simulator(leg, loss=stiff)
+            options = mujoco_options_like(stiff_sim, CROSSCHECK_TIMESTEP_S)
+            label += ", stiff paw 1e6 N/m in both"
+            c = compare_jump(leg, stiff_sim, ref, 0.0, duration, label, options)
+            out.append(_comparison_row(label, c, version))
 
     # Speed at equal accuracy, on the paper jump from the jump command.
     label = "paper protocol 21.6 Nm / 90 deg (biped, rail)"
