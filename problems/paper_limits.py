@@ -61,6 +61,15 @@ def loss_model():
     return LossModel(), "simulator default LossModel() (no calibration file yet)"
 
 
+def stiff_paw(loss):
+    """The same losses with a near-rigid paw (the OCP's contact model): transcription check."""
+    return loss.with_(
+        contact_stiffness_n_per_m=1e6,
+        contact_tangential_stiffness_n_per_m=1e6,
+        contact_tangential_damping_ns_per_m=2500.0,
+    )
+
+
 def run_case(torque, squat, spring, gravity, loss):
     from trajopt.ocp.solve import solve
     from trajopt.ocp.validate import replay
@@ -109,6 +118,8 @@ def run_case(torque, squat, spring, gravity, loss):
             for mode in ("open-loop", "feedforward-pd"):
                 rep = replay(result, mode, loss=loss)
                 row[f"ocp_sim_{mode}_apex_m"] = rep["sim_apex_body_height_m"]
+            rigid = replay(result, "open-loop", loss=stiff_paw(loss))
+            row["ocp_sim_rigid_paw_apex_m"] = rigid["sim_apex_body_height_m"]
             name = f"paper_{gravity}_{torque:g}Nm_{squat:g}deg_k{spring:g}".replace(".", "p")
             result.save(ROOT / "results" / "ocp" / name)
     return row
@@ -121,7 +132,7 @@ def fmt(x, digits=3):
 def convergence(row, loss, knots=(40, 80, 160)):
     """OCP@reached for one case at refined stance grids, with a Richardson extrapolation.
 
-    Backward Euler is first order: apex(N) ~ apex* - C / N, so apex* ~ 2 apex(2N) - apex(N).
+    RATTLE is second order: apex(N) ~ apex* - C / N^2, so apex* ~ (4 apex(2N) - apex(N)) / 3.
     """
     from trajopt.ocp.solve import solve
 
@@ -137,7 +148,7 @@ def convergence(row, loss, knots=(40, 80, 160)):
         )
         result = solve(problem)
         apex.append(result.metrics["apex_body_height_m"] if result.success else None)
-    extrapolated = 2 * apex[-1] - apex[-2] if None not in apex[-2:] else None
+    extrapolated = (4 * apex[-1] - apex[-2]) / 3 if None not in apex[-2:] else None
     return {"knots": list(knots), "apex_m": apex, "richardson_apex_m": extrapolated}
 
 
@@ -152,15 +163,17 @@ def write_markdown(rows, loss_name, path, conv=None):
         "Columns: **paper** = the paper's number (experiment or Simscape); **PID** = the paper's",
         "protocol in our simulator; **max-effort** = full torque until lift-off in our",
         "simulator; **OCP** = the optimal jump under the stated squat limit, with its replay in the",
-        "simulator open loop (**sim OL**) and with feedforward + PD (**sim FF+PD**);",
+        "simulator open loop (**sim OL**) and with feedforward + PD (**sim FF+PD**), and open",
+        "loop with a near-rigid paw (**sim OL rigid paw**, 1e6 N/m: the OCP's contact model, so",
+        "this column checks the transcription; the calibrated compliant TPU paw costs ~2.5 %);",
         "**squat PID** = the squat the protocol's PD actually reached (a PD can overshoot the",
         "command under the spring and the weight); **OCP@reached** = the OCP allowed that squat,",
         "the like-for-like bound for PID and max-effort. Gains are OCP@reached over PID and over",
         "max-effort.",
         "",
         "| g | torque Nm | squat deg | k N/m | paper | PID | max-effort | squat PID | OCP | sim OL |"
-        " sim FF+PD | OCP@reached | gain vs PID | gain vs max-effort |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        " sim FF+PD | sim OL rigid paw | OCP@reached | gain vs PID | gain vs max-effort |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         best = r.get("ocp_reached_apex_m")
@@ -172,7 +185,8 @@ def write_markdown(rows, loss_name, path, conv=None):
             f"{fmt(r['pid_apex_m'])} | {fmt(r['max_effort_apex_m'])} | "
             f"{fmt(r['pid_squat_reached_deg'], 1)} | {fmt(r.get('ocp_apex_m'))} | "
             f"{fmt(r.get('ocp_sim_open-loop_apex_m'))} | "
-            f"{fmt(r.get('ocp_sim_feedforward-pd_apex_m'))} | {fmt(best)} | "
+            f"{fmt(r.get('ocp_sim_feedforward-pd_apex_m'))} | "
+            f"{fmt(r.get('ocp_sim_rigid_paw_apex_m'))} | {fmt(best)} | "
             f"{fmt(gain_pid)} | {fmt(gain_max)} |"
         )
     if conv:
@@ -181,9 +195,8 @@ def write_markdown(rows, loss_name, path, conv=None):
             "",
             "## Transcription error (why OCP@reached can sit a little below max-effort)",
             "",
-            "The OCP's implicit Euler is first order and numerically dissipative, so at 40 stance",
-            "knots it under-predicts what its own torques do in the RK4 simulator. OCP@reached",
-            "on refined stance grids, with the Richardson extrapolation 2 apex(2N) - apex(N):",
+            "The OCP's stance scheme (RATTLE) is second order: OCP@reached on refined stance",
+            "grids, with the Richardson extrapolation (4 apex(2N) - apex(N)) / 3:",
             "",
             "| case | " + " | ".join(f"N = {n}" for n in knots) + " | Richardson | max-effort |",
             "|---|" + "---|" * (len(knots) + 2),
@@ -197,8 +210,9 @@ def write_markdown(rows, loss_name, path, conv=None):
             )
         lines += [
             "",
-            "The converged OCP is at or above max-effort: the gap at 40 knots is discretisation",
-            "error of the scheme, not a better heuristic.",
+            "Where OCP@reached sits below max-effort, the gap is within the scheme's remaining",
+            "discretisation error and the rigid-paw vs compliant-paw difference (max-effort runs",
+            "on the compliant paw, whose rebound the rigid-contact OCP does not model).",
         ]
     path.write_text("\n".join(lines) + "\n")
 
