@@ -51,6 +51,27 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
         base_s = statistics.median(r.solve_time_s for r in runs)
         base_apex = float(base.metrics["apex_body_height_m"])
         baseline = "trajopt.ocp IPOPT-MUMPS (Opti, implicit Euler)"
+        default = vertical_jump(knots=n)
+        if getattr(default, "scheme", "implicit-euler") != "implicit-euler":
+            # The project's default stance scheme, for reference (not a backend: another NLP).
+            own = [solve(default) for _ in range(repeats)]
+            out.append(
+                row(
+                    f"vertical jump OCP N={n}: trajopt.ocp default scheme ({default.scheme})",
+                    f"trajopt.ocp IPOPT-MUMPS ({default.scheme})",
+                    statistics.median(r.solve_time_s for r in own),
+                    baseline,
+                    base_s,
+                    "s per solve",
+                    note=(
+                        f"another transcription (status {own[0].status}, {own[0].iterations} "
+                        f"iterations, apex {own[0].metrics['apex_body_height_m']:.4f} m vs "
+                        f"{base_apex:.4f} m)"
+                    ),
+                    iterations=own[0].iterations,
+                    success=own[0].success,
+                )
+            )
         nlp = build_stagewise(problem)
         for backend in BACKENDS:
             name = f"vertical jump OCP N={n}: {backend}"
