@@ -7,6 +7,9 @@ whose objective is the apex of the vertical-jump OCP solved for that design
 solve warm-started from the nearest design solved so far. Multistart: the search runs from
 each of the best few designs of the OCP grid (or given starts) and keeps the best; since
 Nelder-Mead only accepts improvements, the result is at least as high as its best start.
+Continuation: each start is reached by warm-started solves along a line from the nearest
+design already solved (the paper's design first): the OCP has poor local optima that a cold
+start at an extreme design can fall into (seen: 1.0 m instead of 7.2 m on Mars at l1 = 0.30).
 Designs whose 5-bar cannot close along the squat, or whose OCP fails, count as -inf.
 
 The one-NLP form (lengths and k as decision variables of the trajectory NLP, through the
@@ -107,6 +110,12 @@ class _Objective:
         t0 = time.perf_counter()
         rec, raw, _ = ocp_jump(d, self.protocol, self._nearest_raw(u))
         apex = rec["body_max_m"] if rec["status"] == "ok" else -math.inf
+        previous = [h["apex"] for h in self.history if h["design"].key == d.key]
+        if previous and max(previous) > apex:  # a re-solve never loses a better optimum
+            apex = max(previous)
+            raw = next(
+                h["raw"] for h in self.history if h["design"].key == d.key and h["apex"] == apex
+            )
         self.cache[d.key] = (apex, raw)
         self.history.append(
             {"u": u, "raw": raw, "design": d, "apex": apex, "status": rec["status"],
@@ -117,6 +126,28 @@ class _Objective:
                 f"  l1={d.l1_m:.4f} l3={d.l3_m:.4f} k={d.k_n_per_m:.1f}: {rec['status']} {apex:.4f} m"
             )
         return apex, raw
+
+    def walk_to(self, target: Design, step: float = 0.1) -> None:
+        """Continuation: solve designs on the straight line (unit cube) from the nearest solved
+        design to `target`, each warm-started from the previous one, so that `target` is
+        solved in the basin reached from its neighbours (as the OCP grid's snake does) rather
+        than from the default initial guess, which can end in a poor local optimum."""
+        solved = [h for h in self.history if h["raw"] is not None]
+        if not solved:
+            self.apex(make_design(0.18, 0.30, 800.0, self.bounds.l0_m))  # the paper's design
+            solved = [h for h in self.history if h["raw"] is not None]
+            if not solved:
+                return
+        u1 = self.bounds.unit(target)
+        u0 = min((h["u"] for h in solved), key=lambda u: float(np.linalg.norm(u - u1)))
+        n = int(math.ceil(float(np.linalg.norm(u1 - u0)) / step))
+        for i in range(1, n):
+            d = self.bounds.design(u0 + (u1 - u0) * i / n)
+            if d.key in self.cache:  # already solved (cold): re-solve along the path
+                del self.cache[d.key]
+            self.apex(d)
+        self.cache.pop(target.key, None)
+        self.apex(target)
 
     def __call__(self, u: np.ndarray) -> float:
         apex, _ = self.apex(self.bounds.design(np.asarray(u)))
@@ -150,6 +181,7 @@ def codesign(
             e[i] = simplex_step if u0[i] + simplex_step <= 1.0 else -simplex_step
             simplex.append(u0 + e)
         n0 = len(objective.history)
+        objective.walk_to(bounds.design(u0))
         res = minimize(
             objective, u0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * 3,
             options={"initial_simplex": np.array(simplex), "maxfev": max_evaluations,
