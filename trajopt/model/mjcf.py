@@ -7,7 +7,7 @@ inertia (Pinocchio has already merged the fixed links, e.g. the paws, into it), 
 and armature. What URDF cannot say is exported from the RobotModel's own elements:
 
 - loop closures: `<equality><connect site1 site2>` between sites at the two calf tips. The
-  site form is used (supported since MuJoCo 3.2): the `body1/body2 + anchor` form would compute
+  site form is used (recent MuJoCo; tested with 4.0.1): the `body1/body2 + anchor` form would compute
   the second anchor at qpos0, where our legs are open, and pin the loop in a wrong shape;
 - knee springs: a spatial tendon between the knee sites with a dead band
   `springlength="0 L0"`. Inside the dead band MuJoCo applies no spring force, above L0 it pulls
