@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -185,11 +186,15 @@ def test_spring_damping_is_refused_unless_accepted():
 
 
 def test_cli_writes_a_loadable_file_and_rejects_bad_input(tmp_path):
+    root = Path(__file__).resolve().parents[1]
     out = tmp_path / "leg.xml"
     cmd = [sys.executable, "-m", "trajopt.cli", "export-mjcf"]
-    ok = subprocess.run([*cmd, "urdf/olympus_leg.urdf", "--out", str(out)], capture_output=True)
+    urdf = str(root / "urdf" / "olympus_leg.urdf")
+    ok = subprocess.run([*cmd, urdf, "--out", str(out)], capture_output=True, cwd=root)
     assert ok.returncode == 0, ok.stderr
     assert mujoco.MjModel.from_xml_path(str(out)).nq == 6
-    bad = subprocess.run([*cmd, "--out", str(out), "--timestep", "-1"], capture_output=True)
+    bad = subprocess.run(
+        [*cmd, "--out", str(out), "--timestep", "-1"], capture_output=True, cwd=root
+    )
     assert bad.returncode == 2
     assert b"--timestep" in bad.stderr and len(bad.stderr.decode().strip().splitlines()) == 1
