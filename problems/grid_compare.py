@@ -54,7 +54,11 @@ def main(argv: list[str] | None = None) -> int:
               f" mean OCP gain {cmp['mean_gain_b_minus_a_m']:.3f} m.", "",
               *_table("Best designs of the PID map", cmp["top_a"], "PID", "OCP"),
               *_table("Best designs of the OCP map", cmp["top_b"], "OCP", "PID"),
-              f"Figure: {png.name}", ""]  # fmt: skip
+              "### Best designs of the OCP map, whatever the PID protocol made of them", "",
+              "| l1 (m) | l3 (m) | k (N/m) | OCP apex (m) | PID status |", "|---|---|---|---|---|",
+              *(f"| {r['l1_m']:.3f} | {r['l3_m']:.3f} | {r['k_n_per_m']:.0f} |"
+                f" {r['apex_body_height_m']:.3f} | {r['status_in_other']} |" for r in cmp["top_b_any"]),
+              "", f"Figure: {png.name}", ""]  # fmt: skip
         (args.results / f"grid_compare_{g}.md").write_text("\n".join(md))
         print(f"{g}: rho = {cmp['spearman_rank_correlation']:.3f} -> {png}")
     return 0

@@ -186,7 +186,20 @@ def compare_maps(a: list[dict], b: list[dict], top: int = 5) -> dict:
             for i in idx
         ]  # fmt: skip
 
+    all_a = {key(r): r for r in a}
+
+    def tops_any(ok_own: dict) -> list[dict]:
+        """The best of one map whatever the other made of them (its status there)."""
+        best = sorted(ok_own.values(), key=lambda r: -r["body_max_m"])[:top]
+        return [
+            {"l1_m": r["l1_m"], "l3_m": r["l3_m"], "k_n_per_m": r["k_n_per_m"],
+             "apex_body_height_m": r["body_max_m"],
+             "status_in_other": all_a.get(key(r), {}).get("status", "not in grid")}
+            for r in best
+        ]  # fmt: skip
+
     return {
+        "top_b_any": tops_any(ok_b),
         "designs_in_both": len(both),
         "only_a_solved": len(set(ok_a) - set(ok_b)),
         "only_b_solved": len(set(ok_b) - set(ok_a)),
