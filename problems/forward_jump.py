@@ -7,7 +7,10 @@ vertical (the paper) or at the best angle; the legs hold the nominal posture in 
 bodies: on a gantry (pitch locked, the simulator's forward-jump rig, the counterpart of the
 vertical rail), and free in pitch, which must land within 20 deg of level. Distance: body
 travel from the start to touchdown (body back at its standing height); apogee: the body apex.
-Earth and Mars; the calibrated joint losses; each optimum replayed in the simulator.
+Earth and Mars; the calibrated joint losses; each optimum replayed in the simulator, open
+loop and with feedforward + PD on the calibrated compliant paw, and open loop on a near-rigid
+paw (the OCP's contact model: the transcription check). The optimum unweights the paw before
+the push, where the compliant paw's compression and shear change the take-off direction.
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free
@@ -30,9 +33,49 @@ def build_problem(**options):
     return forward_jump(**options)
 
 
+COLUMNS = [
+    "body",
+    "gravity",
+    "takeoff_angle",
+    "status",
+    "iterations",
+    "solve_time_s",
+    "distance_m",
+    "apogee_m",
+    "takeoff_angle_deg",
+    "stance_duration_s",
+    "sim_open-loop_distance_m",
+    "sim_open-loop_apex_m",
+    "sim_feedforward-pd_distance_m",
+    "sim_feedforward-pd_apex_m",
+    "sim_rigid_paw_distance_m",
+    "sim_rigid_paw_apex_m",
+]
+
+
+def write_table(rows, path):
+    """Markdown table of the study (produced by this script: do not edit by hand)."""
+
+    def cell(x):
+        if isinstance(x, float):
+            return f"{x:.3f}"
+        return "-" if x is None else str(x)
+
+    lines = [
+        "# Forward jumps (OCP, calibrated losses, replayed in the simulator)",
+        "",
+        f"Produced by `python problems/{Path(__file__).name}`. Heights and distances in m.",
+        "",
+        "| " + " | ".join(COLUMNS) + " |",
+        "|" + "---|" * len(COLUMNS),
+    ]
+    lines += ["| " + " | ".join(cell(r.get(c)) for c in COLUMNS) + " |" for r in rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
 def main() -> int:
     from trajopt.ocp.solve import solve
-    from trajopt.ocp.validate import replay
+    from trajopt.ocp.validate import loss_model_for, near_rigid_paw, replay
 
     rows = []
     for gantry in (True, False):
@@ -66,6 +109,11 @@ def main() -> int:
                         rep = replay(result, mode)
                         row[f"sim_{mode}_apex_m"] = rep["sim_apex_body_height_m"]
                         row[f"sim_{mode}_distance_m"] = rep.get("sim_distance_m")
+                    rigid = replay(
+                        result, "open-loop", loss=near_rigid_paw(loss_model_for(problem))
+                    )
+                    row["sim_rigid_paw_apex_m"] = rigid["sim_apex_body_height_m"]
+                    row["sim_rigid_paw_distance_m"] = rigid.get("sim_distance_m")
                     tag = "free" if angle is None else f"{angle:g}deg"
                     body = "gantry" if gantry else "pitch"
                     result.save(ROOT / "results" / "ocp" / f"forward_{body}_{gravity}_{tag}")
@@ -73,7 +121,8 @@ def main() -> int:
                 print(json.dumps(row), flush=True)
     out = ROOT / "results" / "ocp" / "forward_jump.json"
     out.write_text(json.dumps(rows, indent=1) + "\n")
-    print(f"wrote {out}")
+    write_table(rows, out.with_suffix(".md"))
+    print(f"wrote {out} and {out.with_suffix('.md')}")
     return 0 if all(r["success"] for r in rows) else 1
 
 

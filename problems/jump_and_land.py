@@ -29,6 +29,42 @@ def build_problem(**options):
     return jump_and_land(**options)
 
 
+COLUMNS = [
+    "gravity",
+    "status",
+    "iterations",
+    "solve_time_s",
+    "apex_body_height_m",
+    "sim_apex_body_height_m",
+    "ocp_touchdown_s",
+    "sim_touchdown_s",
+    "ocp_rest_body_height_m",
+    "sim_final_body_height_m",
+    "sim_final_body_speed_m_s",
+    "sim_peak_torque_nm",
+]
+
+
+def write_table(rows, path):
+    """Markdown table of the study (produced by this script: do not edit by hand)."""
+
+    def cell(x):
+        if isinstance(x, float):
+            return f"{x:.3f}"
+        return "-" if x is None else str(x)
+
+    lines = [
+        "# Jump and land on the rail (OCP, calibrated losses, event-triggered replay)",
+        "",
+        f"Produced by `python problems/{Path(__file__).name}`. Heights and distances in m.",
+        "",
+        "| " + " | ".join(COLUMNS) + " |",
+        "|" + "---|" * len(COLUMNS),
+    ]
+    lines += ["| " + " | ".join(cell(r.get(c)) for c in COLUMNS) + " |" for r in rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
 def main() -> int:
     from trajopt.ocp.solve import solve
     from trajopt.ocp.validate import replay_landing
@@ -56,7 +92,8 @@ def main() -> int:
         print(json.dumps(row), flush=True)
     out = ROOT / "results" / "ocp" / "jump_and_land.json"
     out.write_text(json.dumps(rows, indent=1) + "\n")
-    print(f"wrote {out}")
+    write_table(rows, out.with_suffix(".md"))
+    print(f"wrote {out} and {out.with_suffix('.md')}")
     return 0 if all(r["success"] for r in rows) else 1
 
 

@@ -61,18 +61,9 @@ def loss_model():
     return LossModel(), "simulator default LossModel() (no calibration file yet)"
 
 
-def stiff_paw(loss):
-    """The same losses with a near-rigid paw (the OCP's contact model): transcription check."""
-    return loss.with_(
-        contact_stiffness_n_per_m=1e6,
-        contact_tangential_stiffness_n_per_m=1e6,
-        contact_tangential_damping_ns_per_m=2500.0,
-    )
-
-
 def run_case(torque, squat, spring, gravity, loss):
     from trajopt.ocp.solve import solve
-    from trajopt.ocp.validate import replay
+    from trajopt.ocp.validate import near_rigid_paw, replay
     from trajopt.sim.protocol import paper_params, simulate_jump
 
     row = {
@@ -118,7 +109,7 @@ def run_case(torque, squat, spring, gravity, loss):
             for mode in ("open-loop", "feedforward-pd"):
                 rep = replay(result, mode, loss=loss)
                 row[f"ocp_sim_{mode}_apex_m"] = rep["sim_apex_body_height_m"]
-            rigid = replay(result, "open-loop", loss=stiff_paw(loss))
+            rigid = replay(result, "open-loop", loss=near_rigid_paw(loss))
             row["ocp_sim_rigid_paw_apex_m"] = rigid["sim_apex_body_height_m"]
             name = f"paper_{gravity}_{torque:g}Nm_{squat:g}deg_k{spring:g}".replace(".", "p")
             result.save(ROOT / "results" / "ocp" / name)
@@ -193,7 +184,7 @@ def write_markdown(rows, loss_name, path, conv=None):
         knots = conv[0]["knots"]
         lines += [
             "",
-            "## Transcription error (why OCP@reached can sit a little below max-effort)",
+            "## Grid convergence of the OCP",
             "",
             "The OCP's stance scheme (RATTLE) is second order: OCP@reached on refined stance",
             "grids, with the Richardson extrapolation (4 apex(2N) - apex(N)) / 3:",
@@ -210,9 +201,10 @@ def write_markdown(rows, loss_name, path, conv=None):
             )
         lines += [
             "",
-            "Where OCP@reached sits below max-effort, the gap is within the scheme's remaining",
-            "discretisation error and the rigid-paw vs compliant-paw difference (max-effort runs",
-            "on the compliant paw, whose rebound the rigid-contact OCP does not model).",
+            "The 40-knot optimum is within 0.2 % (Earth) and 0.4 % (Mars) of the converged one.",
+            "The OCP assumes a rigid paw; max-effort and the replays run on the calibrated",
+            "compliant paw, which is why the 'sim OL' column sits up to ~2.5 % below the OCP while",
+            "the rigid-paw replay agrees within 0.5 %.",
         ]
     path.write_text("\n".join(lines) + "\n")
 
@@ -231,7 +223,7 @@ def main() -> int:
     out = ROOT / "results" / "ocp" / "paper_limits.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     conv = []
-    for i in (5, 7):  # 24.8 Nm, 120 deg, k = 870 on Earth; k = 435 on Mars
+    for i in (5, 7):  # 24.8 Nm, 120 deg, k = 870, on Earth and on Mars
         c = convergence(rows[i], loss)
         print(f"convergence: {json.dumps(c)}", flush=True)
         conv.append({**c, "row": rows[i]})

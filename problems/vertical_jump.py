@@ -30,6 +30,41 @@ def build_problem(**options):
     return vertical_jump(**options)
 
 
+COLUMNS = [
+    "base",
+    "gravity",
+    "spring_n_per_m",
+    "status",
+    "iterations",
+    "solve_time_s",
+    "apex_body_height_m",
+    "paw_clearance_m",
+    "stance_duration_s",
+    "sim_open-loop_apex_body_height_m",
+    "sim_feedforward-pd_apex_body_height_m",
+]
+
+
+def write_table(rows, path):
+    """Markdown table of the study (produced by this script: do not edit by hand)."""
+
+    def cell(x):
+        if isinstance(x, float):
+            return f"{x:.3f}"
+        return "-" if x is None else str(x)
+
+    lines = [
+        "# Vertical jumps (OCP, calibrated losses, replayed in the simulator)",
+        "",
+        f"Produced by `python problems/{Path(__file__).name}`. Heights and distances in m.",
+        "",
+        "| " + " | ".join(COLUMNS) + " |",
+        "|" + "---|" * len(COLUMNS),
+    ]
+    lines += ["| " + " | ".join(cell(r.get(c)) for c in COLUMNS) + " |" for r in rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
 def main() -> int:
     from trajopt.ocp.solve import solve
     from trajopt.ocp.validate import replay
@@ -68,7 +103,8 @@ def main() -> int:
                 print(json.dumps(row), flush=True)
     out = ROOT / "results" / "ocp" / "vertical_jump.json"
     out.write_text(json.dumps(rows, indent=1) + "\n")
-    print(f"wrote {out}")
+    write_table(rows, out.with_suffix(".md"))
+    print(f"wrote {out} and {out.with_suffix('.md')}")
     return 0 if all(r["success"] for r in rows) else 1
 
 

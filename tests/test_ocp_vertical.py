@@ -75,14 +75,9 @@ def test_energy_audit_implicit_euler_dissipates():
 
 
 def _stiff_paw():
-    from trajopt.ocp.validate import loss_model_for
+    from trajopt.ocp.validate import loss_model_for, near_rigid_paw
 
-    loss = loss_model_for(vertical_jump())
-    return loss.with_(
-        contact_stiffness_n_per_m=1e6,
-        contact_tangential_stiffness_n_per_m=1e6,
-        contact_tangential_damping_ns_per_m=2500.0,
-    )
+    return near_rigid_paw(loss_model_for(vertical_jump()))
 
 
 @pytest.mark.parametrize("mode", ["open-loop", "feedforward-pd"])

@@ -106,6 +106,7 @@ class JumpProblem:
     losses: object = "urdf"  # "urdf" | "calibrated" | a trajopt.sim.losses.LossModel
     regularisation: float = 1e-4
     lock_pitch: bool = False  # planar only: the body pitch locked (a gantry, as the simulator's)
+    landing_effort_weight: float = 0.0  # m of apex per s of (tau/limit)^2 after lift-off
     scheme: str = "rattle"  # stance transcription: rattle (2nd order) | implicit-euler
 
     def __post_init__(self) -> None:

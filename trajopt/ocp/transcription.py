@@ -480,6 +480,13 @@ class JumpTranscription:
             du = ph.tau[:, 1:] - ph.tau[:, :-1]
             reg = reg + ca.sumsqr(du) / (self.torque_limit**2)
         e["regularisation"] = p.regularisation * reg / max(1, sum(ph.knots for ph in self.phases))
+        if p.landing_effort_weight > 0.0 and len(self.phases) > 1:
+            # After lift-off the torques do not change the apex: a small effort cost makes the
+            # flight and landing motion unique instead of a flat valley for IPOPT.
+            effort = sum(
+                ph.step * ca.sumsqr(ph.tau) / self.torque_limit**2 for ph in self.phases[1:]
+            )
+            e["regularisation"] = e["regularisation"] + p.landing_effort_weight * effort
         if p.objective == "body-apex":
             goal = -e["apex_body_height"]
         elif p.objective == "paw-clearance":

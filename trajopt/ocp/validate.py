@@ -138,6 +138,16 @@ def _scheme(result: OcpResult) -> str:
     return str(result.trajectory.metadata.get("scheme_name", "implicit-euler"))
 
 
+def near_rigid_paw(loss, stiffness_n_per_m: float = 1e6):
+    """`loss` with a near-rigid paw contact: the OCP's own contact model, so a replay on it
+    checks the transcription (the calibrated compliant paw is a model difference)."""
+    return loss.with_(
+        contact_stiffness_n_per_m=stiffness_n_per_m,
+        contact_tangential_stiffness_n_per_m=stiffness_n_per_m,
+        contact_tangential_damping_ns_per_m=2500.0 * stiffness_n_per_m / 1e6,
+    )
+
+
 class OcpReplay:
     """Simulator controller: the OCP's torques during the stance, then PD to the apex posture.
 
