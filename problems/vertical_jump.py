@@ -34,6 +34,8 @@ COLUMNS = [
     "base",
     "gravity",
     "spring_n_per_m",
+    "flight_posture",
+    "objective",
     "status",
     "iterations",
     "solve_time_s",
@@ -42,6 +44,8 @@ COLUMNS = [
     "stance_duration_s",
     "sim_open-loop_apex_body_height_m",
     "sim_feedforward-pd_apex_body_height_m",
+    "sim_open-loop_paw_clearance_m",
+    "sim_feedforward-pd_paw_clearance_m",
 ]
 
 
@@ -70,37 +74,54 @@ def main() -> int:
     from trajopt.ocp.validate import replay
 
     rows = []
-    for base in ("rail", "planar"):
-        for gravity in ("earth", "mars"):
-            for spring in (435.0, 870.0):
-                problem = vertical_jump(
-                    gravity=gravity, spring_n_per_m=spring, base=base, losses="calibrated"
-                )
-                result = solve(problem)
-                row = {
-                    "base": base,
-                    "gravity": gravity,
-                    "spring_n_per_m": spring,
-                    "status": result.status,
-                    "success": result.success,
-                    "iterations": result.iterations,
-                    "solve_time_s": result.solve_time_s,
-                }
-                row.update(
-                    {
-                        k: result.metrics[k]
-                        for k in ("apex_body_height_m", "paw_clearance_m", "stance_duration_s")
-                    }
-                )
-                if result.success:
-                    for mode in ("open-loop", "feedforward-pd"):
-                        rep = replay(result, mode)
-                        row[f"sim_{mode}_apex_body_height_m"] = rep["sim_apex_body_height_m"]
-                    result.save(
-                        ROOT / "results" / "ocp" / f"vertical_{base}_{gravity}_k{spring:.0f}"
-                    )
-                rows.append(row)
-                print(json.dumps(row), flush=True)
+    cases = [
+        (base, gravity, spring, "nominal", "body-apex")
+        for base in ("rail", "planar")
+        for gravity in ("earth", "mars")
+        for spring in (435.0, 870.0)
+    ]
+    # Flight posture: extending the legs at the apex raises the body, tucking raises the paws.
+    cases += [
+        ("rail", gravity, 435.0, "free", objective)
+        for gravity in ("earth", "mars")
+        for objective in ("body-apex", "paw-clearance")
+    ]
+    for base, gravity, spring, posture, objective in cases:
+        problem = vertical_jump(
+            gravity=gravity,
+            spring_n_per_m=spring,
+            base=base,
+            losses="calibrated",
+            flight_posture=posture,
+            objective=objective,
+        )
+        result = solve(problem)
+        row = {
+            "base": base,
+            "gravity": gravity,
+            "spring_n_per_m": spring,
+            "flight_posture": posture,
+            "objective": objective,
+            "status": result.status,
+            "success": result.success,
+            "iterations": result.iterations,
+            "solve_time_s": result.solve_time_s,
+        }
+        row.update(
+            {
+                k: result.metrics[k]
+                for k in ("apex_body_height_m", "paw_clearance_m", "stance_duration_s")
+            }
+        )
+        if result.success:
+            for mode in ("open-loop", "feedforward-pd"):
+                rep = replay(result, mode)
+                row[f"sim_{mode}_apex_body_height_m"] = rep["sim_apex_body_height_m"]
+                row[f"sim_{mode}_paw_clearance_m"] = rep["sim_paw_clearance_m"]
+            tag = "" if posture == "nominal" else f"_free_{objective}"
+            result.save(ROOT / "results" / "ocp" / f"vertical_{base}_{gravity}_k{spring:.0f}{tag}")
+        rows.append(row)
+        print(json.dumps(row), flush=True)
     out = ROOT / "results" / "ocp" / "vertical_jump.json"
     out.write_text(json.dumps(rows, indent=1) + "\n")
     write_table(rows, out.with_suffix(".md"))

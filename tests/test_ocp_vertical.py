@@ -139,3 +139,16 @@ def test_warm_start_converges_fast(earth_870, tmp_path):
     assert again.success
     assert again.iterations < max(10, result.iterations // 2)
     assert abs(again.metrics["apex_body_height_m"] - result.metrics["apex_body_height_m"]) < 1e-5
+
+
+def test_least_energy_jump_to_a_target_height(earth_870):
+    """Reaching 90 % of the best apex costs less electrical energy than the best jump, and the
+    height constraint is active (spending more would only raise the jump)."""
+    _, best = earth_870
+    target = 0.9 * best.metrics["apex_body_height_m"]
+    cheap = solve(
+        vertical_jump(spring_n_per_m=870.0, knots=30, objective="energy", target_height_m=target)
+    )
+    assert cheap.success, cheap.status
+    assert abs(cheap.metrics["apex_body_height_m"] - target) < 1e-4
+    assert cheap.metrics["electrical_energy_j"] < 0.95 * best.metrics["electrical_energy_j"]
