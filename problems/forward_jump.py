@@ -22,6 +22,7 @@ import json
 import sys
 from pathlib import Path
 
+from trajopt.ocp import library
 from trajopt.ocp.library import forward_jump
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,8 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def build_problem(**options):
     """The CLI entry point: `trajopt solve forward-jump [options]`."""
-    options.pop("base", None)
-    return forward_jump(**options)
+    return library.build_problem("forward-jump", **options)
 
 
 COLUMNS = [

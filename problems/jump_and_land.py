@@ -17,6 +17,7 @@ import json
 import sys
 from pathlib import Path
 
+from trajopt.ocp import library
 from trajopt.ocp.library import jump_and_land
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,9 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def build_problem(**options):
     """The CLI entry point: `trajopt solve jump-and-land [options]`."""
-    for unused in ("base", "flight_posture", "takeoff_angle_deg", "gantry"):
-        options.pop(unused, None)
-    return jump_and_land(**options)
+    return library.build_problem("jump-and-land", **options)
 
 
 COLUMNS = [

@@ -23,6 +23,7 @@ import sys
 import time
 from pathlib import Path
 
+from trajopt.ocp import library
 from trajopt.ocp.library import vertical_jump
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,7 +42,7 @@ CASES = [
 
 def build_problem(**options):
     """`trajopt solve problems/paper_limits.py --torque-limit 18 --squat-deg 115`."""
-    return vertical_jump(**options)
+    return library.build_problem("vertical-jump", **options)
 
 
 def loss_model():

@@ -18,6 +18,7 @@ import json
 import sys
 from pathlib import Path
 
+from trajopt.ocp import library
 from trajopt.ocp.library import vertical_jump
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,9 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def build_problem(**options):
     """The CLI entry point: `trajopt solve vertical-jump [options]`."""
-    for unused in ("gantry", "takeoff_angle_deg"):  # forward-jump options
-        options.pop(unused, None)
-    return vertical_jump(**options)
+    return library.build_problem("vertical-jump", **options)
 
 
 COLUMNS = [

@@ -113,6 +113,7 @@ def test_cli_vertical_jump_mars_json(tmp_path):
         (["vertical-jump", "--torque-limit", "40"], "--torque-limit"),
         (["vertical-jump", "--gravity", "venusish"], "gravity"),
         (["vertical-jump", "--torque-limit", "0.4", "--no-sim"], "cannot lift"),
+        (["vertical-jump", "--takeoff-angle", "30"], "does not take --takeoff-angle"),
     ],
 )
 def test_cli_bad_input_exits_2_with_one_line(args, needle):

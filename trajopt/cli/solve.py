@@ -1,7 +1,8 @@
 """Solve a jump optimal-control problem, validate it in the simulator and save it.
 
-PROBLEM is a short name (vertical-jump, forward-jump, jump-and-land) or a script in problems/
-that defines `build_problem(**options) -> JumpProblem`. The optimal torques are replayed in the
+PROBLEM is a short name (vertical-jump, forward-jump, jump-and-land: the problems of
+`trajopt.ocp.library`, which the scripts in problems/ also use) or a script that defines
+`build_problem(**options) -> JumpProblem`. The optimal torques are replayed in the
 forward simulator (open loop, and feedforward + PD at 500 Hz); a failed solve is reported with
 its IPOPT status, exits 1 and is not saved.
 """
@@ -117,10 +118,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def load_problem_module(name: str):
-    """The problem script for a short name or a path (it must define build_problem)."""
+    """A problem script (a path to a .py file that defines build_problem(**options))."""
     path = Path(name)
-    if name in SCRIPTS:
-        path = ROOT / "problems" / SCRIPTS[name]
     if path.suffix != ".py" or not path.is_file():
         raise UsageError(
             f"trajopt solve: unknown problem {name!r}: use one of {sorted(SCRIPTS)} or a "
@@ -189,11 +188,16 @@ def run(args: argparse.Namespace) -> int:
     if args.max_iter < 1:
         raise UsageError(f"--max-iter must be >= 1, got {args.max_iter}")
     gravity_m_s2(args.gravity)  # clear error for a bad gravity
-    module = load_problem_module(args.problem)
-    try:
-        problem = module.build_problem(**problem_options(args))
-    except TypeError as exc:
-        raise UsageError(f"trajopt solve {args.problem}: {exc}") from None
+    from trajopt.ocp.library import BUILDERS, build_problem
+
+    if args.problem in BUILDERS:  # the package's own problems: no dependency on problems/
+        problem = build_problem(args.problem, **problem_options(args))
+    else:
+        module = load_problem_module(args.problem)
+        try:
+            problem = module.build_problem(**problem_options(args))
+        except TypeError as exc:
+            raise UsageError(f"trajopt solve {args.problem}: {exc}") from None
     warm = load_warm_start(args.warm_start) if args.warm_start else None
     result = solve(problem, warm_start=warm, max_iter=args.max_iter, verbose=args.verbose)
     out = {

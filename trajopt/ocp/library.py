@@ -12,6 +12,8 @@ inertia of every body halves too.
 
 from __future__ import annotations
 
+import inspect
+
 from trajopt.model.olympus import OlympusParams, SpringModel
 from trajopt.ocp.phases import Flight, Landing, Stance
 from trajopt.ocp.problem import JumpLimits, JumpProblem
@@ -130,3 +132,27 @@ BUILDERS = {
     "forward-jump": forward_jump,
     "jump-and-land": jump_and_land,
 }
+OPTION_FLAGS = {  # keyword -> the `trajopt solve` flag that sets it (for error messages)
+    "base": "--base",
+    "flight_posture": "--free-flight-posture",
+    "objective": "--objective",
+    "takeoff_angle_deg": "--takeoff-angle",
+    "gantry": "--free-pitch",
+    "target_height_m": "--target-height",
+    "target_distance_m": "--target-distance",
+    "knots": "--knots",
+}
+
+
+def build_problem(name: str, **options) -> JumpProblem:
+    """A standard problem by short name; an option the problem does not take raises a
+    ValueError naming its command-line flag (nothing is silently ignored)."""
+    if name not in BUILDERS:
+        raise ValueError(f"unknown problem {name!r}: use one of {sorted(BUILDERS)}")
+    builder = BUILDERS[name]
+    accepted = inspect.signature(builder).parameters
+    bad = [k for k in options if k not in accepted]
+    if bad:
+        flags = ", ".join(OPTION_FLAGS.get(k, k) for k in bad)
+        raise ValueError(f"{name} does not take {flags}")
+    return builder(**options)
