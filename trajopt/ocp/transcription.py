@@ -55,10 +55,8 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-import pinocchio as pin
 
-from trajopt.model.convention import NOMINAL_THETA, leg_joint_angles
-from trajopt.model.fivebar import FiveBar
+from trajopt.model.convention import NOMINAL_THETA, posture_q
 from trajopt.model.olympus import build_robot
 from trajopt.model.robot import RobotModel
 from trajopt.ocp.phases import Flight, Landing, Stance
@@ -90,15 +88,8 @@ class PhaseVariables:
 
 
 def standing_q(robot: RobotModel, fns: RobotFunctions, theta_rad: float) -> np.ndarray:
-    """Configuration at squat angle theta with the body level and the paw sphere on the ground.
-
-    Sets the leg joints with `convention.leg_joint_angles` directly: `convention.posture_q`
-    fails on robots with locked hips (it sets the hip joint, which is then fixed).
-    """
-    q = pin.neutral(robot.model)
-    for leg in robot.legs:
-        for name, value in leg_joint_angles(theta_rad, FiveBar.from_leg(leg), 1, leg).items():
-            q[robot.idx_q(name)] = float(value)
+    """Configuration at squat angle theta with the body level and the paw sphere on the ground."""
+    q = posture_q(robot, theta_rad)
     paw = np.asarray(fns.paw_position(q)).ravel()
     if "base_z" in fns.base_idx:
         q[fns.base_idx["base_z"]] += fns.paw_radius_m - paw[2]
