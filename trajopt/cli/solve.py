@@ -3,8 +3,9 @@
 PROBLEM is a short name (vertical-jump, forward-jump, jump-and-land: the problems of
 `trajopt.ocp.library`, which the scripts in problems/ also use) or a script that defines
 `build_problem(**options) -> JumpProblem`. The optimal torques are replayed in the
-forward simulator (open loop, and feedforward + PD at 500 Hz); a failed solve is reported with
-its IPOPT status, exits 1 and is not saved.
+forward simulator (open loop, and feedforward + PD at 500 Hz, on the calibrated compliant paw;
+and open loop on a near-rigid paw, the OCP's own contact model); a failed solve is reported
+with its IPOPT status, exits 1 and is not saved.
 """
 
 from __future__ import annotations
@@ -220,6 +221,20 @@ def run(args: argparse.Namespace) -> int:
         )
         _print(out, args.json)
         return 1
+    from trajopt.ocp.transcription import JumpTranscription
+    from trajopt.ocp.validate import energy_audit, residuals
+
+    checks = JumpTranscription(problem)  # Pinocchio-side audit of the solution
+    audit = energy_audit(result, checks.fns)
+    audit.update(residuals(result, checks))
+    for k in (
+        "motor_work_j",
+        "numerical_dissipation_j",
+        "max_closure_residual_m",
+        "max_paw_drift_m",
+    ):
+        result.trajectory.metrics[k] = audit[k]
+        out[k] = audit[k]
     sim_traj = None
     if not args.no_sim and problem.landing is not None:
         from trajopt.ocp.validate import replay_landing
@@ -245,6 +260,14 @@ def run(args: argparse.Namespace) -> int:
                     name = f"{prefix}_apex_relative_error"
                 result.trajectory.metrics[name] = v
                 out[name] = v
+        # The OCP's own contact model (a near-rigid paw): the transcription check.
+        from trajopt.ocp.validate import loss_model_for, near_rigid_paw
+
+        rigid = replay(result, "open-loop", loss=near_rigid_paw(loss_model_for(problem)))
+        for k in ("sim_apex_body_height_m", "apex_relative_error"):
+            name = "sim_rigid_paw_" + k.removeprefix("sim_")
+            result.trajectory.metrics[name] = rigid[k]
+            out[name] = rigid[k]
     path = (
         Path(args.out)
         if args.out
