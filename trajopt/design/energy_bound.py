@@ -24,27 +24,15 @@ import pinocchio as pin
 
 from trajopt.design.evaluate import JumpProtocol, failed
 from trajopt.design.space import Design, design_params
+from trajopt.model.convention import posture_q
 from trajopt.model.fivebar import FiveBar
 from trajopt.model.olympus import build_robot
 from trajopt.units import deg
 
 
 def leg_posture_q(robot, theta_rad: float, base_z_m: float = 0.0) -> np.ndarray:
-    """Configuration with every leg at the symmetric squat `theta_rad` (hips locked or zero).
-
-    A local shim: `trajopt.model.convention.posture_q` needs a hip joint on every leg.
-    """
-    q = pin.neutral(robot.model)
-    for leg in robot.legs:
-        pose = FiveBar.from_leg(leg).fk(-theta_rad, theta_rad)
-        angles = {
-            leg["motor_front"]: -theta_rad,
-            leg["motor_rear"]: theta_rad,
-            leg["knee_front"]: float(pose.knee_front_angle),
-            leg["knee_rear"]: float(pose.knee_rear_angle),
-        }
-        for name, value in angles.items():
-            q[robot.idx_q(name)] = value
+    """Configuration with every leg at the symmetric squat `theta_rad`, body at `base_z_m`."""
+    q = posture_q(robot, theta_rad)
     if robot.model.existJointName("base_z"):
         q[robot.idx_q("base_z")] = base_z_m
     return q

@@ -3,16 +3,11 @@
 Calls :func:`trajopt.sim.protocol.simulate_paper_jump` (biped on the vertical rail, hips
 locked, run as the equivalent one-leg rig; start legs straight down 0.05 m above the ground,
 settle, squat 1.3 s, hold 0.5 s, saturated push back to nominal, flight holding nominal,
-landing) and maps its metrics to a grid record. Designs whose 5-bar cannot close at the squat
-(or nominal) angle, by the closed form, are flagged ``cannot_close_at_squat`` (``_nominal``)
-without simulating. The simulator's failure text becomes one-word statuses:
+landing) and maps its metrics to a grid record. Designs whose 5-bar cannot close at nominal, at the
+squat or somewhere between, by the closed form, are flagged ``cannot_close_at_nominal``,
+``cannot_close_at_squat`` or ``cannot_close_during_squat`` without simulating. The simulator's failure text becomes one-word statuses:
 ``cannot_close`` (geometry), ``cannot_squat``, ``no_liftoff``, ``no_touchdown``,
 ``ground_penetration``, ``closure_drift``, ``diverged``.
-
-Work-around (reported to the simulator's owner): the simulator's online stop condition takes a
-one-sample loss of paw contact right after the jump command for the flight, so a design can
-be stopped before its real touchdown and reported "did not land". Such a run is repeated
-without the early stop and classified by the same rules.
 
 Every successful jump is checked against the energy bound (:mod:`trajopt.design.energy_bound`):
 an apex above it means the simulation created energy, and raises.
@@ -62,30 +57,9 @@ def _num(x) -> float:
     return math.nan if x is None else float(x)
 
 
-def _rerun_without_early_stop(params, protocol: JumpProtocol, loss) -> dict:
-    """`simulate_paper_jump`'s classification on a run that is not stopped early."""
-    from trajopt.sim.protocol import leg_rig_params, simulate_jump
-
-    traj = simulate_jump(
-        leg_rig_params(params), protocol.torque_limit_nm, protocol.squat_deg,
-        protocol.gravity_m_s2, loss, full_series=False, landing_time_s=None,
-    )  # fmt: skip
-    m = dict(traj.metrics)
-    failure = None
-    if not m["lifted_off"]:
-        failure = "no lift-off within 1 s of the jump command"
-    elif not m["landed"]:
-        failure = "did not land within the simulated time"
-    elif protocol.squat_deg - m["squat_reached_deg"] > SQUAT_TOLERANCE_DEG:
-        failure = "could not squat"
-    m["failure"] = failure
-    return m
-
-
 def simulated_jump(design: Design, protocol: JumpProtocol) -> dict:
     """Record of `design` jumping the paper's protocol (see the module doc)."""
     from trajopt.sim.protocol import simulate_paper_jump
-    from trajopt.sim.simulator import SimulationError
 
     bound = energy_bound_jump(design, protocol)
     if bound["status"].startswith("cannot_close"):
@@ -95,11 +69,6 @@ def simulated_jump(design: Design, protocol: JumpProtocol) -> dict:
     m = simulate_paper_jump(
         params, protocol.torque_limit_nm, protocol.squat_deg, protocol.gravity_m_s2, loss=loss
     )
-    if status_of(m["failure"]) == "no_touchdown":
-        try:
-            m = _rerun_without_early_stop(params, protocol, loss)
-        except SimulationError as exc:
-            m = {"failure": f"simulation: {exc}"}
     status = status_of(m["failure"])
     lifted = bool(m.get("lifted_off", False))
     rec = {
