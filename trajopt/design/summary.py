@@ -112,6 +112,11 @@ def markdown(summary: dict, title: str) -> str:
     )
     if summary.get("wall_time_s") is not None:
         lines.append(f"Wall time of the producing run: {summary['wall_time_s']:.1f} s.")
+    if summary.get("design_wall_time_s") is not None:
+        lines.append(
+            f"Sum of the per-design evaluation times: {summary['design_wall_time_s']:.0f} s"
+            " (resumed or reused rows keep the times of the run that computed them)."
+        )
     lines += [
         "",
         "| | l1 (m) | l3 (m) | k (N/m) | l1/l3 | apex body (m) | jump (m) | paw apex (m) |",
