@@ -17,7 +17,8 @@ The body frame's origin is on the 5-bar motor axes: the paper's body reference f
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+import typing
+from dataclasses import asdict, dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -656,6 +657,29 @@ def _leg(
 def params_dict(p: OlympusParams) -> dict:
     """Plain-dict view of the parameters (for metadata)."""
     return asdict(p)
+
+
+def params_from_dict(data: dict, cls: type = OlympusParams):
+    """Inverse of :func:`params_dict` for the (nested, frozen) OlympusParams dataclasses.
+
+    JSON turns the dataclasses' tuples into lists; they are turned back. Unknown keys raise,
+    so a file written by a newer generator is not half-read.
+    """
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ValueError(f"robot_params: {cls.__name__} has no field(s) {unknown}")
+    kwargs = {}
+    for name, value in data.items():
+        hint = hints[name]
+        if is_dataclass(hint) and isinstance(value, dict):
+            kwargs[name] = params_from_dict(value, hint)
+        elif isinstance(value, list):
+            kwargs[name] = tuple(value)
+        else:
+            kwargs[name] = value
+    return cls(**kwargs)
 
 
 BIPED = OlympusParams()

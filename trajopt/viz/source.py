@@ -1,19 +1,18 @@
 """Rebuild the robot a saved trajectory was computed on, from the trajectory's metadata.
 
 Results carry either the URDF text (`metadata["urdf_text"]`) or the generator parameters
-(`metadata["robot_params"]`, the dict of :func:`trajopt.model.olympus.params_dict`); a
+(`metadata["robot_params"]`, the dict of :func:`trajopt.model.olympus.params_dict`, read back
+by its inverse :func:`trajopt.model.olympus.params_from_dict`, re-exported here); a
 `robot_sha256` next to them is checked, so a replay never draws a different robot silently.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
-import typing
 from pathlib import Path
 
 from trajopt.model.load import load_robot
-from trajopt.model.olympus import OlympusParams, build_robot
+from trajopt.model.olympus import build_robot, params_from_dict  # re-exported
 from trajopt.model.robot import RobotModel
 from trajopt.trajectory import Trajectory
 
@@ -22,28 +21,6 @@ METADATA_KEYS = ("urdf_text", "robot_params", "urdf_path")
 
 class MissingRobotError(ValueError):
     """A trajectory whose metadata does not say which robot it belongs to."""
-
-
-def params_from_dict(data: dict, cls: type = OlympusParams):
-    """Inverse of `dataclasses.asdict` for the (nested, frozen) OlympusParams dataclasses.
-
-    Unknown keys raise, so a file written by a newer generator is not half-read.
-    """
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise ValueError(f"robot_params: {cls.__name__} has no field(s) {unknown}")
-    kwargs = {}
-    for name, value in data.items():
-        hint = hints[name]
-        if dataclasses.is_dataclass(hint) and isinstance(value, dict):
-            kwargs[name] = params_from_dict(value, hint)
-        elif isinstance(value, list):
-            kwargs[name] = tuple(value)  # JSON turns the tuples of the dataclasses into lists
-        else:
-            kwargs[name] = value
-    return cls(**kwargs)
 
 
 def _check_hash(robot: RobotModel, meta: dict, origin: str) -> None:
