@@ -7,19 +7,47 @@ posture; the paw clearance is the lowest point of the paw sphere at the apex. Fo
 and the body pitch are measured. These are the same formulas the NLP uses on the CasADi twin;
 here they are evaluated with Pinocchio's own centre-of-mass and centroidal algorithms, so the
 two agree only if the twin and the transcription are right.
+
+:func:`ballistic_flight` samples the flight this closed form implies, so that a saved result
+shows it (see its docstring for the interpolation rule of the legs, which the closed form does
+not fix).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.optimize import brentq
+
+from trajopt.model.closure import passive_joints, project_closure, project_velocity
+
+FLIGHT_RATE_HZ = 200.0  # sampling rate of the interpolated closed-form flight
+FLIGHT_BLEND_S = 0.1  # min-jerk blend of the legs to the apex posture (at most the time to apex)
 
 
 def _frame(model: pin.Model, data: pin.Data, q: np.ndarray, name: str) -> np.ndarray:
     pin.framesForwardKinematics(model, data, q)
     return data.oMf[model.getFrameId(name)].translation.copy()
+
+
+def _flight_pitch(fns, q_takeoff, v_takeoff, q_apex) -> tuple[float, float, float]:
+    """(take-off pitch, angular momentum about the COM, pitch rate) of the closed-form flight.
+
+    The angular momentum about the COM is constant in flight; the closed form spins the body at
+    L / I(q_apex), the rigid apex posture's inertia. Gantry (planar base, pitch locked) and rail:
+    no pitch, the mount absorbs the angular momentum.
+    """
+    if "base_pitch" not in fns.base_idx:
+        return 0.0, 0.0, 0.0
+    model, data = fns.model, fns.data
+    pin.computeCentroidalMomentum(model, data, q_takeoff, v_takeoff)
+    ang = float(data.hg.angular[1])
+    pin.ccrba(model, data, q_apex, np.zeros(model.nv))
+    inertia = float(data.Ig.inertia[1, 1])
+    return float(q_takeoff[fns.base_idx["base_pitch"]]), ang, ang / inertia
 
 
 def flight_metrics(fns, problem, q0, q_takeoff, v_takeoff, q_apex) -> dict:
@@ -52,20 +80,147 @@ def flight_metrics(fns, problem, q0, q_takeoff, v_takeoff, q_apex) -> dict:
     t_flight = (vz + math.sqrt(max(vz * vz + 2 * g * max(drop, 0.0), 0.0))) / g
     body_x_td = float(c[0] + vc[0] * t_flight - (c_a[0] - body_a[0]))
     body_x0 = float(_frame(model, data, q0, "body")[0])
-    pin.computeCentroidalMomentum(model, data, q_takeoff, v_takeoff)
-    ang = float(data.hg.angular[1])
-    pin.ccrba(model, data, q_apex, np.zeros(model.nv))
-    inertia = float(data.Ig.inertia[1, 1])
-    if "base_pitch" in fns.base_idx:
-        pitch0 = float(q_takeoff[fns.base_idx["base_pitch"]])
-    else:  # gantry: the pitch is locked, the gantry's moment absorbs the angular momentum
-        pitch0, ang = 0.0, 0.0
+    pitch0, ang, rate = _flight_pitch(fns, q_takeoff, v_takeoff, q_apex)
     out.update(
         distance_m=body_x_td - body_x0,
         apogee_m=body_apex,
         flight_time_s=t_flight,
-        pitch_touchdown_deg=math.degrees(pitch0 + ang / inertia * t_flight),
+        pitch_touchdown_deg=math.degrees(pitch0 + rate * t_flight),
         takeoff_angle_deg=math.degrees(math.atan2(vc[0], vc[2])),
         angular_momentum_kg_m2_s=ang,
     )
     return out
+
+
+@dataclass
+class FlightSamples:
+    """The sampled closed-form flight; times `t` from lift-off (> 0), touchdown last."""
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    apex_s: float
+    touchdown_s: float
+    blend_s: float
+    rate_hz: float
+    min_paw_clearance_m: float  # lowest paw-sphere point over the samples before touchdown
+    rule: str
+
+
+def _min_jerk(s: float) -> tuple[float, float]:
+    """Quintic smoothstep on [0, 1] and its derivative (zero slope and curvature at both ends)."""
+    s = min(max(s, 0.0), 1.0)
+    return s**3 * (10.0 - 15.0 * s + 6.0 * s * s), 30.0 * s * s * (1.0 - s) ** 2
+
+
+def ballistic_flight(
+    fns,
+    q_takeoff: np.ndarray,
+    v_takeoff: np.ndarray,
+    q_apex: np.ndarray,
+    rate_hz: float = FLIGHT_RATE_HZ,
+    blend_s: float = FLIGHT_BLEND_S,
+) -> FlightSamples:
+    """Sample the flight of a closed-form solution from lift-off to touchdown.
+
+    The COM is exactly ballistic from the take-off state: c(t) = c0 + vc0 t - g t^2 / 2 (only
+    z on a rail, which holds x). The closed form says only that the legs hold the apex posture
+    at the apex, not how they get there; the rule here: every actuated leg coordinate follows a
+    min-jerk (quintic smoothstep) blend from its lift-off value to the apex posture over
+    min(`blend_s`, time to apex), the passive knees are re-projected onto the closures
+    (`project_closure`, velocities by `project_velocity`), the body pitch turns at the closed
+    form's constant rate L / I(q_apex), and the body is placed so that the COM of the current
+    posture is on the parabola (velocities: the analytic derivatives, the base's chosen so that
+    J_com v equals the ballistic COM velocity). The legs' relative velocity jumps at lift-off
+    from the OCP's take-off velocity to the blend's zero (the COM velocity is continuous).
+    After the apex the apex posture is held until the lowest paw point reaches the ground.
+    """
+    if not (rate_hz > 0.0 and blend_s > 0.0):
+        raise ValueError(f"rate_hz and blend_s must be > 0, got {rate_hz}, {blend_s}")
+    robot, model, data = fns.robot, fns.model, fns.data
+    g, r = fns.gravity_m_s2, fns.paw_radius_m
+    base = fns.base_idx
+    c0 = pin.centerOfMass(model, data, q_takeoff).copy()
+    vc0 = pin.jacobianCenterOfMass(model, data, q_takeoff) @ v_takeoff
+    pitch0, _, rate = _flight_pitch(fns, q_takeoff, v_takeoff, q_apex)
+    passive = {model.joints[j].idx_q for j in passive_joints(robot)}
+    legs = np.array([i for i in range(fns.nq) if i not in passive and i not in base.values()])
+    dq = np.asarray(q_apex, dtype=float)[legs] - q_takeoff[legs]
+    t_apex = max(float(vc0[2]), 0.0) / g
+    t_blend = min(blend_s, t_apex) if t_apex > 0.0 else blend_s
+    placed = [i for i in (base.get("base_x"), base.get("base_z")) if i is not None]
+    axes = [0 if i == base.get("base_x") else 2 for i in placed]
+    paw_ids = [model.getFrameId(name) for name in fns.paw_frames]
+
+    def state(tau: float) -> tuple[np.ndarray, np.ndarray]:
+        sig, dsig = _min_jerk(tau / t_blend)
+        q = np.array(q_takeoff, dtype=float)
+        v = np.zeros(fns.nv)
+        q[list(base.values())] = 0.0
+        q[legs] += dq * sig
+        v[legs] = dq * dsig / t_blend
+        if "base_pitch" in base:
+            q[base["base_pitch"]] = pitch0 + rate * tau
+            v[base["base_pitch"]] = rate
+        q = project_closure(robot, q)
+        v = project_velocity(robot, q, v)
+        c = pin.centerOfMass(model, data, q)
+        vc = pin.jacobianCenterOfMass(model, data, q) @ v
+        c_ball = c0 + vc0 * tau
+        c_ball[2] -= 0.5 * g * tau * tau
+        vc_ball = vc0.copy()
+        vc_ball[2] -= g * tau
+        for i, ax in zip(placed, axes, strict=True):
+            q[i] += c_ball[ax] - c[ax]
+            v[i] += vc_ball[ax] - vc[ax]
+        return q, v
+
+    def clearance(tau: float) -> float:
+        pin.framesForwardKinematics(model, data, state(tau)[0])
+        return min(float(data.oMf[f].translation[2]) for f in paw_ids) - r
+
+    step = 1.0 / rate_hz
+    horizon = t_apex + math.sqrt(2.0 * (float(c0[2]) + vc0[2] ** 2 / (2 * g) + 1.0) / g) + 1.0
+    lo = t_apex
+    if clearance(lo) <= 0.0:
+        raise RuntimeError(
+            f"the interpolated flight has a paw at or below the ground at the apex "
+            f"(clearance {clearance(lo):.3g} m): the closed form's apex posture does not clear"
+        )
+    touchdown = None
+    while lo < horizon:
+        hi = lo + step
+        if clearance(hi) <= 0.0:
+            touchdown = brentq(clearance, lo, hi, xtol=1e-12, rtol=1e-12)
+            break
+        lo = hi
+    if touchdown is None:
+        raise RuntimeError(f"the paws never reach the ground within {horizon:.2f} s of lift-off")
+    grid = np.arange(1, int(touchdown * rate_hz) + 1) * step
+    grid = grid[(np.abs(grid - t_apex) > 1e-9) & (touchdown - grid > 1e-9)]
+    t = np.sort(np.concatenate([grid, [t_apex, touchdown]]))
+    t = t[t > 0.0]
+    states = [state(x) for x in t]
+    q, v = np.array([s[0] for s in states]), np.array([s[1] for s in states])
+    lowest = []
+    for qk in q[:-1]:
+        pin.framesForwardKinematics(model, data, qk)
+        lowest.append(min(float(data.oMf[f].translation[2]) for f in paw_ids) - r)
+    rule = (
+        f"flight interpolated from the closed form: COM ballistic from the take-off state; "
+        f"actuated leg joints min-jerk from lift-off to the apex posture over {t_blend:.4g} s, "
+        f"knees projected onto the closures; body pitch at the constant rate L / I(q_apex) = "
+        f"{rate:.4g} rad/s; apex posture held to touchdown (lowest paw point on the ground); "
+        f"sampled at {rate_hz:g} Hz plus the apex and touchdown instants"
+    )
+    return FlightSamples(
+        t=t,
+        q=q,
+        v=v,
+        apex_s=t_apex,
+        touchdown_s=float(touchdown),
+        blend_s=t_blend,
+        rate_hz=rate_hz,
+        min_paw_clearance_m=float(min(lowest)) if lowest else math.nan,
+        rule=rule,
+    )

@@ -5,6 +5,12 @@ the torque limit (an infeasible request gets an explanation, not an IPOPT failur
 solving, the reported metrics are recomputed with Pinocchio from the solution (independent of
 the CasADi twin that built the NLP). A solve that did not converge is returned with its status
 and `success = False`; :meth:`OcpResult.save` refuses to save it as a result.
+
+A closed-form flight (`Flight(knots=0)`) is appended to the trajectory as samples from lift-off
+to touchdown (:func:`trajopt.ocp.objectives.ballistic_flight`: COM exactly ballistic, the legs'
+path an interpolation), marked by the phase `flight`, the series `flight_interpolated` and the
+metadata `flight_interpolated` / `flight_interpolation` (the rule); the metrics stay those of
+the closed form, and the flight samples carry no torques (NaN: not planned).
 """
 
 from __future__ import annotations
@@ -278,7 +284,7 @@ def _jsonable_problem(problem: JumpProblem) -> dict:
 
 def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, build_time):
     """Trajectory, metrics (recomputed with Pinocchio) and raw values from an Opti solution."""
-    from trajopt.ocp.objectives import flight_metrics
+    from trajopt.ocp.objectives import ballistic_flight, flight_metrics
 
     f, p = tr.fns, tr.problem
     value = sol.value
@@ -364,6 +370,34 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
     if tr.problem.landing is not None:
         events["touchdown"] = phases[1][2]
         events["rest"] = phases[2][2]
+    interpolated = np.zeros(t.size, dtype=bool)
+    flight_info = None
+    if p.flight.closed_form:  # metrics above are the closed form's; this only samples it
+        fl = ballistic_flight(f, q_to, v_to, q_apex)
+        t_lo = phases[0][2]
+        n_fl = fl.t.size
+        t, q, v = np.concatenate([t, t_lo + fl.t]), np.vstack([q, fl.q]), np.vstack([v, fl.v])
+        unplanned = {"tau": np.nan, "contact_force": 0.0, "closure_force": np.nan}
+        for name, fill in unplanned.items():
+            arr = series[name]
+            series[name] = np.concatenate([arr, np.full((n_fl, *arr.shape[1:]), fill)])
+        series["phase_index"] = np.concatenate(
+            [series["phase_index"], np.full(n_fl, len(tr.phases))]
+        )
+        interpolated = np.concatenate([interpolated, np.ones(n_fl, dtype=bool)])
+        phases.append((p.flight.name, t_lo, t_lo + fl.touchdown_s))
+        events["touchdown"] = t_lo + fl.touchdown_s
+        flight_info = {
+            "rule": fl.rule,
+            "rate_hz": fl.rate_hz,
+            "blend_s": fl.blend_s,
+            "first_sample": int(t.size - n_fl),
+            "samples": int(n_fl),
+            "touchdown_s": t_lo + fl.touchdown_s,
+            "min_paw_clearance_m": fl.min_paw_clearance_m,
+            "unplanned_series": "tau and closure_force are NaN, contact_force zero",
+        }
+    series["flight_interpolated"] = interpolated
     timing = _timing(stats)
     traj = Trajectory(
         t=t,
@@ -397,6 +431,8 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
             },
             q_apex=q_apex,
             actuators=[a.name for a in f.actuators],
+            flight_interpolated=flight_info is not None,
+            flight_interpolation=flight_info,
         ),
     )
     raw = {
