@@ -25,7 +25,9 @@ from scipy.optimize import brentq
 from trajopt.model.closure import passive_joints, project_closure, project_velocity
 
 FLIGHT_RATE_HZ = 200.0  # sampling rate of the interpolated closed-form flight
-FLIGHT_BLEND_S = 0.1  # min-jerk blend of the legs to the apex posture (at most the time to apex)
+# Min-jerk blend of the legs to the apex posture (at most the time to apex): about as fast as
+# the simulator's PD hold (kp 85, kd 2) brings the motors to rest after lift-off (~0.04 s).
+FLIGHT_BLEND_S = 0.05
 
 
 def _frame(model: pin.Model, data: pin.Data, q: np.ndarray, name: str) -> np.ndarray:
