@@ -24,6 +24,7 @@ from trajopt.ocp.objectives import ballistic_flight, flight_metrics
 from trajopt.ocp.solve import solve
 from trajopt.ocp.transcription import JumpTranscription
 from trajopt.trajectory import Trajectory
+from trajopt.viz.source import robot_for
 
 CASES = {
     "rail": lambda: vertical_jump(gravity="earth", spring_n_per_m=870.0, knots=30),
@@ -105,7 +106,8 @@ def test_closures_and_ground_along_the_flight(solved):
     assert lowest[:-1].min() > 0.0
     assert lowest[-1] == pytest.approx(0.0, abs=1e-9)
     info = traj.metadata["flight_interpolation"]
-    assert info["min_paw_clearance_m"] == pytest.approx(lowest[:-1].min(), abs=1e-12)
+    rising = traj.t[k0:] <= traj.events["apex"] + 1e-12
+    assert info["min_paw_clearance_to_apex_m"] == pytest.approx(lowest[rising].min(), abs=1e-12)
     assert traj.t[-1] == pytest.approx(traj.events["touchdown"], abs=1e-12)
 
 
@@ -165,6 +167,7 @@ def test_flight_is_marked_and_metrics_unchanged(solved, tmp_path):
     speeds = traj.v[: n + 1][:, [a.idx_v for a in fns.actuators]]
     assert result.metrics["peak_motor_speed_rad_s"] == pytest.approx(np.max(np.abs(speeds)), abs=0)
     back = Trajectory.load(result.save(tmp_path / "jump"))
+    assert robot_for(back).urdf_text == fns.robot.urdf_text  # viewers rebuild this robot
     assert back.metadata["flight_interpolated"] is True
     np.testing.assert_array_equal(back.series["flight_interpolated"], flag)
     np.testing.assert_array_equal(back.q, traj.q)

@@ -105,7 +105,7 @@ class FlightSamples:
     touchdown_s: float
     blend_s: float
     rate_hz: float
-    min_paw_clearance_m: float  # lowest paw-sphere point over the samples before touchdown
+    min_paw_clearance_m: float  # lowest paw-sphere point over the samples up to the apex
     rule: str
 
 
@@ -204,8 +204,8 @@ def ballistic_flight(
     t = t[t > 0.0]
     states = [state(x) for x in t]
     q, v = np.array([s[0] for s in states]), np.array([s[1] for s in states])
-    lowest = []
-    for qk in q[:-1]:
+    lowest = []  # while the legs blend (after the apex the rigid posture only descends)
+    for qk in q[t <= t_apex + 1e-12]:
         pin.framesForwardKinematics(model, data, qk)
         lowest.append(min(float(data.oMf[f].translation[2]) for f in paw_ids) - r)
     rule = (

@@ -394,7 +394,7 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
             "first_sample": int(t.size - n_fl),
             "samples": int(n_fl),
             "touchdown_s": t_lo + fl.touchdown_s,
-            "min_paw_clearance_m": fl.min_paw_clearance_m,
+            "min_paw_clearance_to_apex_m": fl.min_paw_clearance_m,
             "unplanned_series": "tau and closure_force are NaN, contact_force zero",
         }
     series["flight_interpolated"] = interpolated
@@ -435,6 +435,8 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
             flight_interpolation=flight_info,
         ),
     )
+    if p.lock_pitch:  # the gantry robot is not the generator's output: keep its URDF
+        traj.metadata["urdf_text"] = tr.robot.urdf_text
     raw = {
         "x": np.asarray(value(tr.opti.x)).ravel(),
         "lam_g": np.asarray(value(tr.opti.lam_g)).ravel(),
