@@ -208,3 +208,17 @@ def test_params_from_dict_lives_in_the_model_layer():
 
     assert source.params_from_dict is params_from_dict
     assert params_from_dict(json.loads(json.dumps(params_dict(BIPED)))) == BIPED
+
+
+def test_transcribed_flight_is_not_resampled():
+    """Jump and land: the flight is transcribed (its knots are the plan), nothing is appended."""
+    from trajopt.ocp.library import jump_and_land
+
+    problem = jump_and_land(knots=20, flight_knots=15, landing_knots=15)
+    result = solve(problem)
+    assert result.success, result.status
+    traj = result.trajectory
+    assert traj.metadata["flight_interpolated"] is False
+    assert not traj.series["flight_interpolated"].any()
+    assert len(traj) == 20 + 15 + 15 + 2  # the touchdown knot twice (v- then v+)
+    assert np.all(np.isfinite(traj.series["tau"]))
