@@ -76,6 +76,7 @@ def write_table(rows, path):
 def main() -> int:
     from trajopt.ocp.solve import solve
     from trajopt.ocp.validate import loss_model_for, near_rigid_paw, replay
+    from trajopt.sim.simulator import SimulationError
 
     rows = []
     for gantry in (True, False):
@@ -105,15 +106,20 @@ def main() -> int:
                 )
                 row.update({k: result.metrics.get(k) for k in keys})
                 if result.success:
-                    for mode in ("open-loop", "feedforward-pd"):
-                        rep = replay(result, mode)
-                        row[f"sim_{mode}_apex_m"] = rep["sim_apex_body_height_m"]
-                        row[f"sim_{mode}_distance_m"] = rep.get("sim_distance_m")
-                    rigid = replay(
-                        result, "open-loop", loss=near_rigid_paw(loss_model_for(problem))
+                    rigid = near_rigid_paw(loss_model_for(problem))
+                    replays = (
+                        ("sim_open-loop", "open-loop", {}),
+                        ("sim_feedforward-pd", "feedforward-pd", {}),
+                        ("sim_rigid_paw", "open-loop", {"loss": rigid}),
                     )
-                    row["sim_rigid_paw_apex_m"] = rigid["sim_apex_body_height_m"]
-                    row["sim_rigid_paw_distance_m"] = rigid.get("sim_distance_m")
+                    for key, mode, kwargs in replays:
+                        try:  # a replay that diverges is a finding for the table, not a crash
+                            rep = replay(result, mode, **kwargs)
+                        except SimulationError as exc:
+                            row[f"{key}_apex_m"] = f"diverged ({exc})"
+                            continue
+                        row[f"{key}_apex_m"] = rep["sim_apex_body_height_m"]
+                        row[f"{key}_distance_m"] = rep.get("sim_distance_m")
                     tag = "free" if angle is None else f"{angle:g}deg"
                     body = "gantry" if gantry else "pitch"
                     result.save(ROOT / "results" / "ocp" / f"forward_{body}_{gravity}_{tag}")

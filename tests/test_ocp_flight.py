@@ -127,6 +127,8 @@ def test_touchdown_is_the_ballistic_one_on_rigid_postures(solved):
     g, vz = fns.gravity_m_s2, float(vc0[2])
     t_td = (vz + math.sqrt(vz * vz + 2 * g * (c0[2] - com_td))) / g
     assert traj.events["touchdown"] - traj.events["liftoff"] == pytest.approx(t_td, abs=1e-9)
+    if "flight_time_s" in result.metrics:  # the distance metric lands the paw at the same instant
+        assert result.metrics["flight_time_s"] == pytest.approx(t_td, abs=1e-9)
 
 
 def test_velocities_are_the_derivative_of_q(solved):

@@ -79,7 +79,7 @@ def flight_metrics(fns, problem, q0, q_takeoff, v_takeoff, q_apex) -> dict:
         return out
     stand = r + float(body_a[2] - paw_a[2])
     drop = float(c[2] - (stand + c_a[2] - body_a[2]))
-    t_flight = (vz + math.sqrt(max(vz * vz + 2 * g * max(drop, 0.0), 0.0))) / g
+    t_flight = (vz + math.sqrt(max(vz * vz + 2 * g * drop, 0.0))) / g  # drop < 0: crouched
     body_x_td = float(c[0] + vc[0] * t_flight - (c_a[0] - body_a[0]))
     body_x0 = float(_frame(model, data, q0, "body")[0])
     pitch0, ang, rate = _flight_pitch(fns, q_takeoff, v_takeoff, q_apex)

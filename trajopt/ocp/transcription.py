@@ -380,8 +380,10 @@ class JumpTranscription:
         # Touchdown: the body back at its nominal standing height, legs in the apex posture.
         stand_height = f.paw_radius_m + paw_below_body
         com_td = stand_height + com_above_body
+        # A crouched lift-off leaves the COM below com_td (drop < 0): the paw then lands before
+        # the COM is back at its lift-off height. paw_clearance >= 0 keeps the root real.
         drop = c[2] - com_td
-        t_flight = (vc[2] + ca.sqrt(vc[2] ** 2 + 2 * g * ca.fmax(drop, 0) + 1e-9)) / g
+        t_flight = (vc[2] + ca.sqrt(vc[2] ** 2 + 2 * g * drop + 1e-9)) / g
         com_dx = f.com(q_a)[0] - f.body_position(q_a)[0]
         body_x_td = c[0] + vc[0] * t_flight - com_dx
         q0 = self.phases[0].q[:, 0]
