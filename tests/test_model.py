@@ -171,3 +171,39 @@ def test_locked_hips_posture():
     assert np.max(np.abs(closure_residual(robot, q))) < 1e-10
     with pytest.raises(ValueError, match="locked hip"):
         posture_q(robot, NOMINAL_THETA, hip_rad=0.1)
+
+
+def test_constraint_models_close_at_a_closed_posture():
+    """Pinocchio's own constraint residual (3D point, LOCAL) vanishes where ours does."""
+    from trajopt.model.closure import project_closure
+    from trajopt.model.convention import posture_q
+
+    robot = load_robot(BIPED)
+    models = robot.constraint_models()
+    datas = pin.StdVec_RigidConstraintData()
+    for cm in models:
+        datas.append(cm.createData())
+    q = project_closure(robot, posture_q(robot, np.radians(60.0), hip_rad=0.3))
+    pin.initConstraintDynamics(robot.model, robot.data, models, datas)
+    v = np.zeros(robot.nv)
+    tau = pin.rnea(robot.model, robot.data, q, v, np.zeros(robot.nv))  # hold still: a = 0 ...
+    a = pin.constraintDynamics(
+        robot.model, robot.data, q, v, tau, models, datas, pin.ProximalSettings(1e-12, 1e-8, 20)
+    )
+    for cd in datas:
+        assert np.linalg.norm(cd.c1Mc2.translation) < 1e-10  # the paws coincide
+    # ... up to the closure forces, which gravity compensation leaves without work to do.
+    assert np.max(np.abs(a)) < 1e-6
+    q_open = q.copy()  # an open posture is seen as open
+    q_open[robot.idx_q("left_knee_front")] += 0.2
+    pin.constraintDynamics(
+        robot.model,
+        robot.data,
+        q_open,
+        v,
+        tau,
+        models,
+        datas,
+        pin.ProximalSettings(1e-12, 1e-8, 20),
+    )
+    assert np.linalg.norm(datas[0].c1Mc2.translation) > 1e-2

@@ -137,6 +137,34 @@ class RobotModel:
     def total_mass_kg(self) -> float:
         return float(sum(inertia.mass for inertia in self.model.inertias))
 
+    def constraint_models(
+        self, baumgarte_kp: float = 0.0, baumgarte_kd: float = 0.0
+    ) -> pin.StdVec_RigidConstraintModel:
+        """The loop closures as Pinocchio 4 constraint models (legacy `RigidConstraintModel`).
+
+        Each is a CONTACT_3D between the two closure frames. For a planar 5-bar its
+        out-of-plane row is identically zero: solve with a proximal mu > 0
+        (`pin.ProximalSettings`), which makes that row harmless, or use the in-plane rows of
+        `LoopClosure.rows` as trajopt's own code does (closure residuals, the CasADi twin).
+        """
+        models = pin.StdVec_RigidConstraintModel()
+        for c in self.closures:
+            cm = pin.RigidConstraintModel(
+                pin.ContactType.CONTACT_3D,
+                self.model,
+                c.joint1_id,
+                c.placement1,
+                c.joint2_id,
+                c.placement2,
+                pin.ReferenceFrame.LOCAL,
+            )
+            cm.name = c.name
+            cm.setBaumgarteCorrectorParameters(
+                pin.BaumgarteCorrectorParameters(baumgarte_kp, baumgarte_kd)
+            )
+            models.append(cm)
+        return models
+
     def frame_id(self, name: str) -> int:
         if not self.model.existFrame(name):
             raise KeyError(f"robot {self.name!r} has no frame {name!r}")

@@ -196,21 +196,7 @@ class Simulator:
             _Closure(c.name, c.frame1_id, c.frame2_id, c.plane_frame_id) for c in robot.closures
         ]
         o = self.options
-        self._cmodels = pin.StdVec_RigidConstraintModel()
-        for c in robot.closures:
-            cm = pin.RigidConstraintModel(
-                pin.ContactType.CONTACT_3D,
-                model,
-                c.joint1_id,
-                c.placement1,
-                c.joint2_id,
-                c.placement2,
-                pin.ReferenceFrame.LOCAL,
-            )
-            cm.setBaumgarteCorrectorParameters(
-                pin.BaumgarteCorrectorParameters(o.baumgarte_kp, o.baumgarte_kd)
-            )
-            self._cmodels.append(cm)
+        self._cmodels = robot.constraint_models(o.baumgarte_kp, o.baumgarte_kd)
         self._cdatas = pin.StdVec_RigidConstraintData()
         for cm in self._cmodels:
             self._cdatas.append(cm.createData())
