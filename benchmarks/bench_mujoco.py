@@ -67,17 +67,14 @@ def _comparison_row(name: str, c, mujoco_version: str) -> dict:
 def _ocp_reference(result):
     """The OCP optimum as a torque trajectory: the scheme's piecewise-constant stance torque
     (ZOH samples at its breaks), zero after lift-off (the legs are unpowered in flight)."""
+    from trajopt.ocp.validate import torque_schedule
     from trajopt.trajectory import Trajectory
 
     traj = result.trajectory
     scheme = str(traj.metadata.get("scheme_name", "implicit-euler"))
-    tau = np.asarray(traj.series["tau"])
-    try:
-        from trajopt.ocp.validate import torque_schedule
-    except ImportError:  # older OCP: implicit Euler only, tau[k] acts on (t[k-1], t[k]]
-        breaks, values = traj.t, tau[1:]
-    else:
-        breaks, values = torque_schedule(traj.t, tau, scheme)
+    n = result.problem.stance.knots + 1  # the planned stance; sampled flights carry no torque
+    tau = np.asarray(traj.series["tau"])[:n]
+    breaks, values = torque_schedule(traj.t[:n], tau, scheme)
     t = np.asarray(breaks, dtype=float)
     samples = np.vstack([values, np.zeros((1, tau.shape[1]))])
     nq = traj.q.shape[1]
