@@ -46,7 +46,8 @@ g = FiveBar.from_leg(leg)
 limits = ws.LegLimits.from_robot(robot, leg)
 paper = ws.LegLimits.paper()
 assert np.allclose(
-    [limits.motor_front, limits.motor_rear, limits.hip], [paper.motor_front, paper.motor_rear, paper.hip],
+    [limits.motor_front, limits.motor_rear, limits.hip],
+    [paper.motor_front, paper.motor_rear, paper.hip],
     atol=1e-8,
 ), "URDF joint limits differ from the paper's motor ranges mapped by trajopt.model.convention"
 
@@ -66,10 +67,15 @@ worst_residual = worst_paw = 0.0
 plane = next(c.plane_frame for c in robot.closures if leg["paw_frame"] in (c.frame1, c.frame2))
 for i in rng.choice(np.flatnonzero(sweep.ok), 200, replace=False):
     q = pin.neutral(robot.model)
-    q[robot.idx_q(leg["motor_front"])], q[robot.idx_q(leg["motor_rear"])] = sweep.q_front[i], sweep.q_rear[i]
+    q[robot.idx_q(leg["motor_front"])], q[robot.idx_q(leg["motor_rear"])] = (
+        sweep.q_front[i],
+        sweep.q_rear[i],
+    )
     q = project_closure(robot, q)
     worst_residual = max(worst_residual, float(np.max(np.abs(closure_residual(robot, q)))))
-    paw = robot.data.oMf[robot.frame_id(plane)].actInv(robot.data.oMf[robot.frame_id(leg["paw_frame"])].translation)
+    paw = robot.data.oMf[robot.frame_id(plane)].actInv(
+        robot.data.oMf[robot.frame_id(leg["paw_frame"])].translation
+    )
     worst_paw = max(worst_paw, float(np.max(np.abs(paw - [sweep.paw_x[i], 0.0, sweep.paw_z[i]]))))
 
 # 5. the hip sweep: outlines in the body frame at each hip angle
@@ -87,13 +93,17 @@ out = Path(args.out)
 out.mkdir(parents=True, exist_ok=True)
 fig, ax = plt.subplots(figsize=(6.5, 6.5))
 ws.plot_slice(ax, g, region, marks, crossing)
-ax.set_title(f"{robot.name}: paw workspace in the leg plane (hip = 0), area {region.area:.4f} m$^2$")
+ax.set_title(
+    f"{robot.name}: paw workspace in the leg plane (hip = 0), area {region.area:.4f} m$^2$"
+)
 fig.savefig(out / "workspace.png", dpi=150, bbox_inches="tight")
 fig = plt.figure(figsize=(7, 7))
 ax = fig.add_subplot(projection="3d")
 ws.plot_3d(ax, outlines_3d, arcs)
-ax.set_title(f"3-D workspace: hip {cv.MOTOR3_RANGE_DEG[0]:g}..{cv.MOTOR3_RANGE_DEG[1]:g} deg "
-             f"in {cv.HIP_STEP_DEG} deg steps (body frame)")
+ax.set_title(
+    f"3-D workspace: hip {cv.MOTOR3_RANGE_DEG[0]:g}..{cv.MOTOR3_RANGE_DEG[1]:g} deg "
+    f"in {cv.HIP_STEP_DEG} deg steps (body frame)"
+)
 fig.savefig(out / "workspace_3d.png", dpi=150, bbox_inches="tight")
 
 
@@ -128,12 +138,16 @@ report = {
         "area_m2": round(region.area, 6),
         "area_m2_at_double_cell": round(coarse.area, 6),
         "cells": int(region.mask.sum()),
-        "if_chains_may_cross": {"area_m2": round(crossing.area, 6), **{
-            f"{k}_range_m": r6(v) for k, v in crossing.extent().items()}},
+        "if_chains_may_cross": {
+            "area_m2": round(crossing.area, 6),
+            **{f"{k}_range_m": r6(v) for k, v in crossing.extent().items()},
+        },
     },
     "marked_paw_xz_m": {
         f"{k} (theta {math.degrees(marks[k]):g} deg)": {
-            "xz": r6(p[0]), "inside": bool(region.contains(p[:, 0], p[:, 1], 1)[0])}
+            "xz": r6(p[0]),
+            "inside": bool(region.contains(p[:, 0], p[:, 1], 1)[0]),
+        }
         for k, p in marks_xz.items()
     },
     "workspace_3d": {

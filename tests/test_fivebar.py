@@ -35,7 +35,11 @@ def _numeric_loop(g: FiveBar, th1: float, th2: float, guess: tuple[float, float]
     def loop(t):
         t3, t4 = t
         return [
-            g.l1 * math.cos(th1) + g.l3 * math.cos(t3) - g.l0 - g.l2 * math.cos(th2) - g.l4 * math.cos(t4),
+            g.l1 * math.cos(th1)
+            + g.l3 * math.cos(t3)
+            - g.l0
+            - g.l2 * math.cos(th2)
+            - g.l4 * math.cos(t4),
             g.l1 * math.sin(th1) + g.l3 * math.sin(t3) - g.l2 * math.sin(th2) - g.l4 * math.sin(t4),
         ]
 
@@ -136,7 +140,9 @@ def test_casadi_dispatch_matches_numpy() -> None:
     q = ca.SX.sym("q", 2)
     lengths = ca.SX.sym("l", 5)
     g_sym = FiveBar(*(lengths[i] for i in range(5)))
-    f = ca.Function("f", [q, lengths], [ca.vertcat(*g_sym.fk(q[0], q[1]).paw), g_sym.jacobian(q[0], q[1])])
+    f = ca.Function(
+        "f", [q, lengths], [ca.vertcat(*g_sym.fk(q[0], q[1]).paw), g_sym.jacobian(q[0], q[1])]
+    )
     qv = (-0.4, 0.9)
     paw, J = f(qv, SKEWED.lengths)
     np.testing.assert_allclose(np.array(paw).ravel(), SKEWED.paw(*qv), atol=1e-14)
@@ -162,7 +168,8 @@ def test_motor_frame_mapping_is_mirror_symmetric() -> None:
 
 
 @pytest.mark.parametrize(
-    "lengths", [(0.09, -0.18, 0.18, 0.3, 0.3), (0.09, 0.18, 0.18, 0.0, 0.3), (0.09, 0.02, 0.02, 0.01, 0.01)]
+    "lengths",
+    [(0.09, -0.18, 0.18, 0.3, 0.3), (0.09, 0.18, 0.18, 0.0, 0.3), (0.09, 0.02, 0.02, 0.01, 0.01)],
 )
 def test_bad_geometry_raises(lengths) -> None:
     with pytest.raises(ValueError, match=r"l0=.*l4="):

@@ -32,7 +32,11 @@ def test_forward_sweep_lies_in_the_ik_region() -> None:
     # exact membership (no raster): every admissible forward pose is found again by IK
     assert ws.reachable(G, LIMITS, sweep.paw_x[sweep.ok], sweep.paw_z[sweep.ok]).all()
     assert ws.reachable(
-        G, LIMITS, sweep.paw_x[sweep.ok_crossing], sweep.paw_z[sweep.ok_crossing], allow_crossing=True
+        G,
+        LIMITS,
+        sweep.paw_x[sweep.ok_crossing],
+        sweep.paw_z[sweep.ok_crossing],
+        allow_crossing=True,
     ).all()
 
 
@@ -45,7 +49,12 @@ def test_unrestricted_region_is_the_intersection_of_two_annuli() -> None:
     reach = ws.reachable(g, free, x, z, 1, True) | ws.reachable(g, free, x, z, -1, True)
     d1 = np.hypot(x - 0.5 * g.l0, z)
     d2 = np.hypot(x + 0.5 * g.l0, z)
-    annuli = (abs(g.l1 - g.l3) <= d1) & (d1 <= g.l1 + g.l3) & (abs(g.l2 - g.l4) <= d2) & (d2 <= g.l2 + g.l4)
+    annuli = (
+        (abs(g.l1 - g.l3) <= d1)
+        & (d1 <= g.l1 + g.l3)
+        & (abs(g.l2 - g.l4) <= d2)
+        & (d2 <= g.l2 + g.l4)
+    )
     assert 0.1 < annuli.mean() < 0.9
     assert np.array_equal(reach, annuli)
 
@@ -68,7 +77,9 @@ def _crosses(a, b, c, d) -> np.ndarray:
     """Segments ab, cd cross: solve a + s (b - a) = c + t (d - c) for s, t in (0, 1)."""
     out = []
     for i in range(len(a[0])):
-        A = np.array([[b[0][i] - a[0][i], c[0][i] - d[0][i]], [b[1][i] - a[1][i], c[1][i] - d[1][i]]])
+        A = np.array(
+            [[b[0][i] - a[0][i], c[0][i] - d[0][i]], [b[1][i] - a[1][i], c[1][i] - d[1][i]]]
+        )
         rhs = np.array([c[0][i] - a[0][i], c[1][i] - a[1][i]])
         if abs(np.linalg.det(A)) < 1e-14:
             out.append(False)
@@ -101,11 +112,18 @@ def test_admissible_applies_each_limit() -> None:
     qf, qr = rng.uniform(-math.pi, math.pi, (2, 4000))
     pose = G.fk(qf, qr)
     expected = (
-        (-2.0 <= qf) & (qf <= 1.0) & (-0.5 <= qr) & (qr <= 2.5)
-        & (-1.0 <= pose.knee_front_angle) & (pose.knee_front_angle <= 2.0)
-        & (-2.2 <= pose.knee_rear_angle) & (pose.knee_rear_angle <= 0.8)
+        (-2.0 <= qf)
+        & (qf <= 1.0)
+        & (-0.5 <= qr)
+        & (qr <= 2.5)
+        & (-1.0 <= pose.knee_front_angle)
+        & (pose.knee_front_angle <= 2.0)
+        & (-2.2 <= pose.knee_rear_angle)
+        & (pose.knee_rear_angle <= 0.8)
     )
-    np.testing.assert_array_equal(ws.admissible(G, qf, qr, pose, lim, allow_crossing=True), expected)
+    np.testing.assert_array_equal(
+        ws.admissible(G, qf, qr, pose, lim, allow_crossing=True), expected
+    )
 
 
 def test_assembly_mode_is_respected() -> None:

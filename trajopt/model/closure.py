@@ -59,7 +59,9 @@ def _rows(robot: RobotModel, closure: LoopClosure, data: pin.Data) -> tuple[np.n
     f1, f2 = robot.frame_id(closure.frame1), robot.frame_id(closure.frame2)
     r = data.oMf[f1].translation - data.oMf[f2].translation
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    J = (pin.getFrameJacobian(model, data, f1, lwa) - pin.getFrameJacobian(model, data, f2, lwa))[:3]
+    J = (pin.getFrameJacobian(model, data, f1, lwa) - pin.getFrameJacobian(model, data, f2, lwa))[
+        :3
+    ]
     if closure.plane_frame is not None:
         S = data.oMf[robot.frame_id(closure.plane_frame)].rotation[:, [0, 2]]
         return S.T @ r, S.T @ J
@@ -92,7 +94,9 @@ def closed_form_guess(robot: RobotModel, q: np.ndarray, branch: int = 1) -> np.n
             pose = g.fk(q_front, q_rear, branch)
         except ValueError as exc:
             names = [c.name for c in robot.closures if leg["paw_frame"] in (c.frame1, c.frame2)]
-            raise ClosureError(f"closure {names or leg['name']!r} of leg {leg['name']!r}: {exc}") from None
+            raise ClosureError(
+                f"closure {names or leg['name']!r} of leg {leg['name']!r}: {exc}"
+            ) from None
         q[robot.idx_q(leg["knee_front"])] = pose.knee_front_angle
         q[robot.idx_q(leg["knee_rear"])] = pose.knee_rear_angle
     return q

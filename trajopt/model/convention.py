@@ -57,12 +57,14 @@ ROLES = ("hip", "motor_front", "motor_rear", "knee_front", "knee_rear")
 # ---- 2. motor frames <-> joints -------------------------------------------------------------
 def joints_from_motor_frames(m1_deg: Num, m2_deg: Num, m3_deg: Num = 0.0) -> tuple[Num, Num, Num]:
     """(motor_front, motor_rear, hip) joint angles in rad from Motor 1/2/3 angles in deg."""
-    return np.radians(m1_deg), np.radians(np.asarray(m2_deg) - MOTOR2_OFFSET_DEG), np.radians(m3_deg)
+    return (
+        np.radians(m1_deg),
+        np.radians(np.asarray(m2_deg) - MOTOR2_OFFSET_DEG),
+        np.radians(m3_deg),
+    )
 
 
-def motor_frames_from_joints(
-    q_front: Num, q_rear: Num, hip: Num = 0.0
-) -> tuple[Num, Num, Num]:
+def motor_frames_from_joints(q_front: Num, q_rear: Num, hip: Num = 0.0) -> tuple[Num, Num, Num]:
     """Motor 1/2/3 angles in deg from the (motor_front, motor_rear, hip) joint angles in rad."""
     return np.degrees(q_front), np.degrees(q_rear) + MOTOR2_OFFSET_DEG, np.degrees(hip)
 
@@ -117,8 +119,10 @@ def leg_joint_angles(
     q_front, q_rear = -theta_rad, theta_rad
     pose = geometry.fk(q_front, q_rear, branch)
     angles = {
-        "motor_front": q_front, "motor_rear": q_rear,
-        "knee_front": pose.knee_front_angle, "knee_rear": pose.knee_rear_angle,
+        "motor_front": q_front,
+        "motor_rear": q_rear,
+        "knee_front": pose.knee_front_angle,
+        "knee_rear": pose.knee_rear_angle,
     }
     return {leg[k]: v for k, v in angles.items()} if leg is not None else angles
 
@@ -139,7 +143,11 @@ def nominal_knee_distance(geometry: FiveBar) -> float:
 
 
 def posture_q(
-    robot: RobotModel, theta_rad: float, hip_rad: float = 0.0, q: np.ndarray | None = None, branch: int = 1
+    robot: RobotModel,
+    theta_rad: float,
+    hip_rad: float = 0.0,
+    q: np.ndarray | None = None,
+    branch: int = 1,
 ) -> np.ndarray:
     """Configuration of `robot` (a RobotModel) with every leg at squat `theta_rad`, hip `hip_rad`.
 
@@ -151,7 +159,9 @@ def posture_q(
         if leg["hip_joint"] is not None:
             angles[leg["hip_joint"]] = hip_rad
         elif hip_rad != 0.0:
-            raise ValueError(f"leg {leg['name']!r} has a locked hip: hip_rad must be 0, got {hip_rad}")
+            raise ValueError(
+                f"leg {leg['name']!r} has a locked hip: hip_rad must be 0, got {hip_rad}"
+            )
         for name, value in angles.items():
             q[robot.idx_q(name)] = float(value)
     return q

@@ -31,12 +31,24 @@ import numpy as np
 Num = Any  # float, numpy array, or CasADi SX/MX/DM expression
 
 _NP = SimpleNamespace(
-    sin=np.sin, cos=np.cos, sqrt=np.sqrt, atan=np.arctan, atan2=np.arctan2, asin=np.arcsin,
-    acos=np.arccos, symbolic=False,
+    sin=np.sin,
+    cos=np.cos,
+    sqrt=np.sqrt,
+    atan=np.arctan,
+    atan2=np.arctan2,
+    asin=np.arcsin,
+    acos=np.arccos,
+    symbolic=False,
 )
 _CA = SimpleNamespace(
-    sin=ca.sin, cos=ca.cos, sqrt=ca.sqrt, atan=ca.atan, atan2=ca.atan2, asin=ca.asin,
-    acos=ca.acos, symbolic=True,
+    sin=ca.sin,
+    cos=ca.cos,
+    sqrt=ca.sqrt,
+    atan=ca.atan,
+    atan2=ca.atan2,
+    asin=ca.asin,
+    acos=ca.acos,
+    symbolic=True,
 )
 
 # Closure tolerance (m^2 on the squared in-plane half-chord): tiny negative values from
@@ -212,7 +224,9 @@ class FiveBar:
                 )
         (mfx, mfz), (mrx, mrz) = self.motor_front, self.motor_rear
         return LegPose(
-            paw=(px, pz), knee_front=kf, knee_rear=kr,
+            paw=(px, pz),
+            knee_front=kf,
+            knee_rear=kr,
             knee_front_angle=_relative_angle(kf[0] - mfx, kf[1] - mfz, px - kf[0], pz - kf[1], m),
             knee_rear_angle=_relative_angle(kr[0] - mrx, kr[1] - mrz, px - kr[0], pz - kr[1], m),
             calf_front_angle=_link_angle(px - kf[0], pz - kf[1], m),
@@ -237,9 +251,7 @@ class FiveBar:
         b1 = e1x * (-self.l1 * m.cos(q_front)) + e1z * (self.l1 * m.sin(q_front))
         b2 = e2x * (-self.l2 * m.cos(q_rear)) + e2z * (self.l2 * m.sin(q_rear))
         det = cross2(e1x, e1z, e2x, e2z)
-        return _matrix(
-            [[b1 * e2z / det, -b2 * e1z / det], [-b1 * e2x / det, b2 * e1x / det]], m
-        )
+        return _matrix([[b1 * e2z / det, -b2 * e1z / det], [-b1 * e2x / det, b2 * e1x / det]], m)
 
     # ---- inverse kinematics -------------------------------------------------------------
     def ik(
@@ -288,8 +300,15 @@ def paper_abc(theta1: Num, theta2: Num, g: FiveBar) -> tuple[Num, Num, Num]:
     a = 2 * l4 * l2 * s2 - 2 * l1 * l4 * s1
     b = 2 * l4 * l0 - 2 * l1 * l4 * c1 + 2 * l4 * l2 * c2
     c = (
-        l0**2 + l1**2 + l2**2 - l3**2 + l4**2 - 2 * l1 * l2 * s1 * s2
-        - 2 * l1 * l0 * c1 + 2 * l2 * l0 * c2 - 2 * l1 * l2 * c1 * c2
+        l0**2
+        + l1**2
+        + l2**2
+        - l3**2
+        + l4**2
+        - 2 * l1 * l2 * s1 * s2
+        - 2 * l1 * l0 * c1
+        + 2 * l2 * l0 * c2
+        - 2 * l1 * l2 * c1 * c2
     )
     return a, b, c
 
@@ -307,7 +326,12 @@ def paper_fk(theta1: Num, theta2: Num, g: FiveBar, sign: int = 1) -> tuple[Num, 
     with np.errstate(divide="ignore", invalid="ignore"):
         theta4 = 2 * m.atan((a + sign * m.sqrt(a**2 + b**2 - c**2)) / (b - c))
     theta3 = m.asin((l4 * m.sin(theta4) + l2 * m.sin(theta2) - l1 * m.sin(theta1)) / l3)
-    return theta3, theta4, l1 * m.cos(theta1) + l3 * m.cos(theta3), l1 * m.sin(theta1) + l3 * m.sin(theta3)
+    return (
+        theta3,
+        theta4,
+        l1 * m.cos(theta1) + l3 * m.cos(theta3),
+        l1 * m.sin(theta1) + l3 * m.sin(theta3),
+    )
 
 
 def paper_fk_atan2(

@@ -58,8 +58,9 @@ class LegLimits:
             jl = robot.joint_limits[leg[role]]
             return (jl.lower, jl.upper)
 
-        return cls(*(lim(k) for k in ("motor_front", "motor_rear", "knee_front", "knee_rear",
-                                       "hip_joint")))
+        return cls(
+            *(lim(k) for k in ("motor_front", "motor_rear", "knee_front", "knee_rear", "hip_joint"))
+        )
 
 
 def _inside(x: np.ndarray, bounds: tuple[float, float], tol: float = 1e-12) -> np.ndarray:
@@ -123,8 +124,13 @@ def fk_sweep(g: FiveBar, limits: LegLimits, step_rad: float, branch: int = 1) ->
     QF, QR = (a.ravel() for a in np.meshgrid(qf, qr))
     pose = g.fk(QF, QR, branch, strict=False)
     return Sweep(
-        QF, QR, pose.paw[0], pose.paw[1], np.isfinite(pose.paw[0]),
-        admissible(g, QF, QR, pose, limits), admissible(g, QF, QR, pose, limits, True),
+        QF,
+        QR,
+        pose.paw[0],
+        pose.paw[1],
+        np.isfinite(pose.paw[0]),
+        admissible(g, QF, QR, pose, limits),
+        admissible(g, QF, QR, pose, limits, True),
     )
 
 
@@ -172,12 +178,18 @@ class Slice:
 
     def contains(self, x: np.ndarray, z: np.ndarray, margin_cells: int = 0) -> np.ndarray:
         """Whether points fall in a reached cell (or within `margin_cells` of one)."""
-        xi = np.clip(np.rint((np.asarray(x) - self.x[0]) / self.cell).astype(int), 0, self.x.size - 1)
-        zi = np.clip(np.rint((np.asarray(z) - self.z[0]) / self.cell).astype(int), 0, self.z.size - 1)
+        xi = np.clip(
+            np.rint((np.asarray(x) - self.x[0]) / self.cell).astype(int), 0, self.x.size - 1
+        )
+        zi = np.clip(
+            np.rint((np.asarray(z) - self.z[0]) / self.cell).astype(int), 0, self.z.size - 1
+        )
         hit = np.zeros(xi.shape, dtype=bool)
         for dz in range(-margin_cells, margin_cells + 1):
             for dx in range(-margin_cells, margin_cells + 1):
-                hit |= self.mask[np.clip(zi + dz, 0, self.z.size - 1), np.clip(xi + dx, 0, self.x.size - 1)]
+                hit |= self.mask[
+                    np.clip(zi + dz, 0, self.z.size - 1), np.clip(xi + dx, 0, self.x.size - 1)
+                ]
         return hit
 
     def boundary(self) -> list[np.ndarray]:
@@ -218,10 +230,13 @@ def leg_plane_to_frame(
     robot: RobotModel, leg: dict, hip_rad: float, frame: str = "body"
 ) -> pin.SE3:
     """`frame`_M_leg-plane (a pin.SE3) with the leg's hip at `hip_rad`, from Pinocchio."""
-    plane = next(
-        (c.plane_frame for c in robot.closures if leg["paw_frame"] in (c.frame1, c.frame2)),
-        None,
-    ) or f"{leg['name']}_hip_link"
+    plane = (
+        next(
+            (c.plane_frame for c in robot.closures if leg["paw_frame"] in (c.frame1, c.frame2)),
+            None,
+        )
+        or f"{leg['name']}_hip_link"
+    )
     q = pin.neutral(robot.model)
     q[robot.idx_q(leg["hip_joint"])] = hip_rad
     pin.framesForwardKinematics(robot.model, robot.data, q)
@@ -237,20 +252,43 @@ def plane_points_3d(M: pin.SE3, xz: np.ndarray) -> np.ndarray:
 
 def plot_slice(ax, g: FiveBar, region: Slice, marks: dict, crossing: Slice | None = None) -> None:
     """The 2-D workspace: reached region, outline, the legs at the marked squat angles."""
-    ax.contourf(region.x, region.z, region.mask.astype(float), levels=[0.5, 1.5], colors=["#9ecae1"])
+    ax.contourf(
+        region.x, region.z, region.mask.astype(float), levels=[0.5, 1.5], colors=["#9ecae1"]
+    )
     for i, line in enumerate(region.boundary()):
-        ax.plot(line[:, 0], line[:, 1], "-", color="#08519c", lw=1.2,
-                label="reachable outline" if i == 0 else None)
+        ax.plot(
+            line[:, 0],
+            line[:, 1],
+            "-",
+            color="#08519c",
+            lw=1.2,
+            label="reachable outline" if i == 0 else None,
+        )
     if crossing is not None:
         for i, line in enumerate(crossing.boundary()):
-            ax.plot(line[:, 0], line[:, 1], "--", color="0.5", lw=0.8,
-                    label="if the chains may cross" if i == 0 else None)
+            ax.plot(
+                line[:, 0],
+                line[:, 1],
+                "--",
+                color="0.5",
+                lw=0.8,
+                label="if the chains may cross" if i == 0 else None,
+            )
     for (label, theta), color in zip(marks.items(), ("#d62728", "#2ca02c"), strict=False):
         pose = g.fk(-theta, theta)
-        for (mx, mz), (kx, kz) in ((g.motor_front, pose.knee_front), (g.motor_rear, pose.knee_rear)):
+        for (mx, mz), (kx, kz) in (
+            (g.motor_front, pose.knee_front),
+            (g.motor_rear, pose.knee_rear),
+        ):
             ax.plot([mx, kx, pose.paw[0]], [mz, kz, pose.paw[1]], "-o", color=color, ms=3, lw=1.5)
-        ax.plot(*pose.paw, "*", color=color, ms=14, mec="k",
-                label=f"{label} ({math.degrees(theta):.1f} deg)")
+        ax.plot(
+            *pose.paw,
+            "*",
+            color=color,
+            ms=14,
+            mec="k",
+            label=f"{label} ({math.degrees(theta):.1f} deg)",
+        )
     ax.plot(*zip(g.motor_front, g.motor_rear, strict=True), "ks", ms=6, label="5-bar motors")
     ax.set_aspect("equal")
     ax.set_xlabel("x forward in hip_link [m]")
