@@ -19,6 +19,7 @@ from pathlib import Path
 
 from trajopt.ocp import library
 from trajopt.ocp.library import jump_and_land
+from trajopt.report import write_markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -46,22 +47,14 @@ COLUMNS = [
 
 def write_table(rows, path):
     """Markdown table of the study (produced by this script: do not edit by hand)."""
-
-    def cell(x):
-        if isinstance(x, float):
-            return f"{x:.3f}"
-        return "-" if x is None else str(x)
-
-    lines = [
-        "# Jump and land on the rail (OCP, calibrated losses, event-triggered replay)",
-        "",
-        f"Produced by `python problems/{Path(__file__).name}`. Heights and distances in m.",
-        "",
-        "| " + " | ".join(COLUMNS) + " |",
-        "|" + "---|" * len(COLUMNS),
-    ]
-    lines += ["| " + " | ".join(cell(r.get(c)) for c in COLUMNS) + " |" for r in rows]
-    path.write_text("\n".join(lines) + "\n")
+    write_markdown_table(
+        path,
+        "Jump and land on the rail (OCP, calibrated losses, event-triggered replay)",
+        f"problems/{Path(__file__).name}",
+        COLUMNS,
+        rows,
+        note="Heights and distances in m.",
+    )
 
 
 def main() -> int:
