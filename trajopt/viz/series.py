@@ -47,8 +47,9 @@ class Apex:
     """Where the jump's apex is marked.
 
     `sampled` is False when the result states (metrics `apex_body_height_m`) an apex higher
-    than any of its samples: an OCP whose flight is closed-form ends at lift-off. The marker
-    then stands above the last sample at the stated height, and says so.
+    than any of its samples (a result saved before OCPs sampled their closed-form flight ends
+    at lift-off). The marker then stands above the last sample at the stated height, and says
+    so.
     """
 
     height_m: float
