@@ -39,6 +39,14 @@ class GridRun:
     wall_time_s: float = 0.0
     complete: bool = False
 
+    def finish(self, store, designs: list, t0: float) -> GridRun:
+        """End a sweep: the file is rewritten in design order only once every design is done."""
+        if len(store.done) == len(designs):
+            store.finalize(designs)
+            self.complete = True
+        self.wall_time_s = time.perf_counter() - t0
+        return self
+
 
 def evaluator_name(evaluator: str | Evaluator) -> str:
     if isinstance(evaluator, str):
@@ -112,8 +120,4 @@ def run_grid(
     finally:
         bar.close()
         store.close()
-    if len(store.done) == len(designs):
-        store.finalize(designs)
-        run.complete = True
-    run.wall_time_s = time.perf_counter() - t0
-    return run
+    return run.finish(store, designs, t0)

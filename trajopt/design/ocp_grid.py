@@ -162,8 +162,4 @@ def run_ocp_grid(
     finally:
         bar.close()
         store.close()
-    if len(store.done) == len(designs):
-        store.finalize(designs)
-        run.complete = True
-    run.wall_time_s = time.perf_counter() - t0
-    return run
+    return run.finish(store, designs, t0)
