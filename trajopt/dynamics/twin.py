@@ -283,8 +283,12 @@ class CasadiTwin:
 
     `placements` maps a joint (id or name) to `(R, p)` replacing its placement in the parent
     joint frame; `inertias` maps a joint to `(mass, lever, I3)` (inertia about the centre of
-    mass, joint frame) replacing its body inertia; `frame_placements` maps a frame (id or name)
-    to `(R, p)` in its parent joint frame. Any entry may be None to keep the model's value.
+    mass, joint frame) replacing its body inertia; `spatial_inertias` maps a joint to
+    `(mass, h, J)` (first moment h = mass * lever and rotational inertia J about the joint
+    origin: linear in the body's parts, so polynomial where the parts' sizes are);
+    `frame_placements` maps a frame (id or name) to `(R, p)` in its parent joint frame. Any
+    entry of `placements`, `inertias` and `frame_placements` may be None to keep the model's
+    value.
     Free CasADi symbols in these overrides become the design parameters `p` of the compiled
     functions (order: `parameters` if given, else order of appearance).
     """
@@ -298,6 +302,7 @@ class CasadiTwin:
         inertias: Mapping[int | str, tuple] | None = None,
         frame_placements: Mapping[int | str, tuple] | None = None,
         parameters: Expr | None = None,
+        spatial_inertias: Mapping[int | str, tuple] | None = None,
     ) -> None:
         self.model = model
         self.nq, self.nv = model.nq, model.nv
@@ -317,7 +322,17 @@ class CasadiTwin:
                 mass = mass if over[0] is None else over[0]
                 lever = lever if over[1] is None else over[1]
                 rot_inertia = rot_inertia if over[2] is None else over[2]
-            self._inertias.append((_dm(mass), _dm(lever), _dm(rot_inertia)))
+            spatial = self._find_key(spatial_inertias or {}, i, model.names[i])
+            if spatial is not None:
+                if inertias and self._find_key(inertias, i, model.names[i]) is not None:
+                    raise ValueError(
+                        f"joint {model.names[i]!r}: override inertias or spatial_inertias"
+                    )
+                self._inertias.append(tuple(_dm(x) for x in spatial_inertias[spatial]))
+            else:
+                self._inertias.append(
+                    _inertia_about_origin(_dm(mass), _dm(lever), _dm(rot_inertia))
+                )
         self._frame_placements = [_se3(f.placement) for f in model.frames]
         for key, (rot, pos) in (frame_placements or {}).items():
             k = self.frame_index(key)
@@ -480,10 +495,10 @@ class CasadiTwin:
         world = self._forward(q)[1]
         total, moment = 0, 0
         for i in range(1, self.model.njoints):
-            mass, lever, _ = self._inertias[i]
+            mass, first_moment, _ = self._inertias[i]
             rot, pos = world[i]
             total = total + mass
-            moment = moment + mass * (pos + ca.mtimes(rot, lever))
+            moment = moment + mass * pos + ca.mtimes(rot, first_moment)
         return moment / total
 
     def integrate(self, q: Expr, v_dt: Expr) -> Expr:
@@ -518,7 +533,7 @@ class CasadiTwin:
             if i == 0:
                 force.append(ca.DM.zeros(6, 1))
                 continue
-            inertia = _inertia_about_origin(*self._inertias[i])
+            inertia = self._inertias[i]
             h = _inertia_times(inertia, vel[i])
             force.append(_inertia_times(inertia, acc[i]) + _cross_force(vel[i], h))
         for frame, f_world in point_forces:
@@ -552,7 +567,7 @@ class CasadiTwin:
         """Full symmetric joint-space inertia matrix (CRBA, armature on the diagonal)."""
         local = self._forward(q)[0]
         n = self.model.njoints
-        composite = [None] + [_inertia_about_origin(*self._inertias[i]) for i in range(1, n)]
+        composite = [None] + [self._inertias[i] for i in range(1, n)]
         for i in range(n - 1, 0, -1):
             parent = self.joints[i].parent
             if parent > 0:

@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from trajopt.model.olympus import OlympusParams, SpringModel
+from trajopt.model.parametric import DesignVariables
 from trajopt.ocp.phases import Flight, Landing, Phase, Stance
 from trajopt.units import gravity_m_s2
 
@@ -88,7 +89,10 @@ class JumpProblem:
     `takeoff_angle_deg`: the COM's take-off direction from vertical (None: free; planar only).
     `spring_smoothing_m`: softplus width of the tension-only spring; `friction_smoothing_rad_s`:
     tanh width of Coulomb friction. `losses`: joint damping/friction from the URDF or the
-    simulator's calibrated loss model.
+    simulator's calibrated loss model. `design_variables`: co-design; these design numbers of
+    `robot` (link lengths, spring stiffness) become decision variables within their box, the
+    robot's numbers exact polynomials of them (:mod:`trajopt.model.parametric`), and `robot`'s
+    values are the initial guess.
     """
 
     name: str
@@ -108,6 +112,7 @@ class JumpProblem:
     lock_pitch: bool = False  # planar only: the body pitch locked (a gantry, as the simulator's)
     landing_effort_weight: float = 0.0  # m of apex per s of (tau/limit)^2 after lift-off
     scheme: str = "rattle"  # stance transcription: rattle (2nd order) | implicit-euler
+    design_variables: DesignVariables | None = None  # co-design (None: the design is fixed)
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -154,6 +159,10 @@ class JumpProblem:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
         if self.lock_pitch and self.robot.base != "planar":
             raise ValueError("lock_pitch needs a planar robot (base='planar')")
+        if self.design_variables is not None:
+            if self.lock_pitch:
+                raise ValueError("design_variables cannot be combined with lock_pitch")
+            self.design_variables.check_inside(self.design_variables.values(self.robot))
         if self.robot.base not in ("rail", "planar"):
             raise ValueError(f"the OCP supports base 'rail' or 'planar', got {self.robot.base!r}")
 

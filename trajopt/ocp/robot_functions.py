@@ -16,6 +16,7 @@ Contact forces f_p are (f_x, f_z) in the world (sagittal plane).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import casadi as ca
@@ -24,6 +25,7 @@ import pinocchio as pin
 
 from trajopt.dynamics.forces import friction_torque, spring_generalized_force
 from trajopt.dynamics.twin import CasadiTwin
+from trajopt.model.parametric import ParametricModel
 from trajopt.model.robot import RobotModel
 
 
@@ -82,6 +84,24 @@ def with_gravity(model: pin.Model, gravity_m_s2: float) -> pin.Model:
     return out
 
 
+class AtDesign:
+    """A compiled function of (..., d) with its design input bound: `f(*args) = fn(*args, d)`.
+
+    Keeps the call signature of a design-free function, so the transcription reads the same
+    with and without co-design; `map(n)` maps over knots with the same design at every knot.
+    """
+
+    def __init__(self, fn: ca.Function, design) -> None:
+        self.fn, self.design = fn, design
+
+    def __call__(self, *args):
+        return self.fn(*args, self.design)
+
+    def map(self, n: int):
+        mapped = self.fn.map(n)
+        return lambda *args: mapped(*args, ca.repmat(self.design, 1, n))
+
+
 class RobotFunctions:
     """Compiled SX functions of one robot for the OCP (see the module docstring)."""
 
@@ -92,6 +112,7 @@ class RobotFunctions:
         spring_smoothing_m: float = 0.002,
         friction_smoothing_rad_s: float = 0.05,
         losses: JointLosses | None = None,
+        design: ParametricModel | None = None,
     ) -> None:
         if robot.nq != robot.nv:
             raise ValueError(
@@ -102,7 +123,16 @@ class RobotFunctions:
         self.gravity_m_s2 = float(gravity_m_s2)
         self.model = with_gravity(robot.model, gravity_m_s2)
         self.data = self.model.createData()
-        self.twin = CasadiTwin(self.model)
+        self.design = design
+        springs = list(robot.springs)
+        if design is None:
+            self.twin = CasadiTwin(self.model)
+            d = ca.SX(0, 1)
+        else:  # co-design: every function takes the design vector d as its last input
+            d = ca.SX.sym("d", design.variables.size)
+            numbers = design.expressions(d)
+            springs = numbers.pop("springs")
+            self.twin = CasadiTwin(self.model, parameters=d, **numbers)
         self.losses = losses or joint_losses(robot, "urdf")
         nq, nv = robot.nq, robot.nv
         self.nq, self.nv = nq, nv
@@ -126,7 +156,7 @@ class RobotFunctions:
         ]
         jc = tw.closure_jacobian(q, robot.closures)
         passive = sum(
-            (spring_generalized_force(tw, q, v, s, spring_smoothing_m) for s in robot.springs),
+            (spring_generalized_force(tw, q, v, s, spring_smoothing_m) for s in springs),
             ca.DM.zeros(nv, 1),
         )
         eps = self.losses.coulomb_velocity_rad_s or friction_smoothing_rad_s
@@ -138,38 +168,37 @@ class RobotFunctions:
             - passive
             - loss
         )
-        opts = {"cse": True}
-        self.dynamics_residual = ca.Function(
-            "dynamics_residual",
-            [q, v, a, tau, lam, f],
-            [residual],
-            ["q", "v", "a", "tau", "lam", "f"],
-            ["r"],
-            opts,
-        )
-        self.passive_force = ca.Function("passive_force", [q, v], [passive + loss], opts)
-        self.spring_force = ca.Function("spring_force", [q, v], [passive], opts)
-        self.closure = ca.Function(
-            "closure", [q], [tw.closure_residual(q, robot.closures)], ["q"], ["phi"], opts
-        )
-        self.closure_jacobian = ca.Function("closure_jacobian", [q], [jc], opts)
         paw = ca.vertcat(*[tw.frame_position(q, fr) for fr in self.paw_frames])
-        self.paw_position = ca.Function("paw_position", [q], [paw], opts)
         paw_jac = ca.vertcat(*[tw.frame_jacobian(q, fr)[:3, :] for fr in self.paw_frames])
-        self.paw_jacobian = ca.Function("paw_jacobian", [q], [paw_jac], opts)
         com = tw.com(q)
-        self.com = ca.Function("com", [q], [com], opts)
-        self.com_velocity = ca.Function(
-            "com_velocity", [q, v], [ca.mtimes(ca.jacobian(com, q), v)], opts
-        )
         body_rot, body_pos = tw.frame_placement(q, "body")
-        self.body_position = ca.Function("body_position", [q], [body_pos], opts)
-        self.body_pitch = ca.Function(
-            "body_pitch", [q], [ca.atan2(body_rot[0, 2], body_rot[0, 0])], opts
-        )
         mass_matrix = tw.mass_matrix(q)
-        self.mass_matrix = ca.Function("mass_matrix", [q], [mass_matrix], opts)
-        self.momentum = ca.Function("momentum", [q, v], [ca.mtimes(mass_matrix, v)], opts)
+        body_pitch = ca.atan2(body_rot[0, 2], body_rot[0, 0])
+        self._functions: dict[str, ca.Function] = {}
+        symbols = {"q": q, "v": v, "a": a, "tau": tau, "lam": lam, "f": f}
+        for name, names, output in (
+            ("dynamics_residual", ["q", "v", "a", "tau", "lam", "f"], residual),
+            ("passive_force", ["q", "v"], passive + loss),
+            ("spring_force", ["q", "v"], passive),
+            ("closure", ["q"], tw.closure_residual(q, robot.closures)),
+            ("closure_jacobian", ["q"], jc),
+            ("paw_position", ["q"], paw),
+            ("paw_jacobian", ["q"], paw_jac),
+            ("com", ["q"], com),
+            ("com_velocity", ["q", "v"], ca.mtimes(ca.jacobian(com, q), v)),
+            ("body_position", ["q"], body_pos),
+            ("body_pitch", ["q"], body_pitch),
+            ("mass_matrix", ["q"], mass_matrix),
+            ("momentum", ["q", "v"], ca.mtimes(mass_matrix, v)),
+        ):
+            inputs = [symbols[n] for n in names]
+            if design is not None:
+                inputs, names = (*inputs, d), [*names, "d"]
+            self._functions[name] = ca.Function(
+                name, list(inputs), [output], names, ["out"], {"cse": True}
+            )
+        self.design_value = None if design is None else design.variables.values(design.params)
+        self._bind(self.design_value)
         self.total_mass_kg = float(sum(i.mass for i in self.model.inertias))
         knee_names = [(leg["knee_front"], leg["knee_rear"]) for leg in robot.legs]
         motor_names = [(leg["motor_front"], leg["motor_rear"]) for leg in robot.legs]
@@ -180,6 +209,20 @@ class RobotFunctions:
             for name in ("base_x", "base_z", "base_pitch")
             if robot.model.existJointName(name)
         }
+
+    def _bind(self, design_value) -> None:
+        for name, fn in self._functions.items():
+            setattr(self, name, fn if self.design is None else AtDesign(fn, design_value))
+
+    def at(self, design_value) -> RobotFunctions:
+        """These functions with the design vector bound to `design_value` (numbers, or the
+        NLP's design variable); without a parametric design, `self`."""
+        if self.design is None:
+            return self
+        out = copy.copy(self)
+        out.design_value = design_value
+        out._bind(design_value)
+        return out
 
     @property
     def weight_n(self) -> float:

@@ -128,7 +128,7 @@ def holding_torque(fns, q: np.ndarray, friction_coefficient: float) -> float:
 
 def check_statics(transcription: JumpTranscription, n_angles: int = 12) -> StaticsReport:
     """Holding torque from the nominal posture to the squat limit; raise if nothing is holdable."""
-    p, fns = transcription.problem, transcription.fns
+    p, fns = transcription.problem, transcription.numeric_fns
     lim = p.limits
     thetas = np.linspace(NOMINAL_THETA, lim.squat_rad, n_angles)
     need = np.array(
@@ -286,8 +286,8 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
     """Trajectory, metrics (recomputed with Pinocchio) and raw values from an Opti solution."""
     from trajopt.ocp.objectives import ballistic_flight, flight_metrics
 
-    f, p = tr.fns, tr.problem
     value = sol.value
+    p, robot, f = tr.solved_design(value)
     ts, qs, vs, taus, forces, lams, labels = [], [], [], [], [], [], []
     phases, t_start = [], 0.0
     for ph in tr.phases:
@@ -341,11 +341,8 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
     stance = tr.phases[0]
     n_s = stance.knots
     q_to, v_to = q[n_s], v[n_s]
-    q_apex = (
-        np.asarray(value(tr.expr["q_apex_free"])).ravel()
-        if "q_apex_free" in tr.expr
-        else tr.q_nominal_rel
-    )
+    q_apex_key = next((k for k in ("q_apex_free", "q_apex_nominal") if k in tr.expr), None)
+    q_apex = np.asarray(value(tr.expr[q_apex_key])).ravel() if q_apex_key else tr.q_nominal_rel
     metrics = flight_metrics(f, p, q[0], q_to, v_to, q_apex)
     metrics.update(
         initial_holding_torque_nm=np.atleast_1d(value(tr.expr["initial_tau"])).tolist(),
@@ -363,6 +360,10 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
             np.degrees(0.5 * (q_to[f.motor_idx[0][1]] - q_to[f.motor_idx[0][0]]))
         ),
     )
+    if tr.design is not None:
+        dv = tr.problem.design_variables
+        metrics["design"] = dv.as_dict(np.asarray(value(tr.design)).ravel())
+        metrics["initial_design"] = dv.as_dict(dv.values(tr.problem.robot))
     for name in ("distance", "flight_time", "pitch_touchdown"):
         if name in tr.expr:
             metrics[f"nlp_{name}"] = float(value(tr.expr[name]))
@@ -408,13 +409,20 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
         events=events,
         metrics=dict(metrics),
         metadata=provenance(
-            tr.robot.urdf_text,
+            robot.urdf_text,
             source="trajopt.ocp",
-            robot=tr.robot.name,
+            robot=robot.name,
             robot_params=params_dict(p.robot),
-            base=tr.robot.base_type,
+            base=robot.base_type,
             gravity_m_s2=p.gravity_m_s2,
             problem=_jsonable_problem(p),
+            co_design=None
+            if tr.design is None
+            else {
+                "design_variables": asdict(tr.problem.design_variables),
+                "initial_robot_params": params_dict(tr.problem.robot),
+                "identification_error": tr.parametric.identification_error,
+            },
             scheme=SCHEMES[p.scheme],
             scheme_name=p.scheme,
             losses={
@@ -436,7 +444,7 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
         ),
     )
     if p.lock_pitch:  # the gantry robot is not the generator's output: keep its URDF
-        traj.metadata["urdf_text"] = tr.robot.urdf_text
+        traj.metadata["urdf_text"] = robot.urdf_text
     raw = {
         "x": np.asarray(value(tr.opti.x)).ravel(),
         "lam_g": np.asarray(value(tr.opti.lam_g)).ravel(),

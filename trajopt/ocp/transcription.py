@@ -58,6 +58,7 @@ import numpy as np
 
 from trajopt.model.convention import NOMINAL_THETA, posture_q
 from trajopt.model.olympus import build_robot
+from trajopt.model.parametric import ParametricModel
 from trajopt.model.robot import RobotModel
 from trajopt.ocp.phases import Flight, Landing, Stance
 from trajopt.ocp.problem import JumpProblem
@@ -113,19 +114,51 @@ class JumpTranscription:
 
     def __init__(self, problem: JumpProblem, robot: RobotModel | None = None) -> None:
         self.problem = problem
-        self.robot = robot if robot is not None else problem_robot(problem)
+        dv = problem.design_variables
+        self.parametric = None if dv is None else ParametricModel(problem.robot, dv)
+        if robot is None:
+            robot = problem_robot(problem) if dv is None else self.parametric.robot
+        self.robot = robot
         self.losses = joint_losses(self.robot, problem.losses)
-        self.fns = RobotFunctions(
-            self.robot,
-            problem.gravity_m_s2,
-            problem.spring_smoothing_m,
-            problem.friction_smoothing_rad_s,
-            self.losses,
-        )
+        self.fns = self._functions(self.robot, self.parametric)
+        self.numeric_fns = self.fns  # numbers at the initial design (guesses, statics)
         self.opti = ca.Opti()
         self.phases: list[PhaseVariables] = []
         self.expr: dict[str, ca.MX] = {}
+        self.design = None
+        if dv is not None:  # co-design: x = lower + (upper - lower) * s, s in [0, 1]
+            lo, hi = np.array(dv.lower), np.array(dv.upper)
+            self.design_unit = self.opti.variable(dv.size)
+            self._bounds(0.0, self.design_unit, 1.0)
+            self.design = ca.DM(lo) + ca.DM(hi - lo) * self.design_unit
+            x0 = dv.values(problem.robot)
+            self.opti.set_initial(self.design_unit, (x0 - lo) / (hi - lo))
+            self.numeric_fns = self.fns.at(ca.DM(x0))
+            self.fns = self.fns.at(self.design)
+            self.expr["design"] = self.design
         self._build()
+
+    def _functions(self, robot: RobotModel, parametric=None) -> RobotFunctions:
+        p = self.problem
+        return RobotFunctions(
+            robot,
+            p.gravity_m_s2,
+            p.spring_smoothing_m,
+            p.friction_smoothing_rad_s,
+            self.losses,
+            design=parametric,
+        )
+
+    def solved_design(self, value) -> tuple[JumpProblem, RobotModel, RobotFunctions]:
+        """The problem, robot and (numeric) functions at the solution's design: the problem
+        itself without co-design; with it, the fixed-design problem at the optimal design."""
+        if self.design is None:
+            return self.problem, self.robot, self.fns
+        dv = self.problem.design_variables
+        x = np.asarray(value(self.design), dtype=float).ravel()
+        problem = self.problem.with_(robot=dv.apply(self.problem.robot, x), design_variables=None)
+        robot = problem_robot(problem)
+        return problem, robot, self._functions(robot)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -338,13 +371,17 @@ class JumpTranscription:
         self._objective()
 
     def _apex_posture(self):
-        """Leg posture at the apex: the nominal one (paper) or a free closed posture."""
+        """Leg posture at the apex: the nominal one (paper) or a free closed posture.
+
+        With co-design the nominal posture's passive knee angles depend on the design: it is
+        then a variable with the motors at the nominal angle and the closures holding."""
         f = self.fns
-        q_nom = standing_q(self.robot, f, NOMINAL_THETA)
+        q_nom = standing_q(self.robot, self.numeric_fns, NOMINAL_THETA)
         for idx in f.base_idx.values():
             q_nom[idx] = 0.0
         self.q_nominal_rel = q_nom
-        if self.problem.flight_posture == "nominal":
+        nominal = self.problem.flight_posture == "nominal"
+        if nominal and self.design is None:
             return ca.DM(q_nom)
         q_a = self.opti.variable(f.nq)
         for idx in f.base_idx.values():
@@ -352,7 +389,12 @@ class JumpTranscription:
         if f.nc:
             self.opti.subject_to(f.closure(q_a) == 0)
         self._posture_limits(q_a)
-        self.expr["q_apex_free"] = q_a
+        if nominal:
+            for i_front, i_rear in f.motor_idx:
+                self.opti.subject_to(q_a[i_front] == q_nom[i_front])
+                self.opti.subject_to(q_a[i_rear] == q_nom[i_rear])
+        self.opti.set_initial(q_a, q_nom)
+        self.expr["q_apex_free" if not nominal else "q_apex_nominal"] = q_a
         return q_a
 
     def _flight_closed_form(self, q_to, v_to) -> None:
@@ -498,7 +540,7 @@ class JumpTranscription:
     # ------------------------------------------------------------------ initial guess
     def set_initial_guess(self, duration_s: float | None = None) -> None:
         """Closed-form kinematic guess: thighs open from the squat to the nominal posture."""
-        p, f, opti = self.problem, self.fns, self.opti
+        p, f, opti = self.problem, self.numeric_fns, self.opti
         stance = self.phases[0]
         n = stance.knots
         t_s = duration_s or float(np.clip(0.2, *p.stance.duration_s))
