@@ -487,3 +487,28 @@ def test_mx_overrides_and_errors() -> None:
         CasadiTwin(helical)
     with pytest.raises(ValueError, match="backend"):
         make_twin(model, "nope")
+
+
+def test_spatial_inertia_overrides_match_edited_model() -> None:
+    """Origin-form (m, h = m c, J about the joint origin) overrides: the same body as
+    (m, c, I_c), and the twin's rnea / M / com equal Pinocchio's on the edited model."""
+    model = MODELS["free_flyer"]
+    m = ca.SX.sym("m")
+    mass, lever = 1.7, np.array([0.03, -0.02, 0.11])
+    inertia_c = np.diag([0.02, 0.03, 0.015])
+    j_origin = inertia_c + mass * (lever @ lever * np.eye(3) - np.outer(lever, lever))
+    twin = CasadiTwin(
+        model,
+        spatial_inertias={3: (m, m * ca.DM(lever), ca.DM(j_origin) * m / mass)},
+        parameters=m,
+    )
+    edited = model.copy()
+    edited.inertias[3] = pin.Inertia(mass, lever, inertia_c)
+    data = edited.createData()
+    q, v, a = random_state(model, np.random.default_rng(5))
+    close(twin.function("rnea")(q, v, a, mass), pin.rnea(edited, data, q, v, a))
+    m_pin = pin.crba(edited, data, q)
+    close(twin.function("M")(q, mass), np.triu(m_pin) + np.triu(m_pin, 1).T)
+    close(twin.function("com")(q, mass), pin.centerOfMass(edited, data, q))
+    with pytest.raises(ValueError, match="inertias or spatial_inertias"):
+        CasadiTwin(model, inertias={3: (m, None, None)}, spatial_inertias={3: (m, m, m)})

@@ -199,6 +199,15 @@ def load_warm_start(path: str | Path) -> dict[str, np.ndarray]:
         return {k: data[k] for k in data.files}
 
 
+def fixed_design_warm_start(raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A co-design solution's primal values as the warm start of the fixed-design problem at
+    its optimal design (the co-design NLP is that problem plus the design variables and the
+    design-dependent nominal posture)."""
+    if "design_only_x" not in raw:
+        raise ValueError("not a co-design solution (no design_only_x entry)")
+    return {"x": np.delete(raw["x"], raw["design_only_x"])}
+
+
 def ipopt_options(max_iter: int = 2000, verbose: bool = False) -> dict:
     return {
         "print_level": 5 if verbose else 0,
@@ -449,6 +458,8 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
         "x": np.asarray(value(tr.opti.x)).ravel(),
         "lam_g": np.asarray(value(tr.opti.lam_g)).ravel(),
     }
+    if tr.design is not None:
+        raw["design_only_x"] = np.asarray(tr.design_only_x, dtype=int)
     return OcpResult(
         problem=p,
         status=status,
@@ -477,6 +488,7 @@ __all__ = [
     "StaticsReport",
     "check_statics",
     "dense_torque",
+    "fixed_design_warm_start",
     "holding_torque",
     "load_warm_start",
     "solve",

@@ -126,9 +126,10 @@ class JumpTranscription:
         self.phases: list[PhaseVariables] = []
         self.expr: dict[str, ca.MX] = {}
         self.design = None
+        self._design_only_vars: list[ca.MX] = []
         if dv is not None:  # co-design: x = lower + (upper - lower) * s, s in [0, 1]
             lo, hi = np.array(dv.lower), np.array(dv.upper)
-            self.design_unit = self.opti.variable(dv.size)
+            self.design_unit = self._design_only(lambda: self.opti.variable(dv.size))
             self._bounds(0.0, self.design_unit, 1.0)
             self.design = ca.DM(lo) + ca.DM(hi - lo) * self.design_unit
             x0 = dv.values(problem.robot)
@@ -148,6 +149,21 @@ class JumpTranscription:
             self.losses,
             design=parametric,
         )
+
+    def _design_only(self, make):
+        """Create variables that only the co-design NLP has (see `design_only_x`)."""
+        var = make()
+        self._design_only_vars.append(var)
+        return var
+
+    @property
+    def design_only_x(self) -> list[int]:
+        """Entries of the NLP's x that the fixed-design problem lacks (found by sparsity)."""
+        x = self.opti.x
+        cols = set()
+        for var in self._design_only_vars:
+            cols.update(ca.jacobian(ca.vec(var), x).sparsity().get_col())
+        return sorted(cols)
 
     def solved_design(self, value) -> tuple[JumpProblem, RobotModel, RobotFunctions]:
         """The problem, robot and (numeric) functions at the solution's design: the problem
@@ -383,7 +399,10 @@ class JumpTranscription:
         nominal = self.problem.flight_posture == "nominal"
         if nominal and self.design is None:
             return ca.DM(q_nom)
-        q_a = self.opti.variable(f.nq)
+        if nominal:
+            q_a = self._design_only(lambda: self.opti.variable(f.nq))
+        else:
+            q_a = self.opti.variable(f.nq)
         for idx in f.base_idx.values():
             self.opti.subject_to(q_a[idx] == 0)
         if f.nc:
