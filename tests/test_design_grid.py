@@ -142,6 +142,20 @@ def test_resume_with_another_protocol_is_refused(tmp_path):
         run_grid(SMALL, JumpProtocol(gravity="earth"), out, evaluator=toy_jump, progress=False)
 
 
+def test_meta_records_every_code_version_that_wrote_rows(tmp_path):
+    _, out = _run(tmp_path, "g.csv", max_designs=2)
+    meta_path = out.with_name("g.meta.json")
+    meta = json.loads(meta_path.read_text())
+    (code,) = meta["code"]
+    assert code["trajopt"] and code["pinocchio"] == pin.__version__
+    if (ROOT / ".git").exists():
+        assert len(code["git_commit"].split("+")[0]) == 40
+    older = {**code, "git_commit": "0" * 40}
+    meta_path.write_text(json.dumps({**meta, "code": [older]}))
+    run_grid(SMALL, JumpProtocol(gravity="mars"), out, evaluator=toy_jump, progress=False)
+    assert json.loads(meta_path.read_text())["code"] == [older, code]
+
+
 def test_failed_designs_are_flagged_never_zero(tmp_path):
     run, out = _run(tmp_path, "f.csv", evaluator=raising_jump)
     rows = read_grid_csv(out)

@@ -7,7 +7,8 @@ Three files per sweep, for `results/grid_earth.csv`:
   runs of the same grid give byte-identical files whatever the completion order.
 * ``grid_earth.wall_time.csv``: the design key and its evaluation wall time, kept apart
   because wall times differ between runs (the main file's identity must not depend on them).
-* ``grid_earth.meta.json``: the grid, protocol and evaluator; a resume with different ones is
+* ``grid_earth.meta.json``: the grid, protocol and evaluator (and, under `code`, every code
+  version that wrote rows: package, libraries, git commit); a resume with different ones is
   refused (it would mix two studies in one table).
 
 Resuming reads the existing rows, drops a truncated last line (a run killed mid-write) by
@@ -113,6 +114,43 @@ class _Stream:
         os.replace(tmp, self.path)
 
 
+def code_version() -> dict:
+    """The code that computes rows: package and library versions, and the git commit (with
+    a `+dirty` mark for uncommitted changes) when run from a checkout."""
+    import subprocess
+
+    import casadi
+    import pinocchio
+
+    from trajopt import __version__
+
+    root = Path(__file__).resolve().parents[2]
+    commit = None
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
+        )
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no", "trajopt"],
+            capture_output=True, text=True, timeout=5,
+        )  # fmt: skip
+        if head.returncode == 0:
+            commit = head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {
+        "trajopt": __version__,
+        "git_commit": commit,
+        "pinocchio": pinocchio.__version__,
+        "casadi": casadi.__version__,
+    }
+
+
+def _differences(a: dict, b: dict) -> list[str]:
+    """Keys whose values differ between two sweeps' metadata (code versions excepted)."""
+    return sorted(k for k in set(a) | set(b) if k != "code" and a.get(k) != b.get(k))
+
+
 def sidecar(path: Path, suffix: str) -> Path:
     return path.with_name(path.stem + suffix)
 
@@ -127,14 +165,18 @@ class GridStore:
         if restart:
             for p in (self.path, self.meta_path, self.wall_path):
                 p.unlink(missing_ok=True)
+        meta = {**meta, "code": [code_version()]}
         if self.meta_path.exists():
             old = json.loads(self.meta_path.read_text())
-            if old != meta:
-                diff = sorted(k for k in set(old) | set(meta) if old.get(k) != meta.get(k))
+            diff = _differences(old, meta)
+            if diff:
                 raise StoreError(
                     f"{self.path} holds another sweep (differs in {', '.join(diff)}):"
                     " pass --restart to overwrite it or choose another --out"
                 )
+            # a resume by other code is allowed and recorded: every version that wrote rows
+            versions = old.get("code", [])
+            meta["code"] = versions + [v for v in meta["code"] if v not in versions]
         elif self.path.exists() and self.path.stat().st_size > 0:
             raise StoreError(
                 f"{self.path} exists without {self.meta_path.name}: pass --restart to overwrite it"
@@ -161,10 +203,7 @@ class GridStore:
         other = Path(other)
         meta_other = json.loads(sidecar(other, ".meta.json").read_text())
         meta_here = json.loads(self.meta_path.read_text())
-        diff = sorted(
-            k for k in set(meta_here) | set(meta_other)
-            if k != "grid" and meta_here.get(k) != meta_other.get(k)
-        )  # fmt: skip
+        diff = [k for k in _differences(meta_here, meta_other) if k != "grid"]
         if diff:
             raise StoreError(f"cannot reuse {other}: another study (differs in {', '.join(diff)})")
         rows, _ = _read_valid(other, COLUMNS)
