@@ -8,11 +8,13 @@ Rows (see each bench_* module for what exactly is timed):
   second at equal accuracy;
 - the vertical-jump OCP on IPOPT-MUMPS, FATROP and compiled C (bench_backends): solve time,
   iterations, same optimum;
-- the grid search (bench_grid.measure): designs per second, local pool against one core.
+- the grid search (bench_grid.measure): designs per second, local pool against one core;
+- co-design (bench_codesign): one NLP over design and trajectory against one fixed-design
+  OCP solve.
 
 Every time is a median of repeated runs; `ratio` = ours_s / baseline_s, both measured in this
 run (below 1: ours is faster). Rows whose dependency is missing say so.
-Usage: python benchmarks/run.py [--quick] [--json] [--only twin,mujoco,ocp,grid]
+Usage: python benchmarks/run.py [--quick] [--json] [--only twin,mujoco,ocp,grid,codesign]
 `--quick` (fewer repeats, no first-time compilation) finishes within about a minute once the
 compiled-code cache is warm (one run without --quick warms it).
 """
@@ -36,7 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _rows import fmt_seconds, row, unavailable  # noqa: E402
 
-SECTIONS = ("twin", "mujoco", "ocp", "grid")
+SECTIONS = ("twin", "mujoco", "ocp", "grid", "codesign")
 
 
 def grid_rows(quick: bool) -> list[dict]:
@@ -85,6 +87,8 @@ def collect(sections: list[str], quick: bool) -> list[dict]:
                 from bench_mujoco import rows
             elif section == "ocp":
                 from bench_backends import rows
+            elif section == "codesign":
+                from bench_codesign import rows
             else:
                 rows = grid_rows
             got = rows(quick)
