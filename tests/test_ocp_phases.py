@@ -118,6 +118,9 @@ def test_cli_vertical_jump_mars_json(tmp_path):
         (["vertical-jump", "--gravity", "venusish"], "gravity"),
         (["vertical-jump", "--torque-limit", "0.4", "--no-sim"], "cannot lift"),
         (["vertical-jump", "--takeoff-angle", "30"], "does not take --takeoff-angle"),
+        (["vertical-jump", "--codesign", "l1,l9"], "--codesign: unknown 'l9'"),
+        (["vertical-jump", "--codesign", "l1,k"], "set the start with --spring"),
+        (["forward-jump", "--codesign", "l1,l3"], "need --free-pitch"),
     ],
 )
 def test_cli_bad_input_exits_2_with_one_line(args, needle):
@@ -125,6 +128,26 @@ def test_cli_bad_input_exits_2_with_one_line(args, needle):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], proc.stderr
+
+
+def test_cli_codesign_moves_the_design_and_saves_the_optimal_robot(tmp_path):
+    out = tmp_path / "cd"
+    proc = _cli("vertical-jump", "--gravity", "mars", "--spring", "800", "--codesign",
+                "l1,l3,k", "--knots", "25", "--no-sim", "--json", "--out", str(out))  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["success"] is True
+    d = data["design"]
+    assert d["l1_m"] == pytest.approx(0.30, abs=1e-6) and 0.16 < d["l3_m"] < 0.44
+    assert data["max_closure_residual_m"] < 1e-8  # audited on the optimal design's robot
+    saved = json.loads((tmp_path / "cd.json").read_text())
+    params = saved["metadata"]["robot_params"]["geometry"]
+    assert params["l1"] == pytest.approx(d["l1_m"]) and params["l3"] == pytest.approx(d["l3_m"])
+    assert saved["metadata"]["co_design"]["design_variables"]["names"] == [
+        "l1_m",
+        "l3_m",
+        "k_n_per_m",
+    ]
 
 
 def test_landing_replays_in_the_simulator(landing):

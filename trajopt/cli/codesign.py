@@ -63,16 +63,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
-def _variables(args: argparse.Namespace):
+def parse_design_variables(text: str, bound_items: list[str] = (), option: str = "--variables"):
+    """DesignVariables from 'l1,l3,k' and ['l3=0.2:0.4', ...] (UsageError naming the problem)."""
     from trajopt.design.codesign import design_variables
 
     names = []
-    for token in (t.strip() for t in args.variables.split(",") if t.strip()):
+    for token in (t.strip() for t in text.split(",") if t.strip()):
         if token not in SHORT_NAMES and token not in SHORT_NAMES.values():
-            raise UsageError(f"--variables: unknown {token!r}; allowed {', '.join(SHORT_NAMES)}")
+            raise UsageError(f"{option}: unknown {token!r}; allowed {', '.join(SHORT_NAMES)}")
         names.append(SHORT_NAMES.get(token, token))
     bounds = {}
-    for item in args.bound:
+    for item in bound_items:
         try:
             name, box = item.split("=")
             lo, hi = (float(x) for x in box.split(":"))
@@ -102,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--starts must be in [1, 20], got {args.starts}")
     if not (4 <= args.max_evaluations <= 1000):
         raise UsageError(f"--max-evaluations must be in [4, 1000], got {args.max_evaluations}")
-    variables = _variables(args)
+    variables = parse_design_variables(args.variables, args.bound)
     if args.method == "nested" and variables.names != ("l1_m", "l3_m", "k_n_per_m"):
         raise UsageError("--method nested varies l1,l3,k only")
     grid = args.grid or Path("results") / f"grid_{protocol.gravity_name}_ocp.csv"

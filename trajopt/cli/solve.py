@@ -103,6 +103,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="start from a saved result of the same problem",
     )
+    parser.add_argument(
+        "--codesign",
+        default=None,
+        metavar="VARS",
+        help="co-design: these design numbers (of l0,l1,l2,l3,l4,k) become decision variables "
+        "in the paper's grid box, e.g. l1,l3,k (not with the pitch-locked gantry)",
+    )
     parser.add_argument("--max-iter", type=int, default=2000)
     parser.add_argument("--no-sim", action="store_true", help="skip the simulator replay")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -199,8 +206,20 @@ def run(args: argparse.Namespace) -> int:
             problem = module.build_problem(**problem_options(args))
         except TypeError as exc:
             raise UsageError(f"trajopt solve {args.problem}: {exc}") from None
+    if args.codesign:
+        from trajopt.cli.codesign import parse_design_variables
+
+        variables = parse_design_variables(args.codesign, option="--codesign")
+        if problem.lock_pitch:
+            raise UsageError("--codesign: forward jumps need --free-pitch (the gantry is fixed)")
+        try:
+            problem = problem.with_(design_variables=variables)
+        except ValueError as exc:
+            hint = " (set the start with --spring)" if "k_n_per_m" in str(exc) else ""
+            raise UsageError(f"--codesign: start design: {exc}{hint}") from None
     warm = load_warm_start(args.warm_start) if args.warm_start else None
     result = solve(problem, warm_start=warm, max_iter=args.max_iter, verbose=args.verbose)
+    problem = result.problem  # with --codesign: the problem at the optimal design
     out = {
         "problem": problem.name,
         "status": result.status,
@@ -212,6 +231,8 @@ def run(args: argparse.Namespace) -> int:
     if problem.robot.base == "planar":
         keys += ("distance_m", "apogee_m", "takeoff_angle_deg", "pitch_touchdown_deg")
     out.update({k: result.metrics.get(k) for k in keys})
+    if "design" in result.metrics:
+        out["design"] = result.metrics["design"]
     out["sim_apex_body_height_m"] = None
     out["result_file"] = None
     if not result.success:
