@@ -1,6 +1,7 @@
 """Co-design: the one-NLP optimum against fixed-design solves, and the nested search.
 
-Facts: the NLP's optimum is the fixed-design OCP's optimum at that design (re-solved to 1e-6);
+Facts: the NLP's optimum is the fixed-design OCP's optimum at that design (re-solved to 1e-6),
+below the design's energy bound, and the simulator reproduces it within 2 %;
 it is a local maximum in the interior variable (fixed designs either side jump lower); it is
 at least as high as the best design of the committed OCP grid; the nested search never ends
 below its start.
@@ -14,7 +15,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trajopt.design.codesign import as_design, codesign, design_variables, top_designs
+from trajopt.design.codesign import (
+    as_design,
+    codesign,
+    design_variables,
+    top_designs,
+    validate,
+)
 from trajopt.design.codesign_nested import DesignBounds, codesign_nested
 from trajopt.design.evaluate import JumpProtocol
 from trajopt.design.ocp_grid import ocp_problem
@@ -37,10 +44,11 @@ def test_nlp_optimum_is_the_fixed_design_optimum(optimum) -> None:
     x = r.metrics["design"]
     assert x["l1_m"] == pytest.approx(0.30, abs=1e-6)  # on the thigh's upper bound
     assert 0.16 < x["l3_m"] < 0.44  # interior
-    fixed = solve(r.problem, warm_start=fixed_design_warm_start(r.raw))
-    assert fixed.success
-    apex = fixed.metrics["apex_body_height_m"]
+    check = validate(optimum, MARS)  # fixed-design re-solve, energy bound, simulator
+    apex = check["ocp_apex_body_height_m"]
     assert apex == pytest.approx(optimum.apex_body_height_m, rel=1e-6)
+    assert apex < check["energy_bound_apex_m"]
+    assert abs(check["sim_feedforward_pd_relative_error"]) < 0.02
     paper = solve(ocp_problem(make_design(0.18, 0.30, 800.0), MARS))
     assert optimum.apex_body_height_m > paper.metrics["apex_body_height_m"] + 1.0
     # a local maximum in l3: fixed designs 1 cm either side (warm-started) jump lower

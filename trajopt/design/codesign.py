@@ -13,8 +13,9 @@ Local optima: the fixed-design OCP has poor ones (on Mars at l1 = 0.30 a cold st
 design and from the best designs of the OCP grid (distinct basins, `top_designs`); the best
 optimum is kept and every start's result is reported, so agreement between starts is visible.
 
-Validation (`validate`): the fixed-design OCP at the optimum, warm-started from the
-co-design solution, must reach the same apex (it is the same problem with x fixed); its
+Validation (`validate`): the apex must stay below the design's energy upper bound
+(:mod:`trajopt.design.energy_bound`); the fixed-design OCP at the optimum, warm-started from
+the co-design solution, must reach the same apex (it is the same problem with x fixed); its
 torques are replayed in the simulator (open loop and feedforward + PD); the PID protocol is
 jumped with the same design. The nested derivative-free search in
 :mod:`trajopt.design.codesign_nested` is an independent check of the optimum.
@@ -166,6 +167,7 @@ def codesign(
 def validate(result: CodesignResult, protocol: JumpProtocol) -> dict:
     """The optimum checked independently (module doc): fixed-design re-solve, simulator
     replays of its torques, and the PID protocol on the same design."""
+    from trajopt.design.energy_bound import energy_bound_jump
     from trajopt.design.evaluate import check_record
     from trajopt.design.ocp_grid import ocp_problem
     from trajopt.design.sim_jump import simulated_jump
@@ -184,7 +186,13 @@ def validate(result: CodesignResult, protocol: JumpProtocol) -> dict:
             f"re-solving the co-design optimum at fixed design failed: {fixed.status}"
         )
     apex = fixed.metrics["apex_body_height_m"]
+    bound = energy_bound_jump(design, protocol)["body_max_m"]
+    if not apex <= bound + 1e-6:
+        raise ArithmeticError(
+            f"co-design apex {apex:.4f} m of {design} exceeds the energy bound {bound:.4f} m"
+        )
     out = {
+        "energy_bound_apex_m": bound,
         "fixed_design_status": fixed.status,
         "fixed_design_iterations": fixed.iterations,
         "ocp_apex_body_height_m": apex,
