@@ -46,24 +46,42 @@ def passive_joints(robot: RobotModel) -> list[int]:
 
 
 def _passive_v(robot: RobotModel) -> np.ndarray:
+    """Velocity indices of the passive joints; cached on the robot (the simulator projects
+    many times per run), keyed by what they depend on: the actuated joints and the loops."""
+    key = (
+        tuple(a.joint_id if a.joint_id >= 0 else a.joint for a in robot.actuators),
+        tuple((c.frame1, c.frame2) for c in robot.closures),
+    )
+    cached = getattr(robot, "_passive_v_cache", None)
+    if cached is not None and cached[0] == key:
+        return cached[1]
     idx = []
     for j in passive_joints(robot):
         jm = robot.model.joints[j]
         idx.extend(range(jm.idx_v, jm.idx_v + jm.nv))
-    return np.array(idx, dtype=int)
+    vp = np.array(idx, dtype=int)
+    vp.setflags(write=False)
+    robot._passive_v_cache = (key, vp)
+    return vp
+
+
+def _frame(robot: RobotModel, frame_id: int, name: str) -> int:
+    return frame_id if frame_id >= 0 else robot.frame_id(name)
 
 
 def _rows(robot: RobotModel, closure: LoopClosure, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
     """(residual, Jacobian rows) of one closure; kinematics and Jacobians already computed."""
     model = robot.model
-    f1, f2 = robot.frame_id(closure.frame1), robot.frame_id(closure.frame2)
+    f1 = _frame(robot, closure.frame1_id, closure.frame1)
+    f2 = _frame(robot, closure.frame2_id, closure.frame2)
     r = data.oMf[f1].translation - data.oMf[f2].translation
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     J = (pin.getFrameJacobian(model, data, f1, lwa) - pin.getFrameJacobian(model, data, f2, lwa))[
         :3
     ]
     if closure.plane_frame is not None:
-        S = data.oMf[robot.frame_id(closure.plane_frame)].rotation[:, [0, 2]]
+        plane = _frame(robot, closure.plane_frame_id, closure.plane_frame)
+        S = data.oMf[plane].rotation[:, [0, 2]]
         return S.T @ r, S.T @ J
     return r, J
 

@@ -69,8 +69,20 @@ class Gains:
 PAPER_GAINS = Gains(ki_nm_per_rad_s=KI_NM_PER_RAD_S)  # the paper protocol's PID
 
 
+def _floats(x, n: int) -> list[float]:
+    """`x` (a scalar or n numbers) as a list of n Python floats."""
+    if isinstance(x, np.ndarray):
+        return np.broadcast_to(x, (n,)).tolist()
+    if isinstance(x, (list, tuple)):
+        return [float(e) for e in x]
+    return [float(x)] * n
+
+
 class _JointController:
-    """Shared plumbing: actuator indices, saturated PD(+I) law."""
+    """Shared plumbing: actuator indices, saturated PD(+I) law.
+
+    The law runs once per control period on a few actuators: it is written on Python floats
+    (element by element the same arithmetic as the array form, a fraction of its cost)."""
 
     def __init__(self, gains: Gains, torque_limit_nm: float):
         if not (torque_limit_nm > 0.0 and math.isfinite(torque_limit_nm)):
@@ -78,45 +90,52 @@ class _JointController:
         self.gains = gains
         self.torque_limit_nm = float(torque_limit_nm)
         self._iq = self._iv = np.zeros(0, dtype=int)
-        self._integral = np.zeros(0)
+        self._integral: list[float] = []
         self._t_last = 0.0
 
     def _bind(self, sim) -> None:
         acts = sim.robot.actuators
         self._iq = np.array([a.idx_q for a in acts], dtype=int)
         self._iv = np.array([a.idx_v for a in acts], dtype=int)
-        self._integral = np.zeros(len(acts))
+        self._integral = [0.0] * len(acts)
         self._t_last = 0.0
         self.robot = sim.robot
 
     def _pid(self, t, q, v, q_ref, v_ref, integrate: bool = True) -> np.ndarray:
-        """Saturated PID; `integrate=False` holds the integral (its clock restarts)."""
+        """Saturated PID; `integrate=False` holds the integral (its clock restarts).
+        `q_ref`, `v_ref`: per actuator (or one number for all)."""
         g = self.gains
         lim = self.torque_limit_nm
-        err = q_ref - q[self._iq]
-        tau = g.kp_nm_per_rad * err + g.kd_nms_per_rad * (v_ref - v[self._iv])
-        if g.ki_nm_per_rad_s > 0.0 and integrate:
-            ki = g.ki_nm_per_rad_s
+        kp, kd, ki = g.kp_nm_per_rad, g.kd_nms_per_rad, g.ki_nm_per_rad_s
+        n = len(self._integral)
+        q_now, v_now = q[self._iq].tolist(), v[self._iv].tolist()
+        err = [r - x for r, x in zip(_floats(q_ref, n), q_now, strict=True)]
+        tau = [kp * e + kd * (r - x) for e, r, x in zip(err, _floats(v_ref, n), v_now, strict=True)]
+        integral = self._integral
+        if ki > 0.0 and integrate:
             bound = lim / ki  # clamp: the integral torque never exceeds the torque limit
-            candidate = np.clip(self._integral + err * (t - self._t_last), -bound, bound)
-            u = tau + ki * candidate
-            # conditional integration (anti-windup): integrate while the command is inside
-            # the limit, or where integrating moves a saturated command back towards it
-            ok = (np.abs(u) < lim) | (err * u < 0.0)
-            self._integral[ok] = candidate[ok]
-        tau = tau + g.ki_nm_per_rad_s * self._integral
+            dt = t - self._t_last
+            for i, e in enumerate(err):
+                candidate = min(max(integral[i] + e * dt, -bound), bound)
+                u = tau[i] + ki * candidate
+                # conditional integration (anti-windup): integrate while the command is inside
+                # the limit, or where integrating moves a saturated command back towards it
+                if abs(u) < lim or e * u < 0.0:
+                    integral[i] = candidate
         self._t_last = t
-        return np.clip(tau, -lim, lim)
+        return np.array(
+            [min(max(x + ki * i, -lim), lim) for x, i in zip(tau, integral, strict=True)]
+        )
 
     def reset_integral(self, t: float) -> None:
         """Forget the integral (and restart its clock at t)."""
-        self._integral[:] = 0.0
+        self._integral = [0.0] * len(self._integral)
         self._t_last = t
 
     @property
     def integral_torque_nm(self) -> np.ndarray:
         """The integral term's torque ki * I per actuator (diagnostics, tests)."""
-        return self.gains.ki_nm_per_rad_s * self._integral
+        return self.gains.ki_nm_per_rad_s * np.array(self._integral)
 
     def settings(self) -> dict:
         return {"torque_limit_nm": self.torque_limit_nm, **asdict(self.gains)}
@@ -248,7 +267,8 @@ class PaperProtocol(_JointController):
             )
             for leg in self.robot.legs
         ]
-        self._slot = {int(i): k for k, i in enumerate(self._iq)}
+        slot = {int(i): k for k, i in enumerate(self._iq)}
+        self._leg_slots = [(setpoints, slot[f], slot[r]) for setpoints, f, r in self._legs]
 
     def theta_ref(self, t: float) -> tuple[float, float]:
         """Squat-angle setpoint (rad) and its rate (rad/s) at time t."""
@@ -262,17 +282,19 @@ class PaperProtocol(_JointController):
         rate = (squat - nominal) / tm.squat_s
         return nominal + s * (squat - nominal), rate
 
-    def _refs(self, theta: float, rate: float) -> tuple[np.ndarray, np.ndarray]:
-        q_ref = np.zeros(len(self._iq))
-        v_ref = np.zeros(len(self._iq))
+    def _refs(self, theta: float, rate: float) -> tuple[list[float], list[float]]:
+        """Motor setpoints and their rates (per actuator) for squat angle theta and its rate."""
+        n = len(self._iq)
+        q_ref = [0.0] * n
+        v_ref = [0.0] * n
         h = 1e-4
-        for setpoints, iqf, iqr in self._legs:
+        for setpoints, front_slot, rear_slot in self._leg_slots:
             front, rear = setpoints(theta)
-            q_ref[self._slot[iqf]], q_ref[self._slot[iqr]] = front, rear
+            q_ref[front_slot], q_ref[rear_slot] = float(front), float(rear)
             if rate != 0.0:
                 f2, r2 = setpoints(theta + h)
-                v_ref[self._slot[iqf]] = (f2 - front) / h * rate
-                v_ref[self._slot[iqr]] = (r2 - rear) / h * rate
+                v_ref[front_slot] = float((f2 - front) / h * rate)
+                v_ref[rear_slot] = float((r2 - rear) / h * rate)
         return q_ref, v_ref
 
     def _jump_command(self, t: float) -> None:
@@ -284,7 +306,7 @@ class PaperProtocol(_JointController):
 
     def __call__(self, t, q, v, contact) -> np.ndarray:
         self._jump_command(t)
-        stance = bool(np.any(contact))
+        stance = any(contact)
         if not (stance or self.integrate_in_flight):
             self.reset_integral(t)  # airborne: no static load, the integral is zero
         theta, rate = self.theta_ref(t)
@@ -327,11 +349,11 @@ class MaxEffort(PaperProtocol):
         self._jump_command(t)
         self._t_last = t  # the integral restarts (from zero) when the PID hold takes over
         q_nom, _ = self._refs(math.radians(self.timing.nominal_deg), 0.0)
-        err = q_nom - q[self._iq]
+        err = np.array(q_nom) - q[self._iq]
         if self._pushing is None:
             self._sign0 = np.sign(err)
             self._pushing = True
-        if not np.any(contact) or np.any(err * self._sign0 <= 0.0):
+        if not any(contact) or np.any(err * self._sign0 <= 0.0):
             self._pushing = False
             return super().__call__(t, q, v, contact)
         return self.torque_limit_nm * self._sign0

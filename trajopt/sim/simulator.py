@@ -37,6 +37,8 @@ from trajopt.trajectory import Trajectory, provenance
 from trajopt.units import gravity_m_s2
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+SCHEMES = ("rk4", "midpoint", "symplectic-euler")
+STAGES = {"rk4": 4, "midpoint": 2, "symplectic-euler": 1}  # right-hand sides per step
 # The force laws are written for an array module (numpy / casadi); on Python floats this
 # namespace evaluates them several times faster than numpy's scalar path.
 SCALAR_MATH = SimpleNamespace(
@@ -74,7 +76,8 @@ class SimOptions:
     """Integrator and safety settings."""
 
     control_period_s: float = 0.002  # the robot's 500 Hz controller
-    contact_substeps: int = 2  # RK4 steps per control period near the ground
+    scheme: str = "rk4"  # rk4 | midpoint | symplectic-euler (see the module docstring)
+    contact_substeps: int = 2  # integration steps per control period near the ground
     flight_substeps: int = 1
     contact_margin_m: float = 0.02  # "near the ground": lowest paw point below this height
     quiet_speed: float = 2.0  # in contact, but every |v_i| below this (rad/s, m/s): one step
@@ -96,6 +99,8 @@ class SimOptions:
         for name in ("contact_substeps", "flight_substeps"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
 
 
 @dataclass
@@ -172,6 +177,8 @@ class Simulator:
         self._coulomb[self.actuated_v] = self.loss.motor_friction_nm
         self._damping[self.knee_v] = self.loss.knee_damping_nms_per_rad
         self._coulomb[self.knee_v] = self.loss.knee_friction_nm
+        self._neg_damping = -self._damping
+        self._actuated_v_list = self.actuated_v.tolist()
         self._veps = self.loss.coulomb_velocity_rad_s
         self._has_coulomb = bool(np.any(self._coulomb > 0.0))
 
@@ -222,49 +229,60 @@ class Simulator:
         """Torque the motors deliver: peak-limited, and within the torque-speed envelope when
         motoring (torque and speed of the same sign). Braking is limited by the peak only: the
         taper comes from back-EMF against the battery voltage, which helps when braking."""
+        return np.array(
+            self._motor_torques(np.asarray(tau_cmd).tolist(), np.asarray(speed).tolist())
+        )
+
+    def _motor_torques(self, tau_cmd: list[float], speed: list[float]) -> list[float]:
+        """`motor_torque` on Python floats (the right-hand side's path)."""
         out = []
-        for t, w, (peak, w_full, w_free) in zip(
-            tau_cmd.tolist(), speed.tolist(), self._motors, strict=True
-        ):
+        for t, w, (peak, w_full, w_free) in zip(tau_cmd, speed, self._motors, strict=True):
             bound = peak
             if t * w > 0.0:
                 aw = abs(w)
                 if aw > w_full:
                     bound = peak * max(0.0, (w_free - aw) / (w_free - w_full))
             out.append(bound if t > bound else (-bound if t < -bound else t))
-        return np.array(out)
+        return out
 
     def passive_torque(self, v: np.ndarray) -> np.ndarray:
         """Joint friction and damping at motors and knees (generalised force, nv)."""
-        tau = -self._damping * v
+        tau = self._neg_damping * v
         if self._has_coulomb:
             tau -= self._coulomb * np.tanh(v / self._veps)
         return tau
 
     def _rhs(self, q, v, tau_cmd, record: bool = False):
-        """Acceleration at (q, v) under the commanded actuator torques; `record` also
-        updates the friction anchors (start of a step) and keeps the forces for the record."""
+        """Acceleration at (q, v) under the commanded actuator torques (a list of floats, one
+        per actuator); `record` also updates the friction anchors (start of a step) and keeps
+        the forces for the record.
+
+        Written for few Python-level operations per call (it runs four times per RK4 step):
+        frame Jacobians are fetched only for a taut spring or a paw in contact, and the
+        scalar force laws run on Python floats."""
         m, d = self.model, self.data
         pin.computeJointJacobians(m, d, q)
-        pin.updateFramePlacements(m, d)
-        oMf = d.oMf
+        if record:  # the run reads the body, paw and closure frames after this call
+            pin.updateFramePlacements(m, d)
+        place = pin.updateFramePlacement
         tau = self.passive_torque(v)
-        tau_act = self.motor_torque(tau_cmd, v[self.actuated_v])
-        tau[self.actuated_v] += tau_act
+        tau_act = self._motor_torques(tau_cmd, v[self.actuated_v].tolist())
+        for i, t_i in zip(self._actuated_v_list, tau_act, strict=True):
+            tau[i] += t_i
+        jacobian = pin.getFrameJacobian
         for spring, f1, f2 in self.springs:
-            delta = oMf[f1].translation - oMf[f2].translation
-            length = math.sqrt(delta @ delta)
+            delta = place(m, d, f1).translation - place(m, d, f2).translation
+            length = math.sqrt(delta.dot(delta))
             if spring.tension_only and length <= spring.natural_length_m:
                 continue
-            jac = (delta / length) @ (
-                pin.getFrameJacobian(m, d, f1, LWA)[:3] - pin.getFrameJacobian(m, d, f2, LWA)[:3]
-            )
-            tension = spring_law(length, float(jac @ v), spring, None, SCALAR_MATH)[1]
-            tau -= jac * tension
+            # d(length)/dq: the unit vector from frame 2 to frame 1 on the two Jacobians
+            jac = (delta / length).dot((jacobian(m, d, f1, LWA) - jacobian(m, d, f2, LWA))[:3])
+            tension = spring_law(length, float(jac.dot(v)), spring, None, SCALAR_MATH)[1]
+            tau -= tension * jac
         forces = None
         contact = self._contact
         for i, paw in enumerate(self.paws):
-            x, y, z = oMf[paw.frame_id].translation.tolist()
+            x, y, z = place(m, d, paw.frame_id).translation.tolist()
             pen = paw.radius_m - (z - self._ground)
             if pen <= 0.0:
                 if record:
@@ -273,12 +291,12 @@ class Simulator:
             if paw.anchor is None:
                 paw.anchor = [x, y]
             anchor = paw.anchor
-            jac = pin.getFrameJacobian(m, d, paw.frame_id, LWA)[:3]
-            vx, vy, vz = (jac @ v).tolist()
+            jac = jacobian(m, d, paw.frame_id, LWA)
+            vx, vy, vz = jac[:3].dot(v).tolist()
             fn = normal_force(contact, pen, -vz)
             fx = friction_force(contact, fn, x - anchor[0], vx)[0]
             fy = friction_force(contact, fn, y - anchor[1], vy)[0]
-            tau += jac.T @ np.array((fx, fy, fn))
+            tau += np.array((fx, fy, fn, 0.0, 0.0, 0.0)).dot(jac)
             if record:
                 anchor[0] = anchor_after_slip(contact, fn, x, anchor[0])
                 anchor[1] = anchor_after_slip(contact, fn, y, anchor[1])
@@ -292,7 +310,8 @@ class Simulator:
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau_cmd: np.ndarray) -> np.ndarray:
         """Constrained acceleration for commanded actuator torques (no anchor update)."""
-        return np.array(self._rhs(np.asarray(q, float), np.asarray(v, float), tau_cmd))
+        tau_cmd = np.asarray(tau_cmd, dtype=float).tolist()
+        return self._rhs(np.asarray(q, float), np.asarray(v, float), tau_cmd)
 
     # ------------------------------------------------------------------ ballistic flight
     def _ballistic_periods(self, height_m: float, v: np.ndarray, period: float, left: int) -> int:
@@ -412,7 +431,8 @@ class Simulator:
             paw.anchor = None
         controller.reset(self, q, v)
         self.projections = 0
-        rk4_steps = 0
+        steps = 0
+        scheme = o.scheme
         ballistic_periods = 0
         ballistic_ok = ballistic_flight and self._translational_base
         period = o.control_period_s
@@ -426,38 +446,41 @@ class Simulator:
         max_pen = self._contact.max_penetration_m
         margin = o.contact_margin_m
         quiet = o.quiet_speed
-        d = self.data
+        oMf = self.data.oMf
+        paw_frames = [(i, p.frame_id, p.radius_m + self._ground) for i, p in enumerate(self.paws)]
+        no_contact = np.zeros(len(self.paws), dtype=bool)
         next_report = 0.1
         k = 0
         t = 0.0
-        k = 0
         while True:
             t = k * period
-            tau_cmd = np.asarray(controller(t, q, v, contact_flags), dtype=float)
+            tau_cmd = np.asarray(controller(t, q, v, contact_flags), dtype=float).tolist()
             a1 = self._rhs(q, v, tau_cmd, record=True)
             tau_act, forces = self._info
             rec.t[k] = t
             rec.q[k] = q
             rec.v[k] = v
             rec.tau[k] = tau_act
-            rec.body[k] = d.oMf[self.body_frame_id].translation
-            low = min_low = math.inf
-            for i, paw in enumerate(self.paws):
-                low = d.oMf[paw.frame_id].translation[2] - paw.radius_m - self._ground
+            rec.body[k] = oMf[self.body_frame_id].translation
+            min_low = math.inf
+            for i, frame_id, offset in paw_frames:
+                low = oMf[frame_id].translation[2] - offset
                 rec.paw_z[k, i] = low
-                min_low = min(min_low, low)
-            rec.closure[k] = self._closure_now()
+                if low < min_low:
+                    min_low = low
+            closure = self._closure_now()
+            rec.closure[k] = closure
             if forces is not None:
                 rec.force[k] = forces
                 contact_flags = forces[:, 2] > 0.0
             else:
-                contact_flags = np.zeros(len(self.paws), dtype=bool)
-            # ---- safety checks
-            if not (np.all(np.isfinite(v)) and np.all(np.isfinite(q))):
+                contact_flags = no_contact
+            # ---- safety checks (a sum is finite only if every entry is: NaN and inf propagate)
+            if not math.isfinite(float(v.sum()) + float(q.sum())):
                 raise SimulationError(f"state is not finite at t = {t:.4f} s (diverged)")
-            if rec.closure[k] > o.max_closure_residual_m:
+            if closure > o.max_closure_residual_m:
                 raise SimulationError(
-                    f"loop closure drifted {rec.closure[k]:.3g} m at t = {t:.4f} s "
+                    f"loop closure drifted {closure:.3g} m at t = {t:.4f} s "
                     f"(bound {o.max_closure_residual_m:g} m)"
                 )
             if -min_low > max_pen:
@@ -465,7 +488,7 @@ class Simulator:
                     f"paw penetrates the ground by {-min_low:.4f} m at t = {t:.4f} s "
                     f"(bound {max_pen:g} m): the contact cannot hold this load"
                 )
-            if rec.closure[k] > o.closure_projection_m:
+            if closure > o.closure_projection_m:
                 q = project_closure(self.robot, q, closed_form=False, tol=1e-13)
                 v = project_velocity(self.robot, q, v)
                 self.projections += 1
@@ -502,7 +525,7 @@ class Simulator:
                 and t >= (jump_time or 0.0)
                 and getattr(controller, "holds_posture_in_flight", False)
                 and np.max(np.abs(v[self._joint_v])) < o.ballistic_joint_speed
-                and np.max(np.abs(np.asarray(a1)[self._joint_v])) < o.ballistic_joint_accel
+                and np.max(np.abs(a1[self._joint_v])) < o.ballistic_joint_accel
             ):
                 n_skip = self._ballistic_periods(min_low - margin, v, period, n_steps - k)
                 if n_skip >= 2:
@@ -513,23 +536,34 @@ class Simulator:
                     continue
             # ---- integrate one control period (zero-order hold on tau_cmd)
             n_sub = o.flight_substeps
-            if min_low < margin and np.max(np.abs(v)) > quiet:
+            if min_low < margin and abs(v).max() > quiet:
                 n_sub = o.contact_substeps
-            rk4_steps += n_sub
+            steps += n_sub
             h = period / n_sub
+            hh = 0.5 * h
+            rhs = self._rhs  # returns a fresh array (pin.constraintDynamics copies its result)
             for s in range(n_sub):
                 if s > 0:
-                    a1 = self._rhs(q, v, tau_cmd, record=True)
-                a1 = np.array(a1)
-                q2 = integrate(m, q, v * (0.5 * h))
-                v2 = v + (0.5 * h) * a1
-                a2 = np.array(self._rhs(q2, v2, tau_cmd))
-                q3 = integrate(m, q, v2 * (0.5 * h))
-                v3 = v + (0.5 * h) * a2
-                a3 = np.array(self._rhs(q3, v3, tau_cmd))
+                    a1 = rhs(q, v, tau_cmd, record=True)
+                if scheme == "symplectic-euler":
+                    v = v + h * a1
+                    q = integrate(m, q, h * v)
+                    continue
+                if scheme == "midpoint":
+                    v2 = v + hh * a1
+                    a2 = rhs(integrate(m, q, v * hh), v2, tau_cmd)
+                    q = integrate(m, q, h * v2)
+                    v = v + h * a2
+                    continue
+                q2 = integrate(m, q, v * hh)
+                v2 = v + hh * a1
+                a2 = rhs(q2, v2, tau_cmd)
+                q3 = integrate(m, q, v2 * hh)
+                v3 = v + hh * a2
+                a3 = rhs(q3, v3, tau_cmd)
                 q4 = integrate(m, q, v3 * h)
                 v4 = v + h * a3
-                a4 = np.array(self._rhs(q4, v4, tau_cmd))
+                a4 = rhs(q4, v4, tau_cmd)
                 q = integrate(m, q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
                 v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
             k += 1
@@ -537,7 +571,10 @@ class Simulator:
         traj = self._trajectory(rec, n, controller, full_series)
         traj.metrics["wall_time_s"] = time.perf_counter() - wall0
         traj.metrics["closure_projections"] = self.projections
-        traj.metrics["rk4_steps"] = rk4_steps
+        traj.metrics["scheme"] = scheme
+        traj.metrics["integration_steps"] = steps
+        traj.metrics["rk4_steps"] = steps if scheme == "rk4" else 0
+        traj.metrics["rhs_evaluations"] = steps * STAGES[scheme]
         traj.metrics["control_periods"] = n
         traj.metrics["ballistic_periods"] = ballistic_periods
         return traj
