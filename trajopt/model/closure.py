@@ -45,14 +45,16 @@ def passive_joints(robot: RobotModel) -> list[int]:
     return sorted(loops - actuated)
 
 
-def _passive_v(robot: RobotModel) -> np.ndarray:
-    """Velocity indices of the passive joints; cached on the robot (the simulator projects
-    many times per run), keyed by what they depend on: the actuated joints and the loops."""
+def _passive_split(robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity indices of the passive joints and of all others; cached on the robot (the
+    simulator projects many times per run), keyed by what they depend on: the actuated
+    joints and the loops."""
     key = (
         tuple(a.joint_id if a.joint_id >= 0 else a.joint for a in robot.actuators),
         tuple((c.frame1, c.frame2) for c in robot.closures),
+        robot.nv,
     )
-    cached = getattr(robot, "_passive_v_cache", None)
+    cached = getattr(robot, "_passive_split_cache", None)
     if cached is not None and cached[0] == key:
         return cached[1]
     idx = []
@@ -60,9 +62,26 @@ def _passive_v(robot: RobotModel) -> np.ndarray:
         jm = robot.model.joints[j]
         idx.extend(range(jm.idx_v, jm.idx_v + jm.nv))
     vp = np.array(idx, dtype=int)
-    vp.setflags(write=False)
-    robot._passive_v_cache = (key, vp)
-    return vp
+    other = np.setdiff1d(np.arange(robot.nv), vp)
+    for a in (vp, other):
+        a.setflags(write=False)
+    robot._passive_split_cache = (key, (vp, other))
+    return vp, other
+
+
+def _passive_v(robot: RobotModel) -> np.ndarray:
+    return _passive_split(robot)[0]
+
+
+def _least_squares(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """argmin |A x - b| (minimum norm); a square regular A is solved directly (same x, a
+    fraction of lstsq's cost on these small systems)."""
+    if A.shape[0] == A.shape[1]:
+        try:
+            return np.linalg.solve(A, b)
+        except np.linalg.LinAlgError:
+            pass  # singular: the least-squares solution below
+    return np.linalg.lstsq(A, b, rcond=None)[0]
 
 
 def _frame(robot: RobotModel, frame_id: int, name: str) -> int:
@@ -74,15 +93,16 @@ def _rows(robot: RobotModel, closure: LoopClosure, data: pin.Data) -> tuple[np.n
     model = robot.model
     f1 = _frame(robot, closure.frame1_id, closure.frame1)
     f2 = _frame(robot, closure.frame2_id, closure.frame2)
-    r = data.oMf[f1].translation - data.oMf[f2].translation
+    oMf = data.oMf
+    r = oMf[f1].translation - oMf[f2].translation
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     J = (pin.getFrameJacobian(model, data, f1, lwa) - pin.getFrameJacobian(model, data, f2, lwa))[
         :3
     ]
     if closure.plane_frame is not None:
         plane = _frame(robot, closure.plane_frame_id, closure.plane_frame)
-        S = data.oMf[plane].rotation[:, [0, 2]]
-        return S.T @ r, S.T @ J
+        St = oMf[plane].rotation.T[::2]  # the plane's x and z axes (rows 0 and 2 of R^T)
+        return St.dot(r), St.dot(J)
     return r, J
 
 
@@ -143,7 +163,7 @@ def project_closure(
         if r.size == 0 or np.max(np.abs(r)) < tol:
             return q
         step = np.zeros(robot.nv)
-        step[vp] = -np.linalg.lstsq(J[:, vp], r, rcond=None)[0]
+        step[vp] = -_least_squares(J[:, vp], r)
         norm = np.linalg.norm(r)
         for alpha in 0.5 ** np.arange(12):  # backtracking on |r|
             q_try = pin.integrate(robot.model, q, alpha * step)
@@ -174,9 +194,8 @@ def project_velocity(robot: RobotModel, q: np.ndarray, v: np.ndarray) -> np.ndar
     _, J = closure_terms(robot, q)
     if J.shape[0] == 0:
         return v
-    vp = _passive_v(robot)
-    other = np.setdiff1d(np.arange(robot.nv), vp)
-    v[vp] = -np.linalg.lstsq(J[:, vp], J[:, other] @ v[other], rcond=None)[0]
+    vp, other = _passive_split(robot)
+    v[vp] = -_least_squares(J[:, vp], J[:, other] @ v[other])
     err = np.linalg.norm(J @ v)
     if err > 1e-9 * max(1.0, np.linalg.norm(v)):
         raise ClosureError(f"closure Jacobian is singular here: |J v| = {err:.3g} after projection")

@@ -77,6 +77,7 @@ class SimOptions:
 
     control_period_s: float = 0.002  # the robot's 500 Hz controller
     scheme: str = "rk4"  # rk4 | midpoint | symplectic-euler (see the module docstring)
+    quiet_scheme: str | None = None  # in quiet stance (near the ground, slow); None: scheme
     contact_substeps: int = 2  # integration steps per control period near the ground
     flight_substeps: int = 1
     contact_margin_m: float = 0.02  # "near the ground": lowest paw point below this height
@@ -101,6 +102,10 @@ class SimOptions:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
+        if self.quiet_scheme is not None and self.quiet_scheme not in SCHEMES:
+            raise ValueError(
+                f"quiet_scheme must be None or one of {SCHEMES}, got {self.quiet_scheme!r}"
+            )
 
 
 @dataclass
@@ -431,8 +436,9 @@ class Simulator:
             paw.anchor = None
         controller.reset(self, q, v)
         self.projections = 0
-        steps = 0
+        steps = dict.fromkeys(SCHEMES, 0)  # integration steps per scheme
         scheme = o.scheme
+        quiet_scheme = o.quiet_scheme or scheme
         ballistic_periods = 0
         ballistic_ok = ballistic_flight and self._translational_base
         period = o.control_period_s
@@ -535,21 +541,24 @@ class Simulator:
                     k += n_skip
                     continue
             # ---- integrate one control period (zero-order hold on tau_cmd)
-            n_sub = o.flight_substeps
-            if min_low < margin and abs(v).max() > quiet:
-                n_sub = o.contact_substeps
-            steps += n_sub
+            n_sub, step = o.flight_substeps, scheme
+            if min_low < margin:
+                if abs(v).max() > quiet:
+                    n_sub = o.contact_substeps
+                else:
+                    step = quiet_scheme
+            steps[step] += n_sub
             h = period / n_sub
             hh = 0.5 * h
             rhs = self._rhs  # returns a fresh array (pin.constraintDynamics copies its result)
             for s in range(n_sub):
                 if s > 0:
                     a1 = rhs(q, v, tau_cmd, record=True)
-                if scheme == "symplectic-euler":
+                if step == "symplectic-euler":
                     v = v + h * a1
                     q = integrate(m, q, h * v)
                     continue
-                if scheme == "midpoint":
+                if step == "midpoint":
                     v2 = v + hh * a1
                     a2 = rhs(integrate(m, q, v * hh), v2, tau_cmd)
                     q = integrate(m, q, h * v2)
@@ -572,9 +581,10 @@ class Simulator:
         traj.metrics["wall_time_s"] = time.perf_counter() - wall0
         traj.metrics["closure_projections"] = self.projections
         traj.metrics["scheme"] = scheme
-        traj.metrics["integration_steps"] = steps
-        traj.metrics["rk4_steps"] = steps if scheme == "rk4" else 0
-        traj.metrics["rhs_evaluations"] = steps * STAGES[scheme]
+        traj.metrics["quiet_scheme"] = quiet_scheme
+        traj.metrics["integration_steps"] = sum(steps.values())
+        traj.metrics["rk4_steps"] = steps["rk4"]
+        traj.metrics["rhs_evaluations"] = sum(n * STAGES[name] for name, n in steps.items())
         traj.metrics["control_periods"] = n
         traj.metrics["ballistic_periods"] = ballistic_periods
         return traj
