@@ -1,8 +1,12 @@
 """Grid throughput: designs per second, one core vs the local pool, per evaluator and gravity.
 
-A sample of designs spread evenly over the paper's 12,505-design grid (every n-th design) is
+A sample of designs drawn uniformly (seeded) from the paper's whole 12,505-design grid is
 evaluated in process and on the local pool; the table gives designs/s and the projected time
-of the full grid. Usage: python benchmarks/bench_grid.py [--sample 24] [--evaluator sim]
+of the full grid. (A stride through the grid's l1-major, l3, k order is no sample: a stride
+divisible by the 5 spring stiffnesses sees one k only, and the first designs are all corner
+designs.) Serial CPU time per design is printed too: on a shared machine it is the steadier
+number (the pool's wall time includes waiting for the cores).
+Usage: python benchmarks/bench_grid.py [--sample 24] [--evaluator sim] [--gravity mars]
 """
 
 from __future__ import annotations
@@ -11,16 +15,35 @@ import argparse
 import os
 import time
 
+import numpy as np
+
 from trajopt.design.evaluate import JumpProtocol
 from trajopt.design.pool import run_tasks
-from trajopt.design.space import GridSpec
+from trajopt.design.space import Design, GridSpec
+
+SAMPLE_SEED = 0
+
+
+def grid_sample(designs: list[Design], size: int, seed: int = SAMPLE_SEED) -> list[Design]:
+    """`size` designs drawn uniformly without replacement (seeded), in grid order."""
+    rng = np.random.default_rng(seed)
+    picked = np.sort(rng.choice(len(designs), size=min(size, len(designs)), replace=False))
+    return [designs[int(i)] for i in picked]
 
 
 def measure(tasks, workers: int) -> float:
+    """Designs per second (wall time) of `tasks` on `workers` processes."""
     t0 = time.perf_counter()
     n = sum(1 for _ in run_tasks(tasks, workers))
     assert n == len(tasks)
     return len(tasks) / (time.perf_counter() - t0)
+
+
+def measure_cpu(tasks) -> float:
+    """CPU seconds per design of `tasks` evaluated in this process."""
+    c0 = time.process_time()
+    n = sum(1 for _ in run_tasks(tasks, 1))
+    return (time.process_time() - c0) / n
 
 
 def main() -> None:
@@ -29,21 +52,25 @@ def main() -> None:
     ap.add_argument("--evaluator", nargs="+", default=["energy-bound", "sim"])
     ap.add_argument("--gravity", nargs="+", default=["earth", "mars"])
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--seed", type=int, default=SAMPLE_SEED)
     args = ap.parse_args()
     designs = GridSpec().designs()
-    stride = max(1, len(designs) // args.sample)
-    sample = designs[::stride][: args.sample]
-    print(f"{len(sample)} designs sampled every {stride} of {len(designs)}; pool = {args.workers}")
-    print(f"{'evaluator':<13} {'gravity':<7} {'1 core (1/s)':>13} {'pool (1/s)':>11} "
-          f"{'speed-up':>9} {'full grid, pool':>16}")  # fmt: skip
+    sample = grid_sample(designs, args.sample, args.seed)
+    print(f"{len(sample)} designs drawn from {len(designs)} (seed {args.seed}); "
+          f"pool = {args.workers}")  # fmt: skip
+    print(f"{'evaluator':<13} {'gravity':<7} {'CPU ms/design':>13} {'1 core (1/s)':>13} "
+          f"{'pool (1/s)':>11} {'speed-up':>9} {'full grid, pool':>16}")  # fmt: skip
     for ev in args.evaluator:
         for g in args.gravity:
             tasks = [(i, d, JumpProtocol(gravity=g), ev) for i, d in enumerate(sample)]
+            cpu = measure_cpu(tasks)
             serial = measure(tasks, 1)
             pool = measure(tasks, args.workers)
             full_min = len(designs) / pool / 60.0
-            print(f"{ev:<13} {g:<7} {serial:>13.2f} {pool:>11.2f} {pool / serial:>9.2f} "
-                  f"{full_min:>12.1f} min")  # fmt: skip
+            print(f"{ev:<13} {g:<7} {1e3 * cpu:>13.1f} {serial:>13.2f} {pool:>11.2f} "
+                  f"{pool / serial:>9.2f} {full_min:>12.1f} min")  # fmt: skip
+    with open("/proc/loadavg") as f:
+        print(f"load average at the end: {' '.join(f.read().split()[:3])}")
 
 
 if __name__ == "__main__":

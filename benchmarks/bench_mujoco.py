@@ -9,7 +9,8 @@ wall times of the two replays (with recording).
 
 Speed rows: wall time per simulated second of the paper jump from the jump command to the apex,
 each engine at the cheapest setting whose apex is within a tolerance of its own converged value
-(ours: RK4 substeps; MuJoCo: the time step, implicitfast). MuJoCo is timed as a user would run
+(ours: the fastest of a ladder of schemes and substeps, `SimOptions.scheme`; MuJoCo: the time
+step, implicitfast). MuJoCo is timed as a user would run
 it (mj_step with nstep per 2 ms control period, no recording).
 Usage: python benchmarks/bench_mujoco.py [--quick] [--json]
 """
@@ -32,6 +33,21 @@ LADDER_S = (2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5)
 MUJOCO_REFERENCE_S = 2.5e-5
 TOLERANCES = (1e-2, 1e-3)
 CROSSCHECK_TIMESTEP_S = 2.5e-4
+
+
+def _ours_ladder():
+    """Our settings, from the default down (2 ms zero-order-hold control in all of them)."""
+    from trajopt.sim.simulator import SimOptions
+
+    return (
+        ("RK4, 2 substeps near the ground (default)", SimOptions()),
+        ("RK4, 1 substep", SimOptions(contact_substeps=1)),
+        ("RK4 near the ground (2 substeps), midpoint in flight",
+         SimOptions(flight_scheme="midpoint")),
+        ("RK4 near the ground (1 substep), midpoint in flight",
+         SimOptions(flight_scheme="midpoint", contact_substeps=1)),
+        ("midpoint, 2 substeps near the ground", SimOptions(scheme="midpoint")),
+    )  # fmt: skip
 
 
 def _comparison_row(name: str, c, mujoco_version: str) -> dict:
@@ -91,9 +107,10 @@ def rows(quick: bool = False) -> list[dict]:
     from trajopt.crosscheck.mujoco_replay import grounded_posture, load_replay, replay, run_lean
     from trajopt.model.olympus import OlympusParams, build_robot
     from trajopt.sim.controllers import MaxEffort, PaperProtocol, TorqueReplay
-    from trajopt.sim.simulator import SimOptions, Simulator
+    from trajopt.sim.simulator import SimOptions, SimulationError, Simulator
 
     version = mujoco.__version__
+    ladder = _ours_ladder()
     repeats = 3 if quick else 7
     out = []
     robot = build_robot(OlympusParams(base="rail", lock_hips=True))
@@ -171,15 +188,25 @@ def rows(quick: bool = False) -> list[dict]:
     ref, t_jump, duration = references[label]
     torques, k = torques_from(ref, t_jump)
     qs, vs = ref.q[k], ref.v[k]
-    ours_default = sim.run(TorqueReplay(torques), qs, vs, duration_s=duration, full_series=False)
     fine = Simulator(robot, options=SimOptions(contact_substeps=8, flight_substeps=4))
     ours_fine = fine.run(TorqueReplay(torques), qs, vs, duration_s=duration, full_series=False)
     apex_ours_ref = ours_fine.metrics["apex_body_height_m"]
-    ours_err = abs(ours_default.metrics["apex_body_height_m"] - apex_ours_ref) / apex_ours_ref
-    ours_s = median_time(
-        lambda: sim.run(TorqueReplay(torques), qs, vs, duration_s=duration, full_series=False),
-        repeats,
-    )
+    ours = []  # (label, apex error vs our converged apex, wall s per run, apex)
+    for setting, options in ladder:
+        s_opt = Simulator(robot, options=options)
+        try:
+            tr = s_opt.run(TorqueReplay(torques), qs, vs, duration_s=duration, full_series=False)
+        except SimulationError as exc:  # this setting cannot run the jump: not a candidate
+            print(f"bench_mujoco: ours, {setting}: {exc}", file=sys.stderr)
+            continue
+        apex_o = tr.metrics["apex_body_height_m"]
+        wall = median_time(
+            lambda s_opt=s_opt: s_opt.run(
+                TorqueReplay(torques), qs, vs, duration_s=duration, full_series=False
+            ),
+            repeats,
+        )
+        ours.append((setting, abs(apex_o - apex_ours_ref) / apex_ours_ref, wall, apex_o))
     apex = {}
     for dt in (*LADDER_S, MUJOCO_REFERENCE_S):
         opt = replace(mujoco_options_like(sim, dt), duration_s=duration)
@@ -188,9 +215,11 @@ def rows(quick: bool = False) -> list[dict]:
     apex_mj_ref = apex[MUJOCO_REFERENCE_S]
     for tol in TOLERANCES:
         name = f"simulator vs MuJoCo: paper jump, apex within {tol:.1%} of converged"
-        if ours_err > tol:
-            out.append(unavailable(name, f"ours misses the tolerance ({ours_err:.2e})"))
+        within = [o for o in ours if o[1] <= tol]
+        if not within:
+            out.append(unavailable(name, f"no setting of ours reaches {tol:g}"))
             continue
+        ours_label, ours_err, ours_s, ours_apex = min(within, key=lambda o: o[2])
         ok = [dt for dt in LADDER_S if abs(apex[dt] - apex_mj_ref) / apex_mj_ref <= tol]
         if not ok:
             out.append(unavailable(name, f"no MuJoCo step in {LADDER_S} reaches {tol:g}"))
@@ -206,13 +235,12 @@ def rows(quick: bool = False) -> list[dict]:
         out.append(
             row(
                 name,
-                "trajopt.sim RK4, 2 ms control, 2 substeps near the ground",
+                f"trajopt.sim {ours_label}",
                 ours_s / duration,
                 f"MuJoCo {version} implicitfast dt {dt:g} s",
                 mj_s / duration,
                 "s per simulated s",
-                apex_relative_difference=abs(apex[dt] - ours_default.metrics["apex_body_height_m"])
-                / ours_default.metrics["apex_body_height_m"],
+                apex_relative_difference=abs(apex[dt] - ours_apex) / ours_apex,
                 ours_apex_error=ours_err,
                 mujoco_apex_error=mj_err,
                 mujoco_timestep_s=dt,

@@ -41,7 +41,7 @@ SECTIONS = ("twin", "mujoco", "ocp", "grid")
 
 def grid_rows(quick: bool) -> list[dict]:
     try:
-        from bench_grid import measure
+        from bench_grid import grid_sample, measure
 
         from trajopt.design.evaluate import JumpProtocol
         from trajopt.design.space import GridSpec
@@ -50,28 +50,32 @@ def grid_rows(quick: bool) -> list[dict]:
     workers = os.cpu_count() or 1
     designs = GridSpec().designs()
     sample_size = 16 if quick else 48  # enough designs to amortise the workers' start-up
-    stride = max(1, len(designs) // sample_size)
-    sample = designs[::stride][:sample_size]
-    tasks = [(i, d, JumpProtocol(gravity="earth"), "sim") for i, d in enumerate(sample)]
-    serial = measure(tasks, 1)
-    pool = measure(tasks, workers)
-    full_grid_min = len(designs) / pool / 60.0
-    return [
-        row(
-            f"grid search, simulated paper jump per design ({len(sample)} designs)",
-            f"local pool ({workers} workers)",
-            1.0 / pool,
-            "one core",
-            1.0 / serial,
-            "s per design",
-            note=(
-                f"{pool:.2f} vs {serial:.2f} designs/s; full 12,505-design grid "
-                f"{full_grid_min:.0f} min on the pool"
-            ),
-            designs_per_s=pool,
-            baseline_designs_per_s=serial,
+    sample = grid_sample(designs, sample_size)  # seeded, across the whole grid
+    out = []
+    for gravity in ("earth", "mars"):  # Mars jumps fly longer: the slower grid
+        tasks = [(i, d, JumpProtocol(gravity=gravity), "sim") for i, d in enumerate(sample)]
+        serial = measure(tasks, 1)
+        pool = measure(tasks, workers)
+        full_grid_min = len(designs) / pool / 60.0
+        out.append(
+            row(
+                f"grid search, {gravity}, simulated paper jump per design "
+                f"({len(sample)} designs drawn across the grid)",
+                f"local pool ({workers} workers)",
+                1.0 / pool,
+                "one core",
+                1.0 / serial,
+                "s per design",
+                note=(
+                    f"{pool:.2f} vs {serial:.2f} designs/s; full 12,505-design grid "
+                    f"{full_grid_min:.0f} min on the pool"
+                ),
+                designs_per_s=pool,
+                baseline_designs_per_s=serial,
+                gravity=gravity,
+            )
         )
-    ]
+    return out
 
 
 def collect(sections: list[str], quick: bool) -> list[dict]:

@@ -15,6 +15,13 @@ controller). A period is one RK4 step in flight and `contact_substeps` steps whe
 within `contact_margin_m` of the ground. A run that produces NaN, lets a closure drift beyond
 `max_closure_residual_m` or a paw penetrate beyond the contact model's bound raises
 :class:`SimulationError`; it never returns numbers.
+
+Cheaper options (`SimOptions.scheme`, `flight_scheme`, `quiet_scheme`): the explicit midpoint
+rule, two right-hand sides per step instead of four. Second order, and exact for a ballistic
+flight (constant acceleration) like RK4; its closure drift is larger (more projections). As
+`flight_scheme` it keeps the apex of the paper jump within 4e-5 of the converged value (RK4:
+also 4e-5, tests/test_sim_schemes.py) at 12 % fewer right-hand sides; RK4 stays the default
+everywhere (the results in results/ are made with it).
 """
 
 from __future__ import annotations
@@ -37,8 +44,8 @@ from trajopt.trajectory import Trajectory, provenance
 from trajopt.units import gravity_m_s2
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-SCHEMES = ("rk4", "midpoint", "symplectic-euler")
-STAGES = {"rk4": 4, "midpoint": 2, "symplectic-euler": 1}  # right-hand sides per step
+SCHEMES = ("rk4", "midpoint")
+STAGES = {"rk4": 4, "midpoint": 2}  # right-hand sides per step
 # The force laws are written for an array module (numpy / casadi); on Python floats this
 # namespace evaluates them several times faster than numpy's scalar path.
 SCALAR_MATH = SimpleNamespace(
@@ -76,8 +83,9 @@ class SimOptions:
     """Integrator and safety settings."""
 
     control_period_s: float = 0.002  # the robot's 500 Hz controller
-    scheme: str = "rk4"  # rk4 | midpoint | symplectic-euler (see the module docstring)
+    scheme: str = "rk4"  # rk4 | midpoint (see the module docstring)
     quiet_scheme: str | None = None  # in quiet stance (near the ground, slow); None: scheme
+    flight_scheme: str | None = None  # every paw above the contact margin; None: scheme
     contact_substeps: int = 2  # integration steps per control period near the ground
     flight_substeps: int = 1
     contact_margin_m: float = 0.02  # "near the ground": lowest paw point below this height
@@ -102,10 +110,10 @@ class SimOptions:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
-        if self.quiet_scheme is not None and self.quiet_scheme not in SCHEMES:
-            raise ValueError(
-                f"quiet_scheme must be None or one of {SCHEMES}, got {self.quiet_scheme!r}"
-            )
+        for name in ("quiet_scheme", "flight_scheme"):
+            value = getattr(self, name)
+            if value is not None and value not in SCHEMES:
+                raise ValueError(f"{name} must be None or one of {SCHEMES}, got {value!r}")
 
 
 @dataclass
@@ -439,6 +447,7 @@ class Simulator:
         steps = dict.fromkeys(SCHEMES, 0)  # integration steps per scheme
         scheme = o.scheme
         quiet_scheme = o.quiet_scheme or scheme
+        flight_scheme = o.flight_scheme or scheme
         ballistic_periods = 0
         ballistic_ok = ballistic_flight and self._translational_base
         period = o.control_period_s
@@ -541,8 +550,9 @@ class Simulator:
                     k += n_skip
                     continue
             # ---- integrate one control period (zero-order hold on tau_cmd)
-            n_sub, step = o.flight_substeps, scheme
+            n_sub, step = o.flight_substeps, flight_scheme
             if min_low < margin:
+                step = scheme
                 if abs(v).max() > quiet:
                     n_sub = o.contact_substeps
                 else:
@@ -554,10 +564,6 @@ class Simulator:
             for s in range(n_sub):
                 if s > 0:
                     a1 = rhs(q, v, tau_cmd, record=True)
-                if step == "symplectic-euler":
-                    v = v + h * a1
-                    q = integrate(m, q, h * v)
-                    continue
                 if step == "midpoint":
                     v2 = v + hh * a1
                     a2 = rhs(integrate(m, q, v * hh), v2, tau_cmd)
@@ -582,6 +588,7 @@ class Simulator:
         traj.metrics["closure_projections"] = self.projections
         traj.metrics["scheme"] = scheme
         traj.metrics["quiet_scheme"] = quiet_scheme
+        traj.metrics["flight_scheme"] = flight_scheme
         traj.metrics["integration_steps"] = sum(steps.values())
         traj.metrics["rk4_steps"] = steps["rk4"]
         traj.metrics["rhs_evaluations"] = sum(n * STAGES[name] for name, n in steps.items())
