@@ -47,6 +47,8 @@ def _ours_ladder():
         ("RK4 near the ground (1 substep), midpoint in flight",
          SimOptions(flight_scheme="midpoint", contact_substeps=1)),
         ("midpoint, 2 substeps near the ground", SimOptions(scheme="midpoint")),
+        ("RK4 near the ground (1 substep), midpoint in flight, closures projected beyond 10 um",
+         SimOptions(flight_scheme="midpoint", contact_substeps=1, closure_projection_m=1e-5)),
     )  # fmt: skip
 
 

@@ -3,9 +3,9 @@
     python benchmarks/bench_sim.py [--repeat N]
 
 Prints a table: wall and CPU time per jump, simulated time, real-time factor (simulated / CPU),
-control periods and RK4 steps, time per RK4 step and per right-hand side (4 per step), and
-the bare ``pin.constraintDynamics`` call (two closures for the biped, one for the rig)
-measured in the same process. Best of N repeats (the machine is shared).
+control periods, integration steps and right-hand sides (4 per RK4 step, 2 per midpoint step),
+CPU time per step, and the bare ``pin.constraintDynamics`` call (two closures for the biped, one
+for the rig) measured in the same process. Best of N repeats (the machine is shared).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from trajopt.sim.protocol import (  # noqa: E402
     simulate_paper_jump,
     standing_q,
 )
-from trajopt.sim.simulator import Simulator  # noqa: E402
+from trajopt.sim.simulator import SimOptions, Simulator  # noqa: E402
 
 
 def best(fn, repeat):
@@ -79,7 +79,7 @@ def main(argv=None) -> int:
     print()
     head = (
         f"{'case':<40s} {'wall s':>7s} {'CPU s':>6s} {'sim s':>6s} {'RTF':>6s} {'periods':>8s} "
-        f"{'RK4 steps':>9s} {'us/step':>8s} {'apex m':>7s}"
+        f"{'steps':>6s} {'RHS':>6s} {'us/step':>8s} {'apex m':>7s}"
     )
     print(head)
     print("-" * len(head))
@@ -90,15 +90,19 @@ def main(argv=None) -> int:
         ("rig, paper 18 Nm 115 deg, Earth", biped, "earth", True, False),
         ("rig, paper 24.8 Nm 120 deg, Mars", biped, "mars", True, False),
         ("rig, Mars, ballistic flight (grid path)", biped, "mars", True, None),
+        ("rig, Mars, midpoint in flight (option)", biped, "mars", True, "midpoint"),
     ]
     for label, p, g, sym, full in cases:
         fast = full is None
+        options = SimOptions(flight_scheme="midpoint") if full == "midpoint" else None
+        full = False if full == "midpoint" else full
         squat, torque = (115.0, 18.0) if g == "earth" else (120.0, 24.8)
         wall, cpu, traj = best(
-            lambda p=p, g=g, sym=sym, full=full, squat=squat, torque=torque, fast=fast: (
+            lambda p=p, g=g, sym=sym, full=full, squat=squat, torque=torque, fast=fast,
+            options=options: (
                 simulate_jump(
                     p, torque, squat, g, loss, use_symmetry=sym, full_series=bool(full),
-                    ballistic_flight=fast,
+                    ballistic_flight=fast, options=options,
                 )
             ),
             args.repeat,
@@ -107,7 +111,8 @@ def main(argv=None) -> int:
         sim_t = m["simulated_time_s"]
         print(
             f"{label:<40s} {wall:7.3f} {cpu:6.3f} {sim_t:6.2f} {sim_t / cpu:6.1f} "
-            f"{m['control_periods']:8d} {m['rk4_steps']:9d} {1e6 * cpu / m['rk4_steps']:8.1f} "
+            f"{m['control_periods']:8d} {m['integration_steps']:6d} {m['rhs_evaluations']:6d} "
+            f"{1e6 * cpu / m['integration_steps']:8.1f} "
             f"{m['apex_body_height_m']:7.3f}"
         )
     print()
