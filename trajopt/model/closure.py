@@ -88,9 +88,11 @@ def _frame(robot: RobotModel, frame_id: int, name: str) -> int:
     return frame_id if frame_id >= 0 else robot.frame_id(name)
 
 
-def _rows(robot: RobotModel, closure: LoopClosure, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
+def _rows(
+    robot: RobotModel, closure: LoopClosure, data: pin.Data, model: pin.Model | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """(residual, Jacobian rows) of one closure; kinematics and Jacobians already computed."""
-    model = robot.model
+    model = robot.model if model is None else model
     f1 = _frame(robot, closure.frame1_id, closure.frame1)
     f2 = _frame(robot, closure.frame2_id, closure.frame2)
     oMf = data.oMf
@@ -106,15 +108,25 @@ def _rows(robot: RobotModel, closure: LoopClosure, data: pin.Data) -> tuple[np.n
     return r, J
 
 
+def terms_from_data(
+    robot: RobotModel, data: pin.Data, model: pin.Model | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """`closure_terms` from `data` on which the joint Jacobians and frame placements are
+    already computed (`model`: the model of `data`, a copy of the robot's, default its own)."""
+    rows = [_rows(robot, c, data, model) for c in robot.closures]
+    if not rows:
+        return np.zeros(0), np.zeros((0, robot.nv))
+    if len(rows) == 1:
+        return rows[0]
+    return np.concatenate([r for r, _ in rows]), np.vstack([J for _, J in rows])
+
+
 def closure_terms(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Stacked closure residuals (m) and their Jacobian (rows x nv) at q."""
     data = robot.data
     pin.computeJointJacobians(robot.model, data, q)
     pin.updateFramePlacements(robot.model, data)
-    rows = [_rows(robot, c, data) for c in robot.closures]
-    if not rows:
-        return np.zeros(0), np.zeros((0, robot.nv))
-    return np.concatenate([r for r, _ in rows]), np.vstack([J for _, J in rows])
+    return terms_from_data(robot, data)
 
 
 def closure_residual(robot: RobotModel, q: np.ndarray) -> np.ndarray:
@@ -157,11 +169,18 @@ def project_closure(
     if not np.all(np.isfinite(q)):
         raise ValueError(f"q must be finite, got {q}")
     q = closed_form_guess(robot, q, branch) if closed_form else np.array(q, dtype=float)
+    return _gauss_newton(robot, q, *closure_terms(robot, q), tol, max_iter)[0]
+
+
+def _gauss_newton(
+    robot: RobotModel, q: np.ndarray, r: np.ndarray, J: np.ndarray, tol: float, max_iter: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Damped Gauss-Newton on the passive joints from q (residual r, Jacobian J at q);
+    returns the closed q with its residual and Jacobian, or raises ClosureError."""
     vp = _passive_v(robot)
-    r, J = closure_terms(robot, q)
     for _ in range(max_iter):
         if r.size == 0 or np.max(np.abs(r)) < tol:
-            return q
+            return q, r, J
         step = np.zeros(robot.nv)
         step[vp] = -_least_squares(J[:, vp], r)
         norm = np.linalg.norm(r)
@@ -174,7 +193,7 @@ def project_closure(
         else:
             break
     if r.size and np.max(np.abs(r)) < tol:
-        return q
+        return q, r, J
     raise ClosureError(_open_message(robot, r, tol))
 
 
@@ -190,8 +209,12 @@ def _open_message(robot: RobotModel, r: np.ndarray, tol: float) -> str:
 
 def project_velocity(robot: RobotModel, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """v with the passive joint velocities solved so that J_closure v = 0 (q must be closed)."""
+    return _velocity(robot, closure_terms(robot, q)[1], v)
+
+
+def _velocity(robot: RobotModel, J: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """v with the passive velocities solved so that J v = 0 (J: the closure Jacobian)."""
     v = np.array(v, dtype=float, copy=True)
-    _, J = closure_terms(robot, q)
     if J.shape[0] == 0:
         return v
     vp, other = _passive_split(robot)
@@ -200,3 +223,24 @@ def project_velocity(robot: RobotModel, q: np.ndarray, v: np.ndarray) -> np.ndar
     if err > 1e-9 * max(1.0, np.linalg.norm(v)):
         raise ClosureError(f"closure Jacobian is singular here: |J v| = {err:.3g} after projection")
     return v
+
+
+def project_state(
+    robot: RobotModel,
+    q: np.ndarray,
+    v: np.ndarray,
+    tol: float = 1e-12,
+    data: pin.Data | None = None,
+    model: pin.Model | None = None,
+    max_iter: int = 50,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(q, v) projected onto the closures: `project_closure` from q's own passive angles
+    (Gauss-Newton), then `project_velocity` with the Jacobian of its last iterate (one
+    kinematics pass fewer). `data` (of `model`): kinematics and Jacobians already computed at
+    q (the simulator's), saves another pass."""
+    if data is None:
+        r, J = closure_terms(robot, q)
+    else:
+        r, J = terms_from_data(robot, data, model)
+    q, _, J = _gauss_newton(robot, np.array(q, dtype=float), r, J, tol, max_iter)
+    return q, _velocity(robot, J, v)

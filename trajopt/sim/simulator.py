@@ -36,7 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from trajopt.dynamics.forces import spring_law
-from trajopt.model.closure import project_closure, project_velocity
+from trajopt.model.closure import project_state
 from trajopt.model.robot import RobotModel
 from trajopt.sim.contact import anchor_after_slip, friction_force, normal_force
 from trajopt.sim.losses import LossModel
@@ -504,8 +504,8 @@ class Simulator:
                     f"(bound {max_pen:g} m): the contact cannot hold this load"
                 )
             if closure > o.closure_projection_m:
-                q = project_closure(self.robot, q, closed_form=False, tol=1e-13)
-                v = project_velocity(self.robot, q, v)
+                # the record call left the kinematics at q in self.data
+                q, v = project_state(self.robot, q, v, tol=1e-13, data=self.data, model=m)
                 self.projections += 1
             # ---- online events for the stop condition
             any_contact = bool(contact_flags.any())
