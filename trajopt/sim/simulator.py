@@ -376,11 +376,11 @@ class Simulator:
         return self._closure_now()
 
     def _closure_now(self) -> float:
-        d = self.data
+        oMf = self.data.oMf
         worst = 0.0
         for c in self.closures:
-            r = d.oMf[c.frame1_id].translation - d.oMf[c.frame2_id].translation
-            worst = max(worst, math.sqrt(r @ r))
+            r = oMf[c.frame1_id].translation - oMf[c.frame2_id].translation
+            worst = max(worst, math.sqrt(r.dot(r)))
         return worst
 
     def energies(self, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
