@@ -45,27 +45,80 @@ def passive_joints(robot: RobotModel) -> list[int]:
     return sorted(loops - actuated)
 
 
-def _passive_v(robot: RobotModel) -> np.ndarray:
+def _passive_split(robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity indices of the passive joints and of all others; cached on the robot (the
+    simulator projects many times per run), keyed by what they depend on: the actuated
+    joints and the loops."""
+    key = (
+        tuple(a.joint_id if a.joint_id >= 0 else a.joint for a in robot.actuators),
+        tuple((c.frame1, c.frame2) for c in robot.closures),
+        robot.nv,
+    )
+    cached = getattr(robot, "_passive_split_cache", None)
+    if cached is not None and cached[0] == key:
+        return cached[1]
     idx = []
     for j in passive_joints(robot):
         jm = robot.model.joints[j]
         idx.extend(range(jm.idx_v, jm.idx_v + jm.nv))
-    return np.array(idx, dtype=int)
+    vp = np.array(idx, dtype=int)
+    other = np.setdiff1d(np.arange(robot.nv), vp)
+    for a in (vp, other):
+        a.setflags(write=False)
+    robot._passive_split_cache = (key, (vp, other))
+    return vp, other
 
 
-def _rows(robot: RobotModel, closure: LoopClosure, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
+def _passive_v(robot: RobotModel) -> np.ndarray:
+    return _passive_split(robot)[0]
+
+
+def _least_squares(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """argmin |A x - b| (minimum norm); a square regular A is solved directly (same x, a
+    fraction of lstsq's cost on these small systems)."""
+    if A.shape[0] == A.shape[1]:
+        try:
+            return np.linalg.solve(A, b)
+        except np.linalg.LinAlgError:
+            pass  # singular: the least-squares solution below
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+def _frame(robot: RobotModel, frame_id: int, name: str) -> int:
+    return frame_id if frame_id >= 0 else robot.frame_id(name)
+
+
+def _rows(
+    robot: RobotModel, closure: LoopClosure, data: pin.Data, model: pin.Model | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """(residual, Jacobian rows) of one closure; kinematics and Jacobians already computed."""
-    model = robot.model
-    f1, f2 = robot.frame_id(closure.frame1), robot.frame_id(closure.frame2)
-    r = data.oMf[f1].translation - data.oMf[f2].translation
+    model = robot.model if model is None else model
+    f1 = _frame(robot, closure.frame1_id, closure.frame1)
+    f2 = _frame(robot, closure.frame2_id, closure.frame2)
+    oMf = data.oMf
+    r = oMf[f1].translation - oMf[f2].translation
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     J = (pin.getFrameJacobian(model, data, f1, lwa) - pin.getFrameJacobian(model, data, f2, lwa))[
         :3
     ]
     if closure.plane_frame is not None:
-        S = data.oMf[robot.frame_id(closure.plane_frame)].rotation[:, [0, 2]]
-        return S.T @ r, S.T @ J
+        plane = _frame(robot, closure.plane_frame_id, closure.plane_frame)
+        St = oMf[plane].rotation.T[::2]  # the plane's x and z axes (rows 0 and 2 of R^T)
+        return St.dot(r), St.dot(J)
     return r, J
+
+
+def terms_from_data(
+    robot: RobotModel, data: pin.Data, model: pin.Model | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """`closure_terms` from `data` on which the joint Jacobians and frame placements are
+    already computed (`model`: the model of `data`, a copy of the robot's, default its own)."""
+    rows = [_rows(robot, c, data, model) for c in robot.closures]
+    if not rows:
+        return np.zeros(0), np.zeros((0, robot.nv))
+    if len(rows) == 1:
+        return rows[0]
+    return np.concatenate([r for r, _ in rows]), np.vstack([J for _, J in rows])
 
 
 def closure_terms(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -73,10 +126,7 @@ def closure_terms(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndar
     data = robot.data
     pin.computeJointJacobians(robot.model, data, q)
     pin.updateFramePlacements(robot.model, data)
-    rows = [_rows(robot, c, data) for c in robot.closures]
-    if not rows:
-        return np.zeros(0), np.zeros((0, robot.nv))
-    return np.concatenate([r for r, _ in rows]), np.vstack([J for _, J in rows])
+    return terms_from_data(robot, data)
 
 
 def closure_residual(robot: RobotModel, q: np.ndarray) -> np.ndarray:
@@ -119,13 +169,20 @@ def project_closure(
     if not np.all(np.isfinite(q)):
         raise ValueError(f"q must be finite, got {q}")
     q = closed_form_guess(robot, q, branch) if closed_form else np.array(q, dtype=float)
+    return _gauss_newton(robot, q, *closure_terms(robot, q), tol, max_iter)[0]
+
+
+def _gauss_newton(
+    robot: RobotModel, q: np.ndarray, r: np.ndarray, J: np.ndarray, tol: float, max_iter: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Damped Gauss-Newton on the passive joints from q (residual r, Jacobian J at q);
+    returns the closed q with its residual and Jacobian, or raises ClosureError."""
     vp = _passive_v(robot)
-    r, J = closure_terms(robot, q)
     for _ in range(max_iter):
         if r.size == 0 or np.max(np.abs(r)) < tol:
-            return q
+            return q, r, J
         step = np.zeros(robot.nv)
-        step[vp] = -np.linalg.lstsq(J[:, vp], r, rcond=None)[0]
+        step[vp] = -_least_squares(J[:, vp], r)
         norm = np.linalg.norm(r)
         for alpha in 0.5 ** np.arange(12):  # backtracking on |r|
             q_try = pin.integrate(robot.model, q, alpha * step)
@@ -136,7 +193,7 @@ def project_closure(
         else:
             break
     if r.size and np.max(np.abs(r)) < tol:
-        return q
+        return q, r, J
     raise ClosureError(_open_message(robot, r, tol))
 
 
@@ -152,14 +209,38 @@ def _open_message(robot: RobotModel, r: np.ndarray, tol: float) -> str:
 
 def project_velocity(robot: RobotModel, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """v with the passive joint velocities solved so that J_closure v = 0 (q must be closed)."""
+    return _velocity(robot, closure_terms(robot, q)[1], v)
+
+
+def _velocity(robot: RobotModel, J: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """v with the passive velocities solved so that J v = 0 (J: the closure Jacobian)."""
     v = np.array(v, dtype=float, copy=True)
-    _, J = closure_terms(robot, q)
     if J.shape[0] == 0:
         return v
-    vp = _passive_v(robot)
-    other = np.setdiff1d(np.arange(robot.nv), vp)
-    v[vp] = -np.linalg.lstsq(J[:, vp], J[:, other] @ v[other], rcond=None)[0]
+    vp, other = _passive_split(robot)
+    v[vp] = -_least_squares(J[:, vp], J[:, other] @ v[other])
     err = np.linalg.norm(J @ v)
     if err > 1e-9 * max(1.0, np.linalg.norm(v)):
         raise ClosureError(f"closure Jacobian is singular here: |J v| = {err:.3g} after projection")
     return v
+
+
+def project_state(
+    robot: RobotModel,
+    q: np.ndarray,
+    v: np.ndarray,
+    tol: float = 1e-12,
+    data: pin.Data | None = None,
+    model: pin.Model | None = None,
+    max_iter: int = 50,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(q, v) projected onto the closures: `project_closure` from q's own passive angles
+    (Gauss-Newton), then `project_velocity` with the Jacobian of its last iterate (one
+    kinematics pass fewer). `data` (of `model`): kinematics and Jacobians already computed at
+    q (the simulator's), saves another pass."""
+    if data is None:
+        r, J = closure_terms(robot, q)
+    else:
+        r, J = terms_from_data(robot, data, model)
+    q, _, J = _gauss_newton(robot, np.array(q, dtype=float), r, J, tol, max_iter)
+    return q, _velocity(robot, J, v)
