@@ -2,23 +2,41 @@
 
 FATROP exploits the stage structure of an optimal control problem (a Riccati recursion instead
 of a sparse LDL^T of the whole KKT system), but it needs the variables in stage order
-x0, u0, x1, u1, ..., xN and every stage coupled to the next only by gap-closing constraints
-x_{k+1} = F(x_k, u_k). `trajopt.ocp.transcription` declares whole-phase matrices (all q, then
-all v, ...) through Opti and has no stage-ordering hook, so this module writes the *same*
-vertical-jump NLP in stage order, on the same `RobotFunctions` (constrained inverse-dynamics
-residual, closures, paw and COM kinematics) with the same scaling, bounds, initial guess and
-objective:
+x0, u0, x1, u1, ..., xN(, uN) and every stage coupled to the next only by gap-closing
+constraints x_{k+1} - F(x_k, u_k) = 0. `trajopt.ocp.transcription` declares whole-phase
+matrices (all q, then all chords, ...) and one duration for the whole stance, so this module
+writes the *same* vertical-jump NLP stage by stage: the duration T and the paw anchor become
+states copied from stage to stage, and the values a stage needs from the one before (the
+previous chord for RATTLE's mid-knot velocity and acceleration, the previous torque for the
+smoothing term) are states too. Every constraint of a knot is written by the transcription's
+own writers (posture, torque and torque-speed limits, friction cone, paw anchor, initial
+statics, closed-form flight), pointed at this module's Opti, so the two NLPs cannot drift
+apart unnoticed (a test compares the optima).
 
-    x_k = (q_k, v_k, T, paw anchor, tau_{k-1})   (tau_{k-1} carries the smoothing term)
-    u_k = (v_{k+1}, tau_{k+1}, lam_{k+1}, f_{k+1}) [+ the initial static (tau, lam, f) at k=0]
-    q_{k+1} = q_k + (T / N) v_{k+1}, v_{k+1} = u_k.v, T and the anchor constant
+RATTLE stance (the project's default, `scheme="rattle"`), knots k = 0..N:
 
-so the optimum must equal :func:`trajopt.ocp.solve.solve`'s (a test checks it). Supported:
-`library.vertical_jump` problems on the rail (Stance + closed-form Flight, nominal apex posture,
-body-apex objective). The variables are declared with Opti in stage order and the NLP is
-expanded to SX; FATROP gets the stage dimensions explicitly (`structure_detection="manual"`,
-N, nx, nu, ng per stage, constraints ordered gap-closing then path per stage), which also
-works for the compiled NLP (CasADi's "auto" detection fails on a plain nlpsol).
+    x_k = (q_k, u_{k-1}, T, anchor, tau_{k-1}/limit)   (u_{-1}, tau_{-1} absent at k = 0)
+    w_k = (u_k, tau_k, lam_k, f_k)   with u_N := v_end, the take-off velocity
+          [+ the static holding (tau, lam, f) at k = 0]
+    q_{k+1} = q_k + (T / N) u_k; u_{k-1} -> u_k; T, anchor constant; tau_{k-1} -> tau_k
+
+and at knot k the transcription's balance: a RATTLE half step from rest at k = 0, the
+Stormer-Verlet balance rnea(q_k, (u_{k-1} + u_k) / 2, (u_k - u_{k-1}) / h) = forces at the
+interior knots, and at k = N the half step to v_end with J_c v_end = 0, J_paw v_end = 0.
+
+Implicit Euler (`scheme="implicit-euler"`), intervals k = 0..N-1:
+
+    x_k = (q_k, v_k, T, anchor, tau_{k-1}/limit),  w_k = (v_{k+1}, tau, lam, f)_k [+ statics]
+    q_{k+1} = q_k + (T / N) v_{k+1}, v_{k+1} = w_k.v
+
+The NLP is written in whatever order is convenient and then permuted into stage order
+(`StageLayout`: each variable block and constraint row is tagged with its stage), expanded to
+SX, and FATROP gets the stage dimensions explicitly (`structure_detection="manual"`: N, nx,
+nu, ng per stage, the rows of a stage ordered gap-closing then path), which also works for the
+compiled NLP (CasADi's "auto" detection fails on a plain nlpsol).
+
+Supported: `library.vertical_jump` problems on the rail (Stance + closed-form Flight, the
+nominal or a free apex posture, body-apex or paw-clearance objective).
 
 Compiled backends: the NLP's functions (objective, constraints, their derivatives and the
 Lagrangian Hessian) are generated as C by CasADi, compiled once with gcc (COMPILE_FLAGS) into a
@@ -29,49 +47,114 @@ NLP. The expanded NLP is 4-8 MB of C: a first compilation takes about a minute.
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 import shutil
 import subprocess
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from trajopt.model.convention import NOMINAL_THETA
 from trajopt.ocp.problem import JumpProblem
 from trajopt.ocp.solve import ipopt_options
-from trajopt.ocp.transcription import JumpTranscription, standing_q
+from trajopt.ocp.transcription import JumpTranscription
 
 CACHE_DIR = Path(os.environ.get("TRAJOPT_CACHE", Path.home() / ".cache" / "trajopt")) / "casadi"
 BACKENDS = ("ipopt", "fatrop", "ipopt-codegen", "fatrop-codegen")
+OBJECTIVES = ("body-apex", "paw-clearance")
+
+
+class StageLayout:
+    """Which stage each block of Opti variables and each constraint row belongs to.
+
+    Variables are tagged "x" (state) or "u" (control), rows "gap" (x_{k+1} - F(x_k, u_k),
+    written in the order of x_{k+1}) or "path"; `permutation()` gives the stage order.
+    """
+
+    def __init__(self, opti: ca.Opti) -> None:
+        self.opti = opti
+        self.variables: list[tuple[int, str, int, int]] = []
+        self.rows: list[tuple[int, str, int, int]] = []
+
+    def declared(self) -> int:
+        """Scalar variables declared so far (Opti's x is in declaration order; `opti.nx`
+        only counts variables already used in a constraint)."""
+        adv = self.opti.advanced
+        return sum(s.numel() for s in adv.symvar() if adv.get_meta(s).type == ca.OPTI_VAR)
+
+    @contextmanager
+    def declaring(self, stage: int, part: str):
+        start = self.declared()
+        yield
+        self.variables.append((stage, part, start, self.declared()))
+
+    @contextmanager
+    def writing(self, stage: int, kind: str):
+        start = self.opti.ng
+        yield
+        self.rows.append((stage, kind, start, self.opti.ng))
+
+    def permutation(self) -> tuple[np.ndarray, np.ndarray, dict]:
+        """(x order, g order, FATROP's N/nx/nu/ng): stage order of the variables and rows."""
+        stages = 1 + max(s for s, *_ in self.variables)
+
+        def gather(blocks, keys):
+            idx, sizes = [], {}
+            for key in keys:
+                for s, part, a, b in blocks:
+                    if (s, part) == key:
+                        idx.extend(range(a, b))
+                        sizes[key] = sizes.get(key, 0) + b - a
+            return idx, sizes
+
+        order = [(k, p) for k in range(stages) for p in ("x", "u")]
+        x_idx, x_sizes = gather(self.variables, order)
+        g_idx, g_sizes = gather(self.rows, [(k, p) for k in range(stages) for p in ("gap", "path")])
+        if sorted(x_idx) != list(range(self.opti.nx)) or sorted(g_idx) != list(range(self.opti.ng)):
+            raise RuntimeError("a variable or constraint row of the stage-wise NLP has no stage")
+        nx = [x_sizes.get((k, "x"), 0) for k in range(stages)]
+        for k in range(stages - 1):
+            if g_sizes.get((k, "gap"), 0) != nx[k + 1]:
+                raise RuntimeError(f"stage {k}: the gap-closing rows do not match x_{k + 1}")
+        structure = {
+            "N": stages - 1,
+            "nx": nx,
+            "nu": [x_sizes.get((k, "u"), 0) for k in range(stages)],
+            "ng": [g_sizes.get((k, "path"), 0) for k in range(stages)],
+        }
+        return np.array(x_idx), np.array(g_idx), structure
 
 
 @dataclass
 class StagewiseNlp:
-    """The NLP in stage order (an Opti stack, variables declared x0, u0, x1, ...)."""
+    """The NLP in stage order: an Opti stack and the permutation of its variables and rows."""
 
     problem: JumpProblem
     opti: ca.Opti
     body_apex: ca.MX
     objective: ca.MX
+    x_order: np.ndarray
+    g_order: np.ndarray
     structure: dict = field(default_factory=dict)  # FATROP's N, nx, nu, ng
 
     def expanded(self) -> dict:
-        """The NLP as SX expressions with its bounds and initial guess (for nlpsol)."""
+        """The NLP as SX expressions in stage order, with its bounds and initial guess."""
         opti = self.opti
         fun = ca.Function("nlp", [opti.x], [opti.f, opti.g]).expand()
-        x = ca.SX.sym("x", opti.x.numel())
-        f, g = fun(x)
+        x = ca.SX.sym("x", opti.nx)
+        x_opti = x[np.argsort(self.x_order).tolist()]  # x[j] is opti.x[x_order[j]]
+        f, g = fun(x_opti)
         apex = ca.Function("apex", [opti.x], [self.body_apex]).expand()
+        g_rows = self.g_order
         return {
-            "nlp": {"x": x, "f": f, "g": g},
-            "lbg": np.asarray(opti.value(opti.lbg)).ravel(),
-            "ubg": np.asarray(opti.value(opti.ubg)).ravel(),
-            "x0": np.asarray(opti.value(opti.x, opti.initial())).ravel(),
-            "apex": apex,
+            "nlp": {"x": x, "f": f, "g": g[g_rows]},
+            "lbg": np.asarray(opti.value(opti.lbg)).ravel()[g_rows],
+            "ubg": np.asarray(opti.value(opti.ubg)).ravel()[g_rows],
+            "x0": np.asarray(opti.value(opti.x, opti.initial())).ravel()[self.x_order],
+            "apex": ca.Function("apex_staged", [x], [apex(x_opti)]),
         }
 
 
@@ -92,177 +175,243 @@ class BackendResult:
 
 
 def implicit_euler(problem: JumpProblem) -> JumpProblem:
-    """`problem` with the implicit-Euler stance scheme (the one this module writes)."""
-    if hasattr(problem, "scheme"):
-        return problem.with_(scheme="implicit-euler")
-    return problem
+    """`problem` with the implicit-Euler stance scheme."""
+    return problem.with_(scheme="implicit-euler")
 
 
 def _check_supported(problem: JumpProblem) -> None:
-    scheme = getattr(problem, "scheme", "implicit-euler")
-    if scheme != "implicit-euler":
-        raise ValueError(
-            f"the stage-wise NLP writes the implicit-Euler stance, not {scheme!r}: "
-            "pass implicit_euler(problem)"
-        )
     if problem.robot.base != "rail" or len(problem.phases) != 2:
         raise ValueError("the stage-wise NLP covers rail vertical jumps (Stance + Flight)")
-    if not problem.flight.closed_form or problem.flight_posture != "nominal":
-        raise ValueError("the stage-wise NLP needs a closed-form flight to the nominal posture")
-    if problem.objective != "body-apex":
-        raise ValueError(f"the stage-wise NLP maximises the body apex, not {problem.objective!r}")
+    if not problem.flight.closed_form:
+        raise ValueError("the stage-wise NLP needs a closed-form flight (Flight(knots=0))")
+    if problem.objective not in OBJECTIVES:
+        raise ValueError(
+            f"the stage-wise NLP maximises one of {OBJECTIVES}, not {problem.objective!r}"
+        )
+
+
+@contextmanager
+def _writing_into(tr: JumpTranscription, opti: ca.Opti):
+    """Let the transcription's constraint writers (`_bounds`, `_posture_limits`,
+    `_torque_limits`, `_contact_cone`, `_anchor`, `_static`, `_flight_closed_form`) write
+    into `opti` instead of the transcription's own NLP."""
+    own = tr.opti
+    tr.opti = opti
+    try:
+        yield
+    finally:
+        tr.opti = own
+
+
+class _StageWriter:
+    """Declares the stage variables and writes each stage's rows (see the module docstring)."""
+
+    def __init__(self, problem: JumpProblem) -> None:
+        self.problem = problem
+        tr = self.tr = JumpTranscription(problem)  # robot, functions, guess, writers
+        tr.set_initial_guess()
+        stance, init = tr.phases[0], tr.opti.initial()
+        value = lambda e: np.asarray(tr.opti.value(e, init), dtype=float)  # noqa: E731
+        self.guess = {
+            "q": value(stance.q),
+            "T": float(value(stance.duration)),
+            "tau": value(stance.tau),
+            "lam": value(stance.lam),
+            "f": value(stance.force),
+            "statics": [value(tr.expr[f"initial_{s}"]) for s in ("tau", "lam", "force")],
+        }
+        if problem.scheme == "rattle":
+            chords, v_end = value(stance.extras["chords"]), value(stance.extras["v_end"])
+            self.guess["vel"] = np.column_stack([chords, v_end])  # u_0..u_{N-1}, v_end
+        else:
+            self.guess["v"] = value(stance.v)
+        self.opti = ca.Opti()
+        self.layout = StageLayout(self.opti)
+        self.n = problem.stance.knots
+        self.smoothing = 0  # sum of squared torque changes (in torque-limit units)
+
+    def state(self, k: int, rattle: bool) -> dict:
+        """Declare x_k, components in the order of their gap-closing rows."""
+        f, g, opti = self.tr.fns, self.guess, self.opti
+        with self.layout.declaring(k, "x"):
+            x = {"q": opti.variable(f.nq)}
+            if not rattle:
+                x["v"] = opti.variable(f.nv)
+            elif k:
+                x["chord_prev"] = opti.variable(f.nv)
+            x["T"] = opti.variable()
+            x["anchor"] = opti.variable(f.n_paws)
+            if k:
+                x["tau_prev"] = opti.variable(f.na)
+        opti.set_initial(x["q"], g["q"][:, k])
+        opti.set_initial(x["T"], g["T"])
+        if "v" in x:
+            opti.set_initial(x["v"], g["v"][:, k])
+        if "chord_prev" in x:
+            opti.set_initial(x["chord_prev"], g["vel"][:, k - 1])
+        return x
+
+    def control(self, k: int, vel_guess: np.ndarray) -> dict:
+        """Declare w_k: the velocity (chord, take-off or next-knot velocity), tau, lam, f."""
+        f, opti, g = self.tr.fns, self.opti, self.guess
+        with self.layout.declaring(k, "u"):
+            u = {"vel": opti.variable(f.nv), "tau_raw": opti.variable(f.na)}
+            u["tau"] = self.problem.limits.torque_limit_nm * u["tau_raw"]
+            u["lam"] = f.weight_n * opti.variable(f.nc)
+            u["f"] = f.weight_n * opti.variable(2 * f.n_paws)
+        opti.set_initial(u["vel"], vel_guess)
+        for name in ("tau", "lam", "f"):
+            opti.set_initial(u[name], g[name][:, k])
+        return u
+
+    def statics(self, q0) -> None:
+        """The transcription's initial static equilibrium; its variables belong to w_0."""
+        tr = self.tr
+        with (
+            self.layout.declaring(0, "u"),
+            self.layout.writing(0, "path"),
+            _writing_into(tr, self.opti),
+        ):
+            tr._static(q0, "initial")
+        for s, guess in zip(("tau", "lam", "force"), self.guess["statics"], strict=True):
+            self.opti.set_initial(tr.expr[f"initial_{s}"], guess)
+
+    def gap(self, k: int, x: dict, u: dict, nxt: dict, q_next) -> None:
+        """x_{k+1} - F(x_k, u_k) = 0, row blocks in the order of x_{k+1}'s components."""
+        update = {
+            "q": q_next,
+            "v": u["vel"],
+            "chord_prev": u["vel"],
+            "T": x["T"],
+            "anchor": x["anchor"],
+            "tau_prev": u["tau_raw"],
+        }
+        with self.layout.writing(k, "gap"):
+            for name, var in nxt.items():
+                self.opti.subject_to(var - update[name] == 0)
+
+    def knot(self, k: int, x: dict, on_manifold, u: dict | None, res, v_knot, lift_off) -> None:
+        """Stage k's path rows: duration bounds at k = 0; closures, posture and paw anchor at
+        the stage's knot q; with a force `u`: the dynamics residual `res`, torque limits at
+        `v_knot`, the friction cone, the normal-force margin (or zero force at lift-off)."""
+        tr, f, p, opti = self.tr, self.tr.fns, self.problem, self.opti
+        with self.layout.writing(k, "path"), _writing_into(tr, opti):
+            if k == 0:
+                tr._bounds(p.stance.duration_s[0], x["T"], p.stance.duration_s[1])
+            for q in on_manifold:
+                if f.nc:
+                    opti.subject_to(f.closure(q) == 0)
+                tr._anchor(q, x["anchor"])
+            tr._posture_limits(x["q"])
+            if u is None:
+                return
+            opti.subject_to(res / f.weight_n == 0)
+            tr._torque_limits(u["tau"], v_knot)
+            tr._contact_cone(u["f"])
+            if lift_off:
+                opti.subject_to(u["f"][1::2] == 0)
+            else:  # contact kept with a margin until lift-off
+                f_min = p.limits.min_normal_force_fraction * f.weight_n / f.n_paws
+                opti.subject_to(u["f"][1::2] >= f_min)
+        if "tau_prev" in x:
+            self.smoothing = self.smoothing + ca.sumsqr(u["tau_raw"] - x["tau_prev"])
+
+    def take_off(self, k: int, q_to, v_to, last_u: dict | None) -> None:
+        """RATTLE's take-off projection (J_c v = 0, J_paw v = 0) and the closed-form flight."""
+        tr, f, opti = self.tr, self.tr.fns, self.opti
+        with self.layout.writing(k, "path"), _writing_into(tr, opti):
+            if last_u is not None:
+                jp = f.paw_jacobian(q_to)
+                rows = [jp[r, :] for i in range(f.n_paws) for r in (3 * i, 3 * i + 2)]
+                opti.subject_to(ca.mtimes(ca.vertcat(*rows), v_to) == 0)
+                if f.nc:
+                    opti.subject_to(ca.mtimes(f.closure_jacobian(q_to), v_to) == 0)
+            with self.layout.declaring(k, "u"):  # a free apex posture's variables
+                tr._flight_closed_form(q_to, v_to)
+
+    def manifold(self, k: int, x: dict, u: dict | None) -> list:
+        """Knots whose closures and paw anchor stage k imposes: q_0 at stage 0, and every stage
+        the next knot's, q_{k+1} = q_k + h u_k, as a function of (x_k, u_k). The same rows as
+        phi(q_{k+1}) = 0 at stage k+1 (the gap row makes them equal), but FATROP's Riccati
+        recursion then has no state-only equality to push back a stage (with them at their own
+        stage it picked another local optimum at N = 40, 1.3e-4 lower)."""
+        out = [x["q"]] if k == 0 else []
+        if u is not None and k < self.n:
+            out.append(x["q"] + x["T"] / self.n * u["vel"])
+        return out
+
+    # -------------------------------------------------------------- schemes
+    def rattle(self) -> None:
+        f, n = self.tr.fns, self.n
+        zero = ca.DM.zeros(f.nv)
+        x = self.state(0, rattle=True)
+        for k in range(n + 1):
+            u = self.control(k, self.guess["vel"][:, k])
+            h = x["T"] / n
+            if k == 0:
+                self.statics(x["q"])
+            if k < n:
+                nxt = self.state(k + 1, rattle=True)
+                self.gap(k, x, u, nxt, x["q"] + h * u["vel"])
+            if k == 0:  # half step from rest
+                v_knot, acc = zero, u["vel"] / (0.5 * h)
+            elif k < n:  # Stormer-Verlet at the interior knots
+                v_knot = 0.5 * (x["chord_prev"] + u["vel"])
+                acc = (u["vel"] - x["chord_prev"]) / h
+            else:  # half step to the take-off velocity
+                v_knot, acc = u["vel"], (u["vel"] - x["chord_prev"]) / (0.5 * h)
+            res = f.dynamics_residual(x["q"], v_knot, acc, u["tau"], u["lam"], u["f"])
+            self.knot(k, x, self.manifold(k, x, u), u, res, v_knot, lift_off=k == n)
+            if k == n:
+                self.take_off(k, x["q"], u["vel"], u)
+            else:
+                x = nxt
+
+    def implicit_euler(self) -> None:
+        f, n = self.tr.fns, self.n
+        x = self.state(0, rattle=False)
+        for k in range(n + 1):
+            if k == n:
+                self.knot(k, x, self.manifold(k, x, None), None, None, None, lift_off=False)
+                self.take_off(k, x["q"], x["v"], None)
+                break
+            u = self.control(k, self.guess["v"][:, k + 1])
+            h = x["T"] / n
+            if k == 0:
+                self.statics(x["q"])
+            nxt = self.state(k + 1, rattle=False)
+            q_next = x["q"] + h * u["vel"]
+            self.gap(k, x, u, nxt, q_next)
+            w = u["vel"]
+            res = f.dynamics_residual(q_next, w, (w - x["v"]) / h, u["tau"], u["lam"], u["f"])
+            with self.layout.writing(k, "path"):
+                if k == 0:
+                    self.opti.subject_to(x["v"] == 0)
+            self.knot(k, x, self.manifold(k, x, u), u, res, w, lift_off=k == n - 1)
+            x = nxt
 
 
 def build_stagewise(problem: JumpProblem) -> StagewiseNlp:
-    """The vertical-jump NLP of `problem` in stage order (see the module docstring).
-
-    Every constraint is written as the transcription writes it (`opti.bounded` rows for the
-    bounds, in the same scaling), so IPOPT follows the same iterates up to the ordering.
-    """
+    """The vertical-jump NLP of `problem` in stage order (see the module docstring)."""
     _check_supported(problem)
-    tr = JumpTranscription(problem)  # for its robot, functions and nominal apex posture
-    f, robot, lim = tr.fns, tr.robot, problem.limits
-    n = problem.stance.knots
-    nq, nv, na, nc, npaw = f.nq, f.nv, f.na, f.nc, f.n_paws
-    weight, limit, g_acc = f.weight_n, lim.torque_limit_nm, problem.gravity_m_s2
-    t_lo, t_hi = problem.stance.duration_s
-    opti = ca.Opti()
-    bounded = lambda lo, x, hi: opti.subject_to(opti.bounded(lo, x, hi))  # noqa: E731
-
-    def posture(q) -> None:
-        for jl in robot.joint_limits.values():
-            if not jl.name.startswith("base_"):
-                bounded(jl.lower, q[jl.idx_q], jl.upper)
-        m = lim.knee_margin_rad
-        for (i_front, i_rear), (k_front, k_rear) in zip(f.motor_idx, f.knee_idx, strict=True):
-            bounded(lim.min_opening_rad, -q[i_front], lim.squat_rad)
-            bounded(lim.min_opening_rad, q[i_rear], lim.squat_rad)
-            bounded(m, q[k_front], math.pi - m)
-            bounded(-(math.pi - m), q[k_rear], -m)
-
-    # The transcription's stance margins (absent in older versions: then no margin).
-    mu = lim.friction_coefficient * getattr(lim, "friction_use", 1.0)
-    f_min = getattr(lim, "min_normal_force_fraction", 0.0) * weight / npaw
-
-    def cone(force) -> None:
-        fx, fz = force[0::2], force[1::2]
-        opti.subject_to(fz >= 0)
-        opti.subject_to(fx <= mu * fz)
-        opti.subject_to(-fx <= mu * fz)
-
-    # Initial guess: the transcription's kinematic guess (squat to nominal, quadratic in time).
-    t_guess = float(np.clip(0.2, t_lo, t_hi))
-    theta0 = min(lim.squat_rad, math.radians(110.0))
-    thetas = theta0 + (NOMINAL_THETA - theta0) * (np.linspace(0, 1, n + 1) ** 2)
-    q_guess = np.column_stack([standing_q(robot, f, th) for th in thetas])
-    v_guess = np.zeros_like(q_guess)
-    v_guess[:, 1:] = np.diff(q_guess, axis=1) / (t_guess / n)
-
-    # Variables in stage order: x_k then u_k.
-    X, U = [], []
-    for k in range(n + 1):
-        x = {
-            "q": opti.variable(nq),
-            "v": opti.variable(nv),
-            "T": opti.variable(),
-            "anchor": opti.variable(npaw),
-        }
-        if k >= 1:
-            x["tau_prev"] = opti.variable(na)
-        X.append(x)
-        if k < n:
-            u = {
-                "w": opti.variable(nv),
-                "tau": limit * opti.variable(na),
-                "lam": weight * opti.variable(nc),
-                "f": weight * opti.variable(2 * npaw),
-            }
-            if k == 0:
-                u["tau0"] = limit * opti.variable(na)
-                u["lam0"] = weight * opti.variable(nc)
-                u["f0"] = weight * opti.variable(2 * npaw)
-            U.append(u)
-        opti.set_initial(x["q"], q_guess[:, k])
-        opti.set_initial(x["v"], v_guess[:, k])
-        opti.set_initial(x["T"], t_guess)
-        if k < n:
-            opti.set_initial(u["w"], v_guess[:, k + 1])
-            opti.set_initial(u["f"][1::2], weight / npaw)
-            if k == 0:
-                opti.set_initial(u["f0"][1::2], weight / npaw)
-
-    reg = 0
-    rows = []  # (gap-closing rows, path rows) per stage, for FATROP's manual structure
-    for k in range(n + 1):
-        x = X[k]
-        q, v, dur = x["q"], x["v"], x["T"]
-        r0 = opti.ng
-        if k < n:  # gap closing to stage k + 1 first, then the path constraints of stage k
-            u, nxt = U[k], X[k + 1]
-            h = dur / n
-            opti.subject_to(nxt["q"] == q + h * u["w"])
-            opti.subject_to(nxt["v"] == u["w"])
-            opti.subject_to(nxt["T"] == dur)
-            opti.subject_to(nxt["anchor"] == x["anchor"])
-            opti.subject_to(nxt["tau_prev"] == u["tau"])
-        r1 = opti.ng
-        if k == 0:
-            bounded(t_lo, dur, t_hi)
-            opti.subject_to(v == 0)
-            zero = ca.DM.zeros(nv)
-            res0 = f.dynamics_residual(q, zero, zero, U[0]["tau0"], U[0]["lam0"], U[0]["f0"])
-            opti.subject_to(res0 / weight == 0)
-            bounded(-limit, U[0]["tau0"], limit)
-            cone(U[0]["f0"])
-        if nc:
-            opti.subject_to(f.closure(q) == 0)
-        posture(q)
-        paws = f.paw_position(q)
-        for i in range(npaw):
-            opti.subject_to(paws[3 * i + 2] == f.paw_radius_m)
-            opti.subject_to(paws[3 * i] == x["anchor"][i])
-        if k < n:
-            u = U[k]
-            w = u["w"]
-            h = dur / n
-            res = f.dynamics_residual(q + h * w, w, (w - v) / h, u["tau"], u["lam"], u["f"])
-            opti.subject_to(res / weight == 0)
-            bounded(-limit, u["tau"], limit)
-            if lim.torque_speed:
-                for i, act in enumerate(f.actuators):
-                    w0, w1 = act.no_load_speed_rad_s, act.full_torque_speed_rad_s
-                    slope = act.peak_torque_nm / (w0 - w1)
-                    opti.subject_to(u["tau"][i] <= slope * (w0 - w[act.idx_v]))
-                    opti.subject_to(-u["tau"][i] <= slope * (w0 + w[act.idx_v]))
-            cone(u["f"])
-            if k < n - 1 and f_min > 0.0:  # contact kept with a margin until lift-off
-                opti.subject_to(u["f"][1::2] >= f_min)
-            if k == n - 1:
-                opti.subject_to(u["f"][1::2] == 0)  # lift-off: no normal force at the end
-            if k >= 1:
-                reg = reg + ca.sumsqr(u["tau"] - x["tau_prev"]) / limit**2
-        rows.append([r1 - r0, opti.ng - r1])
-    # Terminal stage: the closed-form flight of the transcription.
-    q, v = X[n]["q"], X[n]["v"]
-    c, vc = f.com(q), f.com_velocity(q, v)
-    opti.subject_to(vc[2] >= 0.05)
-    q_a = ca.DM(tr.q_nominal_rel)
-    com_above_body = f.com(q_a)[2] - f.body_position(q_a)[2]
-    paw_below_body = f.body_position(q_a)[2] - f.paw_position(q_a)[2]
-    body_apex = c[2] + vc[2] ** 2 / (2 * g_acc) - com_above_body
-    opti.subject_to(body_apex - paw_below_body - f.paw_radius_m >= 0.0)
-    rows[-1][1] += 2
-    sizes = lambda d: sum(int(e.numel()) for e in d.values())  # noqa: E731
-    structure = {
-        "N": n,
-        "nx": [sizes(x) for x in X],
-        "nu": [sizes(u) for u in U] + [0],
-        "ng": [r[1] for r in rows],
-    }
-    objective = -body_apex + problem.regularisation * reg / n
-    opti.minimize(objective)
+    w = _StageWriter(problem)
+    if problem.scheme == "rattle":
+        w.rattle()
+    else:
+        w.implicit_euler()
+    e = w.tr.expr
+    goal = -e["apex_body_height"] if problem.objective == "body-apex" else -e["paw_clearance"]
+    objective = goal + problem.regularisation * w.smoothing / w.n
+    w.opti.minimize(objective)
+    x_order, g_order, structure = w.layout.permutation()
     return StagewiseNlp(
-        problem=problem, opti=opti, body_apex=body_apex, objective=objective, structure=structure
+        problem=problem,
+        opti=w.opti,
+        body_apex=e["apex_body_height"],
+        objective=objective,
+        x_order=x_order,
+        g_order=g_order,
+        structure=structure,
     )
 
 
@@ -330,8 +479,28 @@ def _compiled_nlp(nlp: dict, solver: str, options: dict, allow_compile: bool) ->
     return str(lib), seconds
 
 
+# Both backends decrease the barrier parameter one step at a time. With the fast monotone
+# decrease (IPOPT's and FATROP's default) mu falls from 0.1 to 2e-6 in one iteration once the
+# first barrier problem is solved, and the long step that follows decides between local optima
+# of this nonconvex NLP that lie 1e-4 apart in apex: the two solvers, whose iterates are the
+# same up to that point, then part (FATROP adds a Hessian regularisation where IPOPT's LDL^T
+# inertia needs none).
+
+
+def ipopt_stage_options(max_iter: int = 2000) -> dict:
+    """The project's IPOPT options (`trajopt.ocp.solve.ipopt_options`), one barrier step at
+    a time."""
+    return {**ipopt_options(max_iter), "mu_allow_fast_monotone_decrease": "no"}
+
+
 def fatrop_options(max_iter: int = 2000) -> dict:
-    return {"print_level": 0, "max_iter": int(max_iter), "tol": 1e-8}
+    """FATROP with IPOPT's tolerance, one barrier step at a time."""
+    return {
+        "print_level": 0,
+        "max_iter": int(max_iter),
+        "tol": 1e-8,
+        "mu_allow_fast_monotone_decrease": False,
+    }
 
 
 def _result(backend, stats, objective, apex, x, wall, build) -> BackendResult:
@@ -365,7 +534,7 @@ def solve_backend(
     e = nlp.expanded()
     if backend.startswith("ipopt"):
         solver_name = "ipopt"
-        opts = {"print_time": False, "record_time": True, "ipopt": ipopt_options(max_iter)}
+        opts = {"print_time": False, "record_time": True, "ipopt": ipopt_stage_options(max_iter)}
     else:
         solver_name = "fatrop"
         opts = {
