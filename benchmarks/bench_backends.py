@@ -1,11 +1,13 @@
 """The vertical-jump OCP on four solver backends against the project's IPOPT (MUMPS) solve.
 
-Baseline: `trajopt.ocp.solve.solve(vertical_jump(knots=N))`, IPOPT with MUMPS on the Opti
-transcription. Ours: the same NLP in stage order (`trajopt.crosscheck.backends`) solved by
-IPOPT, FATROP (stage-wise Riccati), and both on CasADi-generated C compiled with gcc (cached
-under ~/.cache/trajopt/casadi; a first compilation takes about a minute per N and solver and is
+Baseline: `trajopt.ocp.solve.solve(vertical_jump(knots=N))`, what `trajopt solve vertical-jump`
+runs: IPOPT with MUMPS on the Opti transcription, RATTLE stance (the default scheme). Ours: the
+same NLP in stage order (`trajopt.crosscheck.backends.build_stagewise`) solved by IPOPT, FATROP
+(stage-wise Riccati), and both on CasADi-generated C compiled with gcc (cached under
+~/.cache/trajopt/casadi; a first compilation takes about a minute per N and solver and is
 reported as `compile_s`, never inside the solve time). Every row says whether the backend
-converged and how far its optimum (the body apex) is from the baseline's.
+converged and how far its optimum (the body apex) is from the baseline's; a backend that did
+not converge is reported with its status and not timed again.
 Usage: python benchmarks/bench_backends.py [--quick] [--json]
 """
 
@@ -22,7 +24,7 @@ from _rows import row, unavailable  # noqa: E402
 
 KNOTS = (20, 40)
 SAME_OPTIMUM_RTOL = 1e-6
-MAX_ITER = 500  # IPOPT needs ~40; a backend still iterating at 500 has not converged
+MAX_ITER = 500  # IPOPT needs ~40, FATROP ~90; a backend still iterating at 500 has not converged
 
 
 def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
@@ -31,7 +33,6 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
             BACKENDS,
             NotCompiled,
             build_stagewise,
-            implicit_euler,
             solve_backend,
         )
         from trajopt.ocp.library import vertical_jump
@@ -42,7 +43,7 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
     repeats = 3 if quick else 5
     out = []
     for n in KNOTS:
-        problem = implicit_euler(vertical_jump(knots=n))
+        problem = vertical_jump(knots=n)
         runs = [solve(problem) for _ in range(repeats)]
         base = runs[0]
         if not base.success:
@@ -50,31 +51,10 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
             continue
         base_s = statistics.median(r.solve_time_s for r in runs)
         base_apex = float(base.metrics["apex_body_height_m"])
-        baseline = "trajopt.ocp IPOPT-MUMPS (Opti, implicit Euler)"
-        default = vertical_jump(knots=n)
-        if getattr(default, "scheme", "implicit-euler") != "implicit-euler":
-            # The project's default stance scheme, for reference (not a backend: another NLP).
-            own = [solve(default) for _ in range(repeats)]
-            out.append(
-                row(
-                    f"vertical jump OCP N={n}: trajopt.ocp default scheme ({default.scheme})",
-                    f"trajopt.ocp IPOPT-MUMPS ({default.scheme})",
-                    statistics.median(r.solve_time_s for r in own),
-                    baseline,
-                    base_s,
-                    "s per solve",
-                    note=(
-                        f"another transcription (status {own[0].status}, {own[0].iterations} "
-                        f"iterations, apex {own[0].metrics['apex_body_height_m']:.4f} m vs "
-                        f"{base_apex:.4f} m)"
-                    ),
-                    iterations=own[0].iterations,
-                    success=own[0].success,
-                )
-            )
+        baseline = f"trajopt.ocp IPOPT-MUMPS (Opti, {problem.scheme})"
         nlp = build_stagewise(problem)
         for backend in BACKENDS:
-            name = f"vertical jump OCP N={n}: {backend}"
+            name = f"vertical jump OCP N={n} ({problem.scheme}): {backend}"
             try:
                 results = [solve_backend(nlp, backend, MAX_ITER, allow)]
                 if results[0].success:  # a failed solve is reported once, not timed
@@ -93,8 +73,6 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
                 note += f"; optimum differs by {diff:.1e}"
             else:
                 note += f"; same optimum (apex rel. diff {diff:.0e})"
-            if not r.success and backend.startswith("fatrop"):
-                note += " (FATROP return code)"
             out.append(
                 row(
                     name,

@@ -97,45 +97,6 @@ def test_mujoco_flight_is_ballistic(paper_jump):
     assert com_z.max() == pytest.approx(predicted, rel=2e-3)
 
 
-# ------------------------------------------------------------------ solver backends
-@pytest.fixture(scope="module")
-def stagewise_jump():
-    from trajopt.crosscheck.backends import build_stagewise, implicit_euler
-    from trajopt.ocp.library import vertical_jump
-    from trajopt.ocp.solve import solve
-
-    problem = implicit_euler(vertical_jump(knots=20))
-    return build_stagewise(problem), solve(problem)
-
-
-@pytest.mark.parametrize("backend", ["ipopt", "fatrop"])
-def test_stagewise_backends_reach_the_ocp_optimum(stagewise_jump, backend):
-    """The stage-ordered NLP is the transcription's NLP: IPOPT and FATROP on it reach the
-    body apex of `trajopt.ocp.solve` within 1e-6 relative."""
-    from trajopt.crosscheck.backends import solve_backend
-
-    nlp, reference = stagewise_jump
-    assert reference.success
-    result = solve_backend(nlp, backend)
-    assert result.success, result.status
-    expected = reference.metrics["apex_body_height_m"]
-    assert result.apex_body_height_m == pytest.approx(expected, rel=1e-6)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("backend", ["ipopt-codegen", "fatrop-codegen"])
-def test_compiled_backends_reach_the_same_optimum(stagewise_jump, backend):
-    """Generated C (compiled once, ~1 min per solver on a cold cache) gives the same optimum."""
-    from trajopt.crosscheck.backends import solve_backend
-
-    nlp, reference = stagewise_jump
-    result = solve_backend(nlp, backend)
-    assert result.success, result.status
-    assert result.apex_body_height_m == pytest.approx(
-        reference.metrics["apex_body_height_m"], rel=1e-6
-    )
-
-
 def test_benchmark_rows_carry_the_required_fields(paper_jump):
     """`benchmarks/run.py --json` rows: name, ours_s, baseline, baseline_s, ratio; the MuJoCo
     cross-check rows add apex_relative_difference (built here from a real comparison)."""

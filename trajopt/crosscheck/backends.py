@@ -135,6 +135,7 @@ class StagewiseNlp:
     problem: JumpProblem
     opti: ca.Opti
     body_apex: ca.MX
+    stance_duration: ca.MX
     objective: ca.MX
     x_order: np.ndarray
     g_order: np.ndarray
@@ -147,14 +148,14 @@ class StagewiseNlp:
         x = ca.SX.sym("x", opti.nx)
         x_opti = x[np.argsort(self.x_order).tolist()]  # x[j] is opti.x[x_order[j]]
         f, g = fun(x_opti)
-        apex = ca.Function("apex", [opti.x], [self.body_apex]).expand()
+        metrics = ca.Function("metrics", [opti.x], [self.body_apex, self.stance_duration])
         g_rows = self.g_order
         return {
             "nlp": {"x": x, "f": f, "g": g[g_rows]},
             "lbg": np.asarray(opti.value(opti.lbg)).ravel()[g_rows],
             "ubg": np.asarray(opti.value(opti.ubg)).ravel()[g_rows],
             "x0": np.asarray(opti.value(opti.x, opti.initial())).ravel()[self.x_order],
-            "apex": ca.Function("apex_staged", [x], [apex(x_opti)]),
+            "metrics": ca.Function("metrics_staged", [x], metrics(x_opti)).expand(),
         }
 
 
@@ -170,6 +171,7 @@ class BackendResult:
     build_time_s: float
     objective: float
     apex_body_height_m: float
+    stance_duration_s: float
     x: np.ndarray
     compile_time_s: float = 0.0
 
@@ -344,7 +346,7 @@ class _StageWriter:
     def rattle(self) -> None:
         f, n = self.tr.fns, self.n
         zero = ca.DM.zeros(f.nv)
-        x = self.state(0, rattle=True)
+        x = self.first_state = self.state(0, rattle=True)
         for k in range(n + 1):
             u = self.control(k, self.guess["vel"][:, k])
             h = x["T"] / n
@@ -369,7 +371,7 @@ class _StageWriter:
 
     def implicit_euler(self) -> None:
         f, n = self.tr.fns, self.n
-        x = self.state(0, rattle=False)
+        x = self.first_state = self.state(0, rattle=False)
         for k in range(n + 1):
             if k == n:
                 self.knot(k, x, self.manifold(k, x, None), None, None, None, lift_off=False)
@@ -408,6 +410,7 @@ def build_stagewise(problem: JumpProblem) -> StagewiseNlp:
         problem=problem,
         opti=w.opti,
         body_apex=e["apex_body_height"],
+        stance_duration=w.first_state["T"],
         objective=objective,
         x_order=x_order,
         g_order=g_order,
@@ -503,7 +506,7 @@ def fatrop_options(max_iter: int = 2000) -> dict:
     }
 
 
-def _result(backend, stats, objective, apex, x, wall, build) -> BackendResult:
+def _result(backend, stats, objective, metrics, x, wall, build) -> BackendResult:
     status = str(stats.get("return_status", "unknown"))
     success = bool(stats.get("success", False))
     return BackendResult(
@@ -514,7 +517,8 @@ def _result(backend, stats, objective, apex, x, wall, build) -> BackendResult:
         solve_time_s=wall,
         build_time_s=build,
         objective=float(objective),
-        apex_body_height_m=float(apex),
+        apex_body_height_m=float(metrics[0]),
+        stance_duration_s=float(metrics[1]),
         x=np.asarray(x, dtype=float).ravel(),
     )
 
@@ -558,7 +562,7 @@ def solve_backend(
     stats = solver.stats()
     x = np.asarray(sol["x"]).ravel()
     result = _result(
-        backend, stats, sol["f"], e["apex"](x), x, float(stats.get("t_wall_total", wall)), build
+        backend, stats, sol["f"], e["metrics"](x), x, float(stats.get("t_wall_total", wall)), build
     )
     result.compile_time_s = compile_s
     return result
