@@ -24,7 +24,8 @@ def _stage_of_columns(structure: dict) -> np.ndarray:
 def test_stage_order_is_what_fatrop_needs(scheme):
     """Variables x0, u0, x1, ...; the rows of stage k are nx_{k+1} gap-closing rows
     x_{k+1} - F(x_k, u_k) (identity on x_{k+1}, nothing later) then ng_k path rows that
-    touch stage k only. Checked on the constraint Jacobian's sparsity and values."""
+    touch stage k only; the Lagrangian's Hessian has no block between stages (FATROP's
+    interface would drop it). Checked on the sparsity and values of the derivatives."""
     nlp = build_stagewise(vertical_jump(knots=6).with_(scheme=scheme))
     e = nlp.expanded()
     st = nlp.structure
@@ -50,6 +51,10 @@ def test_stage_order_is_what_fatrop_needs(scheme):
         assert set(stage[cols]) == {k}, f"stage {k} path rows reach stages {set(stage[cols])}"
         row += st["ng"][k]
     assert row == g.numel()
+    lam = ca.SX.sym("lam", g.numel())
+    hessian = ca.hessian(e["nlp"]["f"] + ca.dot(lam, g), x)[0]
+    rows, cols = hessian.sparsity().get_triplet()
+    assert np.array_equal(stage[np.array(rows)], stage[np.array(cols)])
 
 
 @pytest.fixture(scope="module")

@@ -140,9 +140,16 @@ class StagewiseNlp:
     x_order: np.ndarray
     g_order: np.ndarray
     structure: dict = field(default_factory=dict)  # FATROP's N, nx, nu, ng
+    _expanded: dict | None = field(default=None, repr=False)
 
     def expanded(self) -> dict:
-        """The NLP as SX expressions in stage order, with its bounds and initial guess."""
+        """The NLP as SX expressions in stage order, with its bounds and initial guess
+        (built once: the Opti stack is not changed after `build_stagewise`)."""
+        if self._expanded is None:
+            self._expanded = self._expand()
+        return self._expanded
+
+    def _expand(self) -> dict:
         opti = self.opti
         fun = ca.Function("nlp", [opti.x], [opti.f, opti.g]).expand()
         x = ca.SX.sym("x", opti.nx)
