@@ -8,7 +8,10 @@ Per call: one Python call of the `ca.Function` (CasADi's virtual machine) agains
 call of the Pinocchio binding. Batched: `Function.map(B)` over B states, per state, in the
 virtual machine and as CasADi-generated C compiled once (cached), against the per-call
 Pinocchio time (a Python call, so the baseline includes the binding's ~1 us overhead and the
-ratio is a lower bound on twin / bare C++).
+ratio is a lower bound on twin / bare C++). Two more rows try the derivatives without
+compilation: the Jacobian built in reverse mode (one adjoint sweep per output row, fewer SX
+instructions than `ca.jacobian`'s choice) and the map evaluated by 2 threads (both cores,
+against single-threaded Pinocchio).
 Usage: python benchmarks/bench_twin_pinocchio.py [--quick] [--json]
 """
 
@@ -49,6 +52,16 @@ def _functions(twin, frame: str):
             "twin_drnea", [q, v, a], [ca.jacobian(tau, q), ca.jacobian(tau, v)], opts
         ),
     }
+
+
+def _reverse_derivatives(twin) -> ca.Function:
+    """d tau / d q and d tau / d v by reverse mode: adjoint seeds on the nv outputs."""
+    q = ca.SX.sym("q", twin.nq)
+    v, a = ca.SX.sym("v", twin.nv), ca.SX.sym("a", twin.nv)
+    tau, seeds = twin.rnea(q, v, a), ca.DM.eye(twin.nv)
+    d_q = ca.jtimes(tau, q, seeds, True).T
+    d_v = ca.jtimes(tau, v, seeds, True).T
+    return ca.Function("twin_drnea_rev", [q, v, a], [d_q, d_v], {"cse": True})
 
 
 def _check(name, fun, model, data, q, v, a, frame_id) -> None:
@@ -98,14 +111,14 @@ def rows(quick: bool = False) -> list[dict]:
     }
     batch = BATCH // 4 if quick else BATCH
     qb, vb, ab = (np.tile(x[:, None], (1, batch)) for x in (q, v, a))
-    out = []
+    out, base_times = [], {}
     for name, fun in funs.items():
         _check(name, fun, model, data, q, v, a, frame_id)
         args = (q, v, a) if name in ("rnea", "rnea_derivatives") else (q,)
         bargs = (qb, vb, ab) if len(args) == 3 else (qb,)
         base = pin_calls[name]
         n = calls_for(base, budget)
-        base_s = median_time(base, repeats, n)
+        base_s = base_times[name] = median_time(base, repeats, n)
         call = lambda f=fun, x=args: f(*x)  # noqa: E731
         ours_s = median_time(call, repeats, calls_for(call, budget))
         label = f"twin {name} ({model.nv} dof)"
@@ -158,6 +171,44 @@ def rows(quick: bool = False) -> list[dict]:
             from _rows import unavailable
 
             out.append(unavailable(f"{label}, batched, compiled C", str(exc)))
+    timing = (batch, repeats, budget)
+    out += _derivative_variants(
+        twin, funs["rnea_derivatives"], model, data, (q, v, a), (qb, vb, ab), timing
+    )
+    return out
+
+
+def _derivative_variants(twin, default, model, data, args, bargs, timing) -> list[dict]:
+    """RNEA derivatives without compilation: reverse mode, and the map on 2 threads."""
+    q, v, a = args
+    batch, repeats, budget, base_s = timing  # base_s: the rnea_derivatives rows' baseline
+    pin.computeRNEADerivatives(model, data, q, v, a)
+    reverse = _reverse_derivatives(twin)
+    d_q, d_v = reverse(q, v, a)
+    err = max(float(np.max(np.abs(np.asarray(d_q) - data.dtau_dq))),
+              float(np.max(np.abs(np.asarray(d_v) - data.dtau_dv))))  # fmt: skip
+    if err > 1e-9:
+        raise AssertionError(f"reverse-mode twin derivatives differ from Pinocchio by {err:.3g}")
+    label = f"twin rnea_derivatives ({model.nv} dof), batched map({batch})"
+    variants = (
+        ("reverse mode", "map, VM, reverse-mode Jacobian", reverse.map(batch), reverse),
+        ("2 threads", "map(thread, 2), VM", default.map(batch, "thread", 2), default),
+    )
+    out = []
+    for what, ours, mapped, fun in variants:
+        call = lambda f=mapped: f(*bargs)  # noqa: E731
+        ours_s = median_time(call, repeats, calls_for(call, budget)) / batch
+        out.append(
+            row(
+                f"{label}, {what}",
+                ours,
+                ours_s,
+                "pin.computeRNEADerivatives",
+                base_s,
+                "s/state",
+                instructions=fun.n_instructions(),
+            )  # fmt: skip
+        )
     return out
 
 
