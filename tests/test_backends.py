@@ -79,6 +79,23 @@ def test_stagewise_backends_reach_the_ocp_optimum(rattle_jump, backend):
     assert result.stance_duration_s == pytest.approx(duration, rel=SAME_OPTIMUM_RTOL)
 
 
+def test_free_apex_posture_in_the_last_stage():
+    """A free apex posture adds variables and closures to the last stage; maximising the paw
+    clearance with it, IPOPT and FATROP reach the transcription's optimum. (This problem is
+    strongly multimodal: at N = 16 the transcription, stage-wise IPOPT and FATROP stop at
+    three local optima, paw clearance 1.37, 1.51 and 1.41 m; at N = 20 all three agree.)"""
+    problem = vertical_jump(knots=20, flight_posture="free", objective="paw-clearance")
+    reference = solve(problem)
+    nlp = build_stagewise(problem)
+    assert nlp.structure["nu"][-1] > nlp.structure["nu"][-2]  # the posture is stage N's
+    for backend in ("ipopt", "fatrop"):
+        result = solve_backend(nlp, backend)
+        assert reference.success and result.success, (reference.status, result.status)
+        assert result.apex_body_height_m == pytest.approx(
+            reference.metrics["apex_body_height_m"], rel=SAME_OPTIMUM_RTOL
+        )
+
+
 def test_implicit_euler_stagewise_reaches_the_ocp_optimum():
     problem = implicit_euler(vertical_jump(knots=16))
     reference = solve(problem)

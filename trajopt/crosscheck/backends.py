@@ -337,6 +337,8 @@ class _StageWriter:
                     opti.subject_to(ca.mtimes(f.closure_jacobian(q_to), v_to) == 0)
             with self.layout.declaring(k, "u"):  # a free apex posture's variables
                 tr._flight_closed_form(q_to, v_to)
+        if "q_apex_free" in tr.expr:  # the transcription's guess: the nominal posture
+            opti.set_initial(tr.expr["q_apex_free"], tr.q_nominal_rel)
 
     def manifold(self, k: int, x: dict, u: dict | None) -> list:
         """Knots whose closures and paw anchor stage k imposes: q_0 at stage 0, and every stage
