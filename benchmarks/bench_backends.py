@@ -86,6 +86,9 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
                     success=r.success,
                     iterations=r.iterations,
                     baseline_iterations=base.iterations,
+                    s_per_iteration=statistics.median(x.solve_time_s for x in results)
+                    / max(1, r.iterations),
+                    baseline_s_per_iteration=base_s / max(1, base.iterations),
                     apex_m=r.apex_body_height_m,
                     baseline_apex_m=base_apex,
                     optimum_relative_difference=diff,

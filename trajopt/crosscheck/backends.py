@@ -8,10 +8,12 @@ matrices (all q, then all chords, ...) and one duration for the whole stance, so
 writes the *same* vertical-jump NLP stage by stage: the duration T and the paw anchor become
 states copied from stage to stage, and the values a stage needs from the one before (the
 previous chord for RATTLE's mid-knot velocity and acceleration, the previous torque for the
-smoothing term) are states too. Every constraint of a knot is written by the transcription's
-own writers (posture, torque and torque-speed limits, friction cone, paw anchor, initial
-statics, closed-form flight), pointed at this module's Opti, so the two NLPs cannot drift
-apart unnoticed (a test compares the optima).
+smoothing term) are states too. The limits (posture, torque, torque-speed), friction cone, paw
+anchor, initial statics and closed-form flight are written by the transcription's own writers
+pointed at this module's Opti; the dynamics balances and closures by this module on the same
+`RobotFunctions`. The closures and paw anchor of knot k+1 are written in stage k, as functions
+of (x_k, u_k), so FATROP's Riccati recursion has no state-only equality to push back a stage.
+Tests compare the optima with `trajopt.ocp.solve.solve`.
 
 RATTLE stance (the project's default, `scheme="rattle"`), knots k = 0..N:
 
