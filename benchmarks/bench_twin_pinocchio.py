@@ -171,7 +171,7 @@ def rows(quick: bool = False) -> list[dict]:
             from _rows import unavailable
 
             out.append(unavailable(f"{label}, batched, compiled C", str(exc)))
-    timing = (batch, repeats, budget)
+    timing = (batch, repeats, budget, base_times["rnea_derivatives"])
     out += _derivative_variants(
         twin, funs["rnea_derivatives"], model, data, (q, v, a), (qb, vb, ab), timing
     )
