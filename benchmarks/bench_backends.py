@@ -5,7 +5,8 @@ runs: IPOPT with MUMPS on the Opti transcription, RATTLE stance (the default sch
 same NLP in stage order (`trajopt.crosscheck.backends.build_stagewise`) solved by IPOPT, FATROP
 (stage-wise Riccati), and both on CasADi-generated C compiled with gcc (cached under
 ~/.cache/trajopt/casadi; a first compilation takes about a minute per N and solver and is
-reported as `compile_s`, never inside the solve time). Every row says whether the backend
+reported as `compile_s`, never inside the solve time), and the baseline's own NLP (Opti order,
+`trajopt solve`'s IPOPT options) on compiled C. Every row says whether the backend
 converged and how far its optimum (the body apex) is from the baseline's; a backend that did
 not converge is reported with its status and not timed again.
 Usage: python benchmarks/bench_backends.py [--quick] [--json]
@@ -34,6 +35,7 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
             NotCompiled,
             build_stagewise,
             solve_backend,
+            transcription_nlp,
         )
         from trajopt.ocp.library import vertical_jump
         from trajopt.ocp.solve import solve
@@ -52,9 +54,12 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
         base_s = statistics.median(r.solve_time_s for r in runs)
         base_apex = float(base.metrics["apex_body_height_m"])
         baseline = f"trajopt.ocp IPOPT-MUMPS (Opti, {problem.scheme})"
-        nlp = build_stagewise(problem)
-        for backend in BACKENDS:
-            name = f"vertical jump OCP N={n} ({problem.scheme}): {backend}"
+        stagewise = build_stagewise(problem)
+        # the stage-wise NLP on every backend, and `trajopt solve`'s own NLP on compiled C
+        cases = [(stagewise, b, f"{b} (stage-wise NLP)") for b in BACKENDS]
+        cases.append((transcription_nlp(problem), "ipopt-codegen", "ipopt-codegen (Opti NLP)"))
+        for nlp, backend, label in cases:
+            name = f"vertical jump OCP N={n} ({problem.scheme}): {label}"
             try:
                 results = [solve_backend(nlp, backend, MAX_ITER, allow)]
                 if results[0].success:  # a failed solve is reported once, not timed
@@ -76,7 +81,7 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
             out.append(
                 row(
                     name,
-                    backend,
+                    label,
                     statistics.median(x.solve_time_s for x in results),
                     baseline,
                     base_s,

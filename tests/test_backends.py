@@ -6,7 +6,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from trajopt.crosscheck.backends import build_stagewise, implicit_euler, solve_backend
+from trajopt.crosscheck.backends import (
+    build_stagewise,
+    implicit_euler,
+    solve_backend,
+    transcription_nlp,
+)
 from trajopt.ocp.library import forward_jump, vertical_jump
 from trajopt.ocp.solve import solve
 
@@ -104,6 +109,20 @@ def test_implicit_euler_stagewise_reaches_the_ocp_optimum():
     assert result.apex_body_height_m == pytest.approx(
         reference.metrics["apex_body_height_m"], rel=SAME_OPTIMUM_RTOL
     )
+
+
+def test_transcription_nlp_is_what_trajopt_solve_solves():
+    """The Opti NLP handed to the IPOPT backends is `solve`'s: same iterations, same optimum."""
+    problem = vertical_jump(knots=12)
+    reference = solve(problem)
+    nlp = transcription_nlp(problem)
+    result = solve_backend(nlp, "ipopt")
+    assert result.success and result.iterations == reference.iterations
+    assert result.apex_body_height_m == pytest.approx(
+        reference.metrics["apex_body_height_m"], rel=1e-12
+    )
+    with pytest.raises(ValueError, match="FATROP needs the stage-wise NLP"):
+        solve_backend(nlp, "fatrop")
 
 
 def test_unsupported_problems_are_rejected():

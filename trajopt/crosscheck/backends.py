@@ -131,8 +131,10 @@ class StageLayout:
 
 
 @dataclass
-class StagewiseNlp:
-    """The NLP in stage order: an Opti stack and the permutation of its variables and rows."""
+class JumpNlp:
+    """A jump NLP for the backends: an Opti stack and the order in which the solver sees its
+    variables and rows (stage order, with FATROP's `structure`, for `build_stagewise`; Opti's
+    own order and no structure for `transcription_nlp`)."""
 
     problem: JumpProblem
     opti: ca.Opti
@@ -404,7 +406,7 @@ class _StageWriter:
             x = nxt
 
 
-def build_stagewise(problem: JumpProblem) -> StagewiseNlp:
+def build_stagewise(problem: JumpProblem) -> JumpNlp:
     """The vertical-jump NLP of `problem` in stage order (see the module docstring)."""
     _check_supported(problem)
     w = _StageWriter(problem)
@@ -417,7 +419,7 @@ def build_stagewise(problem: JumpProblem) -> StagewiseNlp:
     objective = goal + problem.regularisation * w.smoothing / w.n
     w.opti.minimize(objective)
     x_order, g_order, structure = w.layout.permutation()
-    return StagewiseNlp(
+    return JumpNlp(
         problem=problem,
         opti=w.opti,
         body_apex=e["apex_body_height"],
@@ -426,6 +428,23 @@ def build_stagewise(problem: JumpProblem) -> StagewiseNlp:
         x_order=x_order,
         g_order=g_order,
         structure=structure,
+    )
+
+
+def transcription_nlp(problem: JumpProblem) -> JumpNlp:
+    """The NLP that `trajopt.ocp.solve.solve` hands to IPOPT (the transcription's Opti stack
+    and initial guess, in Opti's order), for the IPOPT backends: its compiled form is the same
+    solve on generated C. FATROP needs `build_stagewise`."""
+    tr = JumpTranscription(problem)
+    tr.set_initial_guess()
+    return JumpNlp(
+        problem=problem,
+        opti=tr.opti,
+        body_apex=tr.expr["apex_body_height"],
+        stance_duration=tr.phases[0].duration,
+        objective=tr.opti.f,
+        x_order=np.arange(tr.opti.nx),
+        g_order=np.arange(tr.opti.ng),
     )
 
 
@@ -535,9 +554,11 @@ def _result(backend, stats, objective, metrics, x, wall, build) -> BackendResult
 
 
 def solve_backend(
-    nlp: StagewiseNlp, backend: str, max_iter: int = 2000, allow_compile: bool = True
+    nlp: JumpNlp, backend: str, max_iter: int = 2000, allow_compile: bool = True
 ) -> BackendResult:
-    """Solve the stage-wise NLP with one backend (see BACKENDS); raises on unknown names.
+    """Solve a jump NLP with one backend (see BACKENDS); raises on unknown names. IPOPT runs
+    with `trajopt solve`'s options on the transcription's NLP, one barrier step at a time on the
+    stage-wise one (see `ipopt_stage_options`).
 
     `solve_time_s` is the solver's own wall time (CasADi's t_wall_total: iterations, function
     evaluations and linear algebra); building the solver (and for the compiled backends,
@@ -545,11 +566,14 @@ def solve_backend(
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend.startswith("fatrop") and not nlp.structure:
+        raise ValueError("FATROP needs the stage-wise NLP (build_stagewise), not this one")
     t0 = time.perf_counter()
     e = nlp.expanded()
     if backend.startswith("ipopt"):
         solver_name = "ipopt"
-        opts = {"print_time": False, "record_time": True, "ipopt": ipopt_stage_options(max_iter)}
+        ipopt = ipopt_stage_options(max_iter) if nlp.structure else ipopt_options(max_iter)
+        opts = {"print_time": False, "record_time": True, "ipopt": ipopt}
     else:
         solver_name = "fatrop"
         opts = {
