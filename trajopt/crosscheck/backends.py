@@ -515,9 +515,10 @@ def _compiled_nlp(nlp: dict, solver: str, options: dict, allow_compile: bool) ->
 # Both backends decrease the barrier parameter one step at a time. With the fast monotone
 # decrease (IPOPT's and FATROP's default) mu falls from 0.1 to 2e-6 in one iteration once the
 # first barrier problem is solved, and the long step that follows decides between local optima
-# of this nonconvex NLP that lie 1e-4 apart in apex: the two solvers, whose iterates are the
-# same up to that point, then part (FATROP adds a Hessian regularisation where IPOPT's LDL^T
-# inertia needs none).
+# of this nonconvex NLP that lie 1e-4 apart in apex: the two solvers, whose iterates agree to
+# 4-5 digits up to that point, then part (at its iterate FATROP finds a slight negative
+# curvature and regularises the Hessian, IPOPT at its own does not). One step at a time, both
+# reach `trajopt solve`'s optimum at N = 20, 30 and 40 (not a guarantee: see the README).
 
 
 def ipopt_stage_options(max_iter: int = 2000) -> dict:
