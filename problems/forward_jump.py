@@ -7,10 +7,11 @@ vertical (the paper) or at the best angle; the legs hold the nominal posture in 
 bodies: on a gantry (pitch locked, the simulator's forward-jump rig, the counterpart of the
 vertical rail), and free in pitch, which must land within 20 deg of level. Distance: body
 travel from the start to touchdown (body back at its standing height); apogee: the body apex.
-Earth and Mars; the calibrated joint losses; each optimum replayed in the simulator, open
-loop and with feedforward + PD on the calibrated compliant paw, and open loop on a near-rigid
-paw (the OCP's contact model: the transcription check). The optimum unweights the paw before
-the push, where the compliant paw's compression and shear change the take-off direction.
+Earth and Mars; the calibrated joint losses; the stance paw is the simulator's compliant paw
+(`JumpProblem.paw_contact`, default); each optimum replayed in the simulator on that paw, open
+loop and with feedforward + PD, and open loop on a near-rigid paw (for comparison). The stance
+step must resolve the paw's contact mode (<= 2.2 ms), so 40 knots bound the push to ~0.09 s.
+Free in pitch, nothing stabilises the body open loop: those replays fall over.
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free

@@ -101,10 +101,10 @@ def test_cli_vertical_jump_mars_json(tmp_path):
     ):
         assert key in data
     assert data["success"] is True
-    # within 3 %: the calibrated compliant paw costs ~2.5 % against the OCP's rigid contact;
-    # on a near-rigid paw (the OCP's contact model) within 1 %
-    assert abs(data["sim_apex_body_height_m"] / data["apex_body_height_m"] - 1) < 0.03
-    assert abs(data["sim_rigid_paw_apex_relative_error"]) < 0.01
+    # the OCP's stance paw is the simulator's compliant paw: open loop and FF+PD within 1.5 %
+    assert abs(data["sim_apex_body_height_m"] / data["apex_body_height_m"] - 1) < 0.015
+    assert abs(data["sim_pd_apex_relative_error"]) < 0.015
+    assert "sim_rigid_paw_apex_relative_error" not in data  # only for a --rigid-paw OCP
     assert abs(data["numerical_dissipation_j"]) < 0.005 * data["motor_work_j"]
     assert data["max_closure_residual_m"] < 1e-8
     assert (tmp_path / "vj.json").is_file() and (tmp_path / "vj.npz").is_file()

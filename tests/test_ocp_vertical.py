@@ -1,15 +1,15 @@
 """The rail vertical-jump OCP against physics it was not built from.
 
 Facts asserted (tolerances could fail): the NLP's apex equals the apex recomputed with
-Pinocchio's COM algorithms (1e-6 m); closures and stance contacts hold at every knot (1e-8 m);
-torques respect the limit and the AK70-10 envelope (1e-6 Nm); the stance ends with zero normal
-force; the energy balance (motor work - joint losses - energy gained) closes: RATTLE within
-0.5 % of the motor work, implicit Euler with a small positive numerical dissipation (a fake
-energy source would make it negative); replaying the torques in the forward simulator (RK4)
-reproduces the apex within 1 % open loop (2 % with feedforward + PD) when its paw contact is
-near rigid (the OCP's contact model: a transcription check) and within 3 % with the calibrated compliant TPU paw (whose
-compression and Hunt-Crossley damping cost ~2.5 % of the apex: a model difference, measured
-here), open loop and with feedforward + PD.
+Pinocchio's COM algorithms (1e-6 m); closures hold at every knot (1e-8 m); the compliant
+stance paw obeys the simulator's own contact laws (trajopt.sim.contact) at every knot (1e-6 N),
+starts compressed by the weight / (n_paws k) and lifts off with zero force; torques respect the
+limit and the AK70-10 envelope (1e-6 Nm); the energy balance (motor work - joint losses + paw
+contact work - energy gained) closes: RATTLE within 0.5 % of the motor work, implicit Euler
+with a small positive numerical dissipation (a fake energy source would make it negative);
+replaying the torques in the forward simulator (RK4, the same compliant paw) reproduces the
+apex within 1.5 % open loop and with feedforward + PD; the rigid-paw OCP replays within 1 % on
+a near-rigid paw (its own contact model).
 """
 
 from __future__ import annotations
@@ -40,7 +40,13 @@ def test_metrics_match_pinocchio_and_limits_hold(earth_870):
     tr = JumpTranscription(problem)
     res = residuals(result, tr)
     assert res["max_closure_residual_m"] < 1e-8
-    assert res["max_paw_drift_m"] < 1e-8
+    assert res["max_contact_law_residual_n"] < 1e-6
+    assert res["min_paw_penetration_m"] > 0.0  # in contact until the lift-off knot
+    # static start on the compressed paw: delta_0 = weight / (n_paws k)
+    f = tr.fns
+    k = problem.loss_model().contact.stiffness_n_per_m
+    assert abs(m["initial_paw_penetration_m"] - f.weight_n / (f.n_paws * k)) < 1e-9
+    assert abs(m["initial_normal_force_n"] - f.weight_n) < 1e-6
     traj = result.trajectory
     n = problem.stance.knots
     tau = traj.series["tau"][: n + 1]
@@ -66,7 +72,9 @@ def test_energy_audit_closes_rattle(earth_870):
 
 
 def test_energy_audit_implicit_euler_dissipates():
-    problem = vertical_jump(spring_n_per_m=870.0, knots=30).with_(scheme="implicit-euler")
+    problem = vertical_jump(spring_n_per_m=870.0, knots=30).with_(
+        scheme="implicit-euler", paw_contact="rigid"
+    )
     result = solve(problem)
     audit = energy_audit(result, JumpTranscription(problem).fns)
     work = audit["motor_work_j"]
@@ -82,12 +90,42 @@ def _stiff_paw():
 
 @pytest.mark.parametrize("mode", ["open-loop", "feedforward-pd"])
 def test_simulator_replay(earth_870, mode):
+    """The compliant-paw OCP and the simulator describe the same robot: same apex (1.5 %)."""
     _, result = earth_870
-    rigid = replay(result, mode, loss=_stiff_paw())
-    # open loop is the transcription check; the PD feedback adds ~1 % by correcting deviations
-    assert abs(rigid["apex_relative_error"]) < (0.01 if mode == "open-loop" else 0.02), rigid
     compliant = replay(result, mode)
-    assert abs(compliant["apex_relative_error"]) < 0.03, compliant
+    assert abs(compliant["apex_relative_error"]) < 0.015, compliant
+
+
+@pytest.fixture(scope="module")
+def earth_870_rigid():
+    problem = vertical_jump(gravity="earth", spring_n_per_m=870.0, knots=30)
+    result = solve(problem.with_(paw_contact="rigid"))
+    assert result.success, result.status
+    return result
+
+
+def test_rigid_paw_replays_on_a_near_rigid_paw(earth_870_rigid):
+    """The rigid-paw option's transcription check: its own contact model in the simulator."""
+    rigid = replay(earth_870_rigid, "open-loop", loss=_stiff_paw())
+    assert abs(rigid["apex_relative_error"]) < 0.01, rigid
+    res = residuals(earth_870_rigid, JumpTranscription(earth_870_rigid.problem))
+    assert res["max_paw_drift_m"] < 1e-8 and res["max_paw_height_error_m"] < 1e-8
+
+
+def test_compliant_stance_resolves_the_contact_mode(earth_870):
+    """The stance step resolves the paw's contact mode (omega h <= 0.5), and the compliant
+    paw compresses under the push: the peak penetration is the peak force / k."""
+    from trajopt.ocp.transcription import CONTACT_MODE_RESOLUTION
+
+    problem, result = earth_870
+    tr = JumpTranscription(problem)
+    n = problem.stance.knots
+    h = result.metrics["stance_duration_s"] / n
+    assert tr.contact_mode_rad_s() * h <= CONTACT_MODE_RESOLUTION * (1 + 1e-6)
+    res = residuals(result, tr)
+    fz = result.trajectory.series["contact_force"][: n + 1, 0, 2]
+    k = problem.loss_model().contact.stiffness_n_per_m
+    assert res["max_paw_penetration_m"] > 0.5 * fz.max() / k  # HC damping shifts the peak
 
 
 def test_free_flight_posture_raises_body_and_tuck_raises_paw(earth_870):
@@ -107,8 +145,9 @@ def test_free_flight_posture_raises_body_and_tuck_raises_paw(earth_870):
 
 
 def test_mars_jumps_higher_by_the_gravity_ratio():
-    earth = solve(vertical_jump(gravity="earth", knots=30))
-    mars = solve(vertical_jump(gravity="mars", knots=30))
+    # 50 knots: the compliant stance step (<= 2.2 ms) must cover Earth's ~0.1 s push
+    earth = solve(vertical_jump(gravity="earth", knots=50))
+    mars = solve(vertical_jump(gravity="mars", knots=50))
     assert earth.success and mars.success
     # the rise above take-off scales like 1/g if the push were gravity-free; gravity during the
     # push makes Mars slightly better than the ratio 9.81/3.71 = 2.64
@@ -123,7 +162,7 @@ def test_weak_motors_get_an_explanation():
 
 
 def test_failed_solve_is_reported_not_saved(tmp_path):
-    result = solve(vertical_jump(knots=20), max_iter=3)
+    result = solve(vertical_jump(knots=30), max_iter=3)
     assert not result.success
     assert "Maximum_Iterations" in result.status
     with pytest.raises(RuntimeError, match="refusing"):
@@ -141,13 +180,16 @@ def test_warm_start_converges_fast(earth_870, tmp_path):
     assert abs(again.metrics["apex_body_height_m"] - result.metrics["apex_body_height_m"]) < 1e-5
 
 
-def test_least_energy_jump_to_a_target_height(earth_870):
+def test_least_energy_jump_to_a_target_height(earth_870_rigid):
     """Reaching 90 % of the best apex costs less electrical energy than the best jump, and the
-    height constraint is active (spending more would only raise the jump)."""
-    _, best = earth_870
+    height constraint is active (spending more would only raise the jump). Rigid paw: with the
+    compliant paw this 30-knot energy problem hits IPOPT's iteration limit (a known gap)."""
+    best = earth_870_rigid
     target = 0.9 * best.metrics["apex_body_height_m"]
     cheap = solve(
-        vertical_jump(spring_n_per_m=870.0, knots=30, objective="energy", target_height_m=target)
+        vertical_jump(
+            spring_n_per_m=870.0, knots=30, objective="energy", target_height_m=target
+        ).with_(paw_contact="rigid")
     )
     assert cheap.success, cheap.status
     assert abs(cheap.metrics["apex_body_height_m"] - target) < 1e-4

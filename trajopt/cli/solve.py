@@ -3,8 +3,9 @@
 PROBLEM is a short name (vertical-jump, forward-jump, jump-and-land: the problems of
 `trajopt.ocp.library`, which the scripts in problems/ also use) or a script that defines
 `build_problem(**options) -> JumpProblem`. The optimal torques are replayed in the
-forward simulator (open loop, and feedforward + PD at 500 Hz, on the calibrated compliant paw;
-and open loop on a near-rigid paw, the OCP's own contact model); a failed solve is reported
+forward simulator (open loop, and feedforward + PD at 500 Hz) on the simulator's compliant paw,
+which the OCP's stance models by default (`--rigid-paw`: a rigid stance paw, then also replayed
+open loop on a near-rigid paw, that OCP's own contact model); a failed solve is reported
 with its IPOPT status, exits 1 and is not saved.
 """
 
@@ -96,6 +97,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("calibrated", "urdf"),
         help="joint losses: the simulator's fit to the paper's experiments "
         "(results/loss_fit.json, default) or the URDF's <dynamics>",
+    )
+    parser.add_argument(
+        "--rigid-paw",
+        action="store_true",
+        help="stance paw rigid on the ground (default: the simulator's compliant paw)",
     )
     parser.add_argument(
         "--warm-start",
@@ -199,6 +205,8 @@ def run(args: argparse.Namespace) -> int:
             problem = module.build_problem(**problem_options(args))
         except TypeError as exc:
             raise UsageError(f"trajopt solve {args.problem}: {exc}") from None
+    if args.rigid_paw:
+        problem = problem.with_(paw_contact="rigid")
     warm = load_warm_start(args.warm_start) if args.warm_start else None
     result = solve(problem, warm_start=warm, max_iter=args.max_iter, verbose=args.verbose)
     out = {
@@ -260,14 +268,15 @@ def run(args: argparse.Namespace) -> int:
                     name = f"{prefix}_apex_relative_error"
                 result.trajectory.metrics[name] = v
                 out[name] = v
-        # The OCP's own contact model (a near-rigid paw): the transcription check.
-        from trajopt.ocp.validate import loss_model_for, near_rigid_paw
+        if problem.paw_contact == "rigid":
+            # The rigid-paw OCP's own contact model (a near-rigid paw): its transcription check.
+            from trajopt.ocp.validate import loss_model_for, near_rigid_paw
 
-        rigid = replay(result, "open-loop", loss=near_rigid_paw(loss_model_for(problem)))
-        for k in ("sim_apex_body_height_m", "apex_relative_error"):
-            name = "sim_rigid_paw_" + k.removeprefix("sim_")
-            result.trajectory.metrics[name] = rigid[k]
-            out[name] = rigid[k]
+            rigid = replay(result, "open-loop", loss=near_rigid_paw(loss_model_for(problem)))
+            for k in ("sim_apex_body_height_m", "apex_relative_error"):
+                name = "sim_rigid_paw_" + k.removeprefix("sim_")
+                result.trajectory.metrics[name] = rigid[k]
+                out[name] = rigid[k]
     path = (
         Path(args.out)
         if args.out

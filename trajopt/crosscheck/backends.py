@@ -92,7 +92,10 @@ class BackendResult:
 
 
 def implicit_euler(problem: JumpProblem) -> JumpProblem:
-    """`problem` with the implicit-Euler stance scheme (the one this module writes)."""
+    """`problem` with the implicit-Euler stance scheme and the rigid paw (what this module
+    writes)."""
+    if hasattr(problem, "paw_contact"):
+        return problem.with_(paw_contact="rigid", scheme="implicit-euler")
     if hasattr(problem, "scheme"):
         return problem.with_(scheme="implicit-euler")
     return problem
@@ -105,6 +108,8 @@ def _check_supported(problem: JumpProblem) -> None:
             f"the stage-wise NLP writes the implicit-Euler stance, not {scheme!r}: "
             "pass implicit_euler(problem)"
         )
+    if getattr(problem, "paw_contact", "rigid") != "rigid":
+        raise ValueError("the stage-wise NLP writes the rigid paw: pass implicit_euler(problem)")
     if problem.robot.base != "rail" or len(problem.phases) != 2:
         raise ValueError("the stage-wise NLP covers rail vertical jumps (Stance + Flight)")
     if not problem.flight.closed_form or problem.flight_posture != "nominal":

@@ -16,6 +16,7 @@ OBJECTIVES = ("body-apex", "paw-clearance", "distance", "energy")
 FLIGHT_POSTURES = ("nominal", "free")
 LOSS_SOURCES = ("urdf", "calibrated")
 SCHEMES = ("implicit-euler", "rattle")
+PAW_CONTACTS = ("compliant", "rigid")
 
 
 @dataclass(frozen=True)
@@ -27,7 +28,10 @@ class JumpLimits:
     zero at 382 rpm) also applies. `squat_deg`: largest thigh opening from vertical (paper: 120).
     `min_opening_deg`: smallest opening (thighs do not cross under the body). `knee_margin_deg`:
     the knee angle stays this far from 0 and 180 deg (calf not aligned with thigh: the 5-bar
-    singularity where a motor loses leverage). `friction_coefficient`: paw-ground Coulomb cone.
+    singularity where a motor loses leverage). `friction_coefficient`: paw-ground Coulomb cone
+    of the rigid paw (a compliant paw takes its ContactModel's). `min_normal_force_fraction`:
+    rigid paw only, the stance normal force stays above this share of the weight per paw until
+    the lift-off knot (a compliant paw models its own unloading, see `JumpProblem.paw_contact`).
     """
 
     torque_limit_nm: float = 24.8
@@ -88,7 +92,11 @@ class JumpProblem:
     `takeoff_angle_deg`: the COM's take-off direction from vertical (None: free; planar only).
     `spring_smoothing_m`: softplus width of the tension-only spring; `friction_smoothing_rad_s`:
     tanh width of Coulomb friction. `losses`: joint damping/friction from the URDF or the
-    simulator's calibrated loss model.
+    simulator's calibrated loss model. `paw_contact`: "compliant" (default) models the paw
+    in the stance as the simulator does (Hunt-Crossley normal force, stick spring-damper
+    tangential force, lift-off when the penetration is gone), with the parameters of the
+    simulator's `ContactModel` in `loss_model().contact`; "rigid" keeps the paw on the ground
+    at its anchor (no-slip, zero penetration).
     """
 
     name: str
@@ -108,6 +116,7 @@ class JumpProblem:
     lock_pitch: bool = False  # planar only: the body pitch locked (a gantry, as the simulator's)
     landing_effort_weight: float = 0.0  # m of apex per s of (tau/limit)^2 after lift-off
     scheme: str = "rattle"  # stance transcription: rattle (2nd order) | implicit-euler
+    paw_contact: str = "compliant"  # stance paw: compliant (the simulator's) | rigid
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -152,6 +161,13 @@ class JumpProblem:
             )
         if self.scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
+        if self.paw_contact not in PAW_CONTACTS:
+            raise ValueError(f"paw_contact must be one of {PAW_CONTACTS}, got {self.paw_contact!r}")
+        if self.paw_contact == "compliant" and self.scheme != "rattle":
+            raise ValueError(
+                "paw_contact='compliant' is transcribed with scheme='rattle' (the implicit-Euler "
+                "stance is validated with the rigid paw): pass paw_contact='rigid'"
+            )
         if self.lock_pitch and self.robot.base != "planar":
             raise ValueError("lock_pitch needs a planar robot (base='planar')")
         if self.robot.base not in ("rail", "planar"):
@@ -160,6 +176,25 @@ class JumpProblem:
     @property
     def gravity_m_s2(self) -> float:
         return gravity_m_s2(self.gravity)
+
+    def loss_model(self):
+        """The simulator's `LossModel` describing the same joint losses and paw contact as the
+        OCP (the single source of the compliant paw's parameters)."""
+        from trajopt.sim.losses import LossModel
+
+        if isinstance(self.losses, LossModel):
+            return self.losses
+        if self.losses == "calibrated":
+            return LossModel.calibrated()
+        # "urdf": the generator's joint dynamics, which the OlympusParams carry
+        r = self.robot.ranges
+        return LossModel(
+            motor_damping_nms_per_rad=r.motor_damping_nms_per_rad,
+            motor_friction_nm=r.motor_friction_nm,
+            knee_damping_nms_per_rad=r.knee_damping_nms_per_rad,
+            knee_friction_nm=r.knee_friction_nm,
+            coulomb_velocity_rad_s=self.friction_smoothing_rad_s,
+        )
 
     @property
     def stance(self) -> Stance:

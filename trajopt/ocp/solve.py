@@ -350,6 +350,12 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
     metrics.update(
         initial_holding_torque_nm=np.atleast_1d(value(tr.expr["initial_tau"])).tolist(),
         initial_normal_force_n=float(np.sum(np.atleast_1d(value(tr.expr["initial_force"]))[1::2])),
+        paw_contact=p.paw_contact,
+        initial_paw_penetration_m=(
+            float(np.max(np.atleast_1d(value(tr.expr["initial_penetration"]))))
+            if "initial_penetration" in tr.expr
+            else 0.0
+        ),
         stance_duration_s=phases[0][2] - phases[0][1],
         nlp_apex_body_height_m=float(value(tr.expr["apex_body_height"])),
         objective=float(value(tr.expr["goal"])),

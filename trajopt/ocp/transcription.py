@@ -43,6 +43,21 @@ Landing: a plastic impulse map at touchdown with the closures active,
 M (v+ - v-) = J_c^T Lam + J_paw^T Pi, J_c v+ = 0, J_paw v+ = 0, Pi_z >= 0, |Pi_x| <= mu Pi_z,
 then a stance phase that ends at rest (v = 0, statically held within the torque limits).
 
+Compliant paw (`paw_contact="compliant"`, the default): the stance paw is the simulator's
+(`trajopt.sim.contact`, parameters from the problem's `LossModel.contact`, the single source).
+Per paw a penetration delta_k >= 0 at every knot where the stance forces act, with
+paw_z(q_k) = r - delta_k; the normal force is the Hunt-Crossley law
+f_z = k delta (1 + alpha d(delta)/dt) and the tangential force the elasto-plastic law in its
+stick regime, f_x = -k_t (paw_x - anchor) - c_t d(paw_x)/dt, kept inside the friction cone (so
+the simulator's paw does not slip either); the rates are the paw velocities J_paw(q_k) v_k at
+the scheme's knot velocities (RATTLE: the mean of the adjacent chords). The anchor is the paw's
+position at the start (where the simulator anchors its stick spring). Lift-off is the knot
+where the penetration is gone (delta_N = 0: the normal force is zero); the RATTLE end step
+then projects onto the closures only (the paw is no constraint). The initial state is a static
+equilibrium on the compressed paw (delta_0 = f_z / k, zero tangential deflection). The paw's
+stored energy and the contact damping enter the energy audit. `paw_contact="rigid"` keeps the
+paw at its anchor on the ground (no-slip, zero penetration) with a normal-force margin.
+
 Smoothing: the tension-only spring is a softplus (`spring_smoothing_m`), Coulomb friction a tanh;
 the torque-speed envelope is two linear half-planes per motor: tau <= k (w0 - w),
 -tau <= k (w0 + w), k = peak / (w0 - w1), plus |tau| <= limit.
@@ -65,6 +80,12 @@ from trajopt.ocp.robot_functions import RobotFunctions, joint_losses
 
 POSITIVE_WORK_SMOOTHING_W = 1.0  # softplus width of the positive mechanical power (energy goal)
 COPPER_FACTOR = 1.5  # 3-phase PMSM, amplitude-invariant dq currents: P_cu = 1.5 R I_q^2
+# Compliant paw: the stance step h resolves the fastest paw-contact mode, omega h <= this.
+# Stormer-Verlet is stable for omega h < 2 and shifts the mode's frequency by 1 % at 0.5 and
+# 4.7 % at 1; an unresolved contact mode aliases (knot-to-knot alternating forces) and lets the
+# optimiser gain from the discretisation: at omega h <= 1 the 40-knot Mars jump found a 0.16 s
+# countermovement "worth" +1.7 % that an 80-knot grid does not have (and the simulator not).
+CONTACT_MODE_RESOLUTION = 0.5
 
 
 @dataclass
@@ -122,6 +143,7 @@ class JumpTranscription:
             problem.friction_smoothing_rad_s,
             self.losses,
         )
+        self.paw = problem.loss_model().contact if problem.paw_contact == "compliant" else None
         self.opti = ca.Opti()
         self.phases: list[PhaseVariables] = []
         self.expr: dict[str, ca.MX] = {}
@@ -207,9 +229,10 @@ class JumpTranscription:
             ph.force[:, -1],
         )
         opti.subject_to(ca.vertcat(res0, ca.vec(res), res_n) / f.weight_n == 0)
-        jp = f.paw_jacobian(q[:, -1])
-        jp_xz = ca.vertcat(*[jp[r, :] for i in range(f.n_paws) for r in (3 * i, 3 * i + 2)])
-        opti.subject_to(ca.mtimes(jp_xz, v_end) == 0)
+        if self.paw is None:  # rigid paw: the contact is a constraint of the projection too
+            jp = f.paw_jacobian(q[:, -1])
+            jp_xz = ca.vertcat(*[jp[r, :] for i in range(f.n_paws) for r in (3 * i, 3 * i + 2)])
+            opti.subject_to(ca.mtimes(jp_xz, v_end) == 0)
         if f.nc:
             opti.subject_to(ca.vec(f.closure.map(n + 1)(q)) == 0)
             opti.subject_to(ca.mtimes(f.closure_jacobian(q[:, -1]), v_end) == 0)
@@ -280,6 +303,101 @@ class JumpTranscription:
             self.opti.subject_to(paws[3 * i + 2, :] == f.paw_radius_m)
             self.opti.subject_to(paws[3 * i, :] == anchor_x[i])
 
+    def _compliant_paw_law(self) -> ca.Function:
+        """(q, v, delta, anchor) -> (gap, force): the paw height residual paw_z - (r - delta)
+        and the simulator's contact force (f_x, f_z) per paw before its clip at f_z = 0, in
+        the NLP's scaling (gap in units of the static compression, force in weights)."""
+        f, c = self.fns, self.paw
+        q, v = ca.SX.sym("q", f.nq), ca.SX.sym("v", f.nv)
+        delta, anchor = ca.SX.sym("delta", f.n_paws), ca.SX.sym("anchor", f.n_paws)
+        pos, vel = f.paw_position(q), ca.mtimes(f.paw_jacobian(q), v)
+        gap, force = [], []
+        for i in range(f.n_paws):
+            x, z, vx, vz = pos[3 * i], pos[3 * i + 2], vel[3 * i], vel[3 * i + 2]
+            gap.append((z - (f.paw_radius_m - delta[i])) / self.static_penetration_m)
+            fz = c.stiffness_n_per_m * delta[i] * (1.0 + c.hunt_crossley_s_per_m * (-vz))
+            fx = -c.tangential_stiffness_n_per_m * (x - anchor[i])
+            force += [fx - c.tangential_damping_ns_per_m * vx, fz]
+        return ca.Function(
+            "compliant_paw",
+            [q, v, delta, anchor],
+            [ca.vertcat(*gap), ca.vertcat(*force) / f.weight_n],
+        )
+
+    @property
+    def static_penetration_m(self) -> float:
+        """Compression of each paw under the robot's weight shared by its paws (m)."""
+        return self.fns.weight_n / (self.fns.n_paws * self.paw.stiffness_n_per_m)
+
+    def _compliant_paw(self, ph: PhaseVariables, anchor) -> None:
+        """The simulator's compliant paw at every knot where the stance forces act (RATTLE:
+        0..N, implicit Euler: 1..N); the paw starts at its anchor. Lift-off at the last knot:
+        the clipped law's force is zero (no penetration left, or the paw rising faster than
+        1 / alpha, where the simulator's Hunt-Crossley force lets go), and so is the friction
+        (bounded by mu f_z); before it, the unclipped law holds with f_z >= 0 (a zero force
+        earlier would be the lift-off)."""
+        f, opti = self.fns, self.opti
+        k0 = 0 if ph.extras.get("scheme") == "rattle" else 1
+        m = ph.knots + 1 - k0
+        delta = self.static_penetration_m * opti.variable(f.n_paws, m)
+        opti.subject_to(ca.vec(delta) >= 0)
+        gap, force = self._compliant_paw_law().map(m)(
+            ph.q[:, k0:], ph.v[:, k0:], delta, ca.repmat(anchor, 1, m)
+        )
+        opti.subject_to(ca.vec(gap) == 0)
+        opti.subject_to(ca.vec(ph.force[:, :-1] / f.weight_n - force[:, :-1]) == 0)
+        opti.subject_to(ph.force[:, -1] == 0)
+        opti.subject_to(force[1::2, -1] <= 0)
+        opti.subject_to(f.paw_position(ph.q[:, 0])[0::3] == anchor)
+        ph.extras["penetration"] = delta
+        self._contact_step_limit(ph)
+
+    def contact_mode_rad_s(self, n_postures: int = 6) -> float:
+        """Fastest natural frequency of the robot on its compliant paws (rad/s): the paw's
+        apparent mass (closures active, motors free) against the contact stiffnesses
+        diag(k_t, k) per paw, over postures from the nominal one to the squat limit."""
+        f, c = self.fns, self.paw
+        stiff = np.diag([c.tangential_stiffness_n_per_m, c.stiffness_n_per_m] * f.n_paws)
+        rows = [r for i in range(f.n_paws) for r in (3 * i, 3 * i + 2)]
+        fastest = 0.0
+        for theta in np.linspace(NOMINAL_THETA, self.problem.limits.squat_rad, n_postures):
+            q = standing_q(self.robot, f, theta)
+            m_inv = np.linalg.inv(np.asarray(f.mass_matrix(q)))
+            jc = np.asarray(f.closure_jacobian(q))
+            jp = np.asarray(f.paw_jacobian(q))[rows]
+            if jc.size:  # M^-1 projected onto the closures' tangent space
+                m_inv = m_inv - m_inv @ jc.T @ np.linalg.solve(jc @ m_inv @ jc.T, jc @ m_inv)
+            mobility = jp @ m_inv @ jp.T  # inverse apparent mass at the paws
+            omega2 = np.linalg.eigvals(mobility @ stiff).real.max()
+            fastest = max(fastest, math.sqrt(omega2))
+        return fastest
+
+    def _contact_step_limit(self, ph: PhaseVariables) -> None:
+        """h <= CONTACT_MODE_RESOLUTION / omega: the stance step resolves the paw's contact
+        mode (an under-resolved stiff contact aliases: see CONTACT_MODE_RESOLUTION)."""
+        h_max = CONTACT_MODE_RESOLUTION / self.contact_mode_rad_s()
+        t_max = ph.knots * h_max
+        lo = self.problem.stance.duration_s[0]
+        if lo > t_max:
+            raise ValueError(
+                f"{ph.name}: knots={ph.knots} cannot resolve the compliant paw (step <= "
+                f"{h_max * 1e3:.2f} ms) over the shortest stance {lo} s: use knots >= "
+                f"{math.ceil(lo / h_max)}"
+            )
+        self.opti.subject_to(ph.duration <= t_max)
+        ph.extras["max_step_s"] = h_max
+
+    def _compliant_initial_state(self, q0, anchor) -> None:
+        """The static equilibrium's forces are the compliant paw's at rest: f_z = k delta_0
+        with delta_0 = r - paw_z(q_0) >= 0, f_x = 0 (the paw at its anchor)."""
+        f, c = self.fns, self.paw
+        delta0 = f.paw_radius_m - f.paw_position(q0)[2::3]
+        self.opti.subject_to(delta0 / self.static_penetration_m >= 0)
+        force = self.expr["initial_force"]
+        self.opti.subject_to((force[1::2] - c.stiffness_n_per_m * delta0) / f.weight_n == 0)
+        self.opti.subject_to(force[0::2] / f.weight_n == 0)
+        self.expr["initial_penetration"] = delta0
+
     def _static(self, q, name: str):
         """Static equilibrium at q (v = a = 0) with torques within the limit: returns (tau, f)."""
         f, opti = self.fns, self.opti
@@ -310,17 +428,21 @@ class JumpTranscription:
             self._rattle_dynamics(stance)
         else:
             self._dynamics(stance)
-        self._anchor(stance.q, anchor)
         self._contact_cone(stance.force)
-        # Contact kept with a margin until the lift-off knot: a rigid contact may sit at zero
-        # force with the paw "on" the ground, which a compliant paw turns into an early hop.
-        f_min = self.problem.limits.min_normal_force_fraction * f.weight_n / f.n_paws
-        opti.subject_to(stance.force[1::2, :-1] >= f_min)
         if not rattle:  # RATTLE starts from v = 0 by construction
             opti.subject_to(stance.v[:, 0] == 0)
         self._static(stance.q[:, 0], "initial")
-        # Lift-off: the normal force has reached zero at the last stance knot.
-        opti.subject_to(stance.force[1::2, -1] == 0)
+        if self.paw is not None:
+            self._compliant_paw(stance, anchor)
+            self._compliant_initial_state(stance.q[:, 0], anchor)
+        else:
+            self._anchor(stance.q, anchor)
+            # Contact kept with a margin until the lift-off knot: a rigid contact may sit at
+            # zero force with the paw "on" the ground, which a compliant paw turns into a hop.
+            f_min = self.problem.limits.min_normal_force_fraction * f.weight_n / f.n_paws
+            opti.subject_to(stance.force[1::2, :-1] >= f_min)
+            # Lift-off: the normal force has reached zero at the last stance knot.
+            opti.subject_to(stance.force[1::2, -1] == 0)
         if "base_x" in f.base_idx:
             opti.subject_to(anchor == 0)  # the jump starts with the paws at x = 0
         q_to, v_to = stance.q[:, -1], stance.v[:, -1]
@@ -517,6 +639,8 @@ class JumpTranscription:
         else:
             opti.set_initial(stance.v, vs)
         opti.set_initial(stance.force[1::2, :], f.weight_n / f.n_paws)
+        if "penetration" in stance.extras:  # the compressed paw of the standing robot
+            opti.set_initial(stance.extras["penetration"][:, :-1], self.static_penetration_m)
         last_q, last_v = qs[:, -1], vs[:, -1]
         q_land = standing_q(self.robot, f, math.radians(30.0))
         for ph in self.phases[1:]:

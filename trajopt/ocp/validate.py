@@ -54,22 +54,50 @@ def energy_audit(result: OcpResult, fns) -> dict:
         w = np.concatenate([[0.0], h])
     work = float(np.sum(w * motor_power))
     losses = float(np.sum(w * loss_power))
+    contact_work = float(np.sum(w * _paw_power(fns, p.loss_model().contact, q, v)))
     e0 = _energy(fns, q[0], v[0], p.spring_smoothing_m)
     e1 = _energy(fns, q[-1], v[-1], p.spring_smoothing_m)
     gained = sum(e1) - sum(e0)
     return {
         "motor_work_j": work,
         "joint_losses_j": losses,
+        "contact_work_j": contact_work,
         "energy_gained_j": gained,
         "kinetic_gained_j": e1[0] - e0[0],
         "gravity_gained_j": e1[1] - e0[1],
         "spring_gained_j": e1[2] - e0[2],
-        "numerical_dissipation_j": work - losses - gained,
+        "numerical_dissipation_j": work - losses + contact_work - gained,
     }
 
 
+def _paw_power(fns, contact, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Power of the paw-ground forces on the robot at each knot (W), from Pinocchio
+    kinematics and the simulator's own contact laws (`trajopt.sim.contact`: clipped
+    Hunt-Crossley, the stick spring anchored at the paw's first position, bounded by mu f_n).
+    A rigid paw (no penetration, at rest) gives zeros."""
+    from trajopt.sim.contact import friction_force, normal_force
+
+    model, data = fns.model, fns.data
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    ids = [model.getFrameId(fr) for fr in fns.paw_frames]
+    power, anchor = np.zeros(len(q)), None
+    for k in range(len(q)):
+        pin.computeJointJacobians(model, data, q[k])
+        pin.updateFramePlacements(model, data)
+        pos = np.array([data.oMf[i].translation for i in ids])
+        vel = np.array([pin.getFrameJacobian(model, data, i, lwa)[:3] @ v[k] for i in ids])
+        anchor = pos[:, 0] if anchor is None else anchor
+        for i in range(len(ids)):
+            fn = normal_force(contact, fns.paw_radius_m - pos[i, 2], -vel[i, 2])
+            fx = friction_force(contact, fn, pos[i, 0] - anchor[i], vel[i, 0])[0]
+            power[k] += fx * vel[i, 0] + fn * vel[i, 2]
+    return power
+
+
 def residuals(result: OcpResult, tr: JumpTranscription) -> dict:
-    """Max closure residual (m) and max stance paw drift (m) at the knots, via Pinocchio."""
+    """Closure residual (m), stance paw drift from its anchor (m) and, per contact model, the
+    paw height error (rigid) or the penetration and the knot forces against the simulator's
+    contact laws (compliant, N), at the knots, via Pinocchio."""
     from trajopt.model.closure import closure_residual
 
     traj, fns = result.trajectory, tr.fns
@@ -82,32 +110,37 @@ def residuals(result: OcpResult, tr: JumpTranscription) -> dict:
         pin.framesForwardKinematics(model, data, q)
         paws.append(data.oMf[fid].translation.copy())
     paws = np.array(paws)
-    drift = float(np.max(np.abs(paws[:, [0, 2]] - paws[0, [0, 2]])))
-    height = float(np.max(np.abs(paws[:, 2] - fns.paw_radius_m)))
-    return {
-        "max_closure_residual_m": closure,
-        "max_paw_drift_m": drift,
-        "max_paw_height_error_m": height,
-    }
+    drift = float(np.max(np.abs(paws[:-1, 0] - paws[0, 0])))
+    penetration = fns.paw_radius_m - paws[:, 2]
+    out = {"max_closure_residual_m": closure, "max_paw_drift_m": drift}
+    if result.problem.paw_contact == "rigid":  # the paw sits on the ground at its anchor
+        out["max_paw_height_error_m"] = float(np.max(np.abs(penetration)))
+        return out
+    # compliant: the stance forces against the simulator's contact laws at the knots
+    from trajopt.sim.contact import friction_force, normal_force
+
+    contact = result.problem.loss_model().contact
+    traj_f = traj.series["contact_force"][: n + 1, 0]
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    worst = 0.0
+    for k, (q, v) in enumerate(zip(traj.q[:n], traj.v[:n], strict=True)):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        vel = pin.getFrameJacobian(model, data, fid, lwa)[:3] @ v
+        fn = normal_force(contact, penetration[k], -vel[2])
+        fx = friction_force(contact, fn, paws[k, 0] - paws[0, 0], vel[0])[0]
+        worst = max(worst, abs(fn - traj_f[k, 2]), abs(fx - traj_f[k, 0]))
+    out.update(
+        max_paw_penetration_m=float(np.max(penetration)),
+        min_paw_penetration_m=float(np.min(penetration[:-1])),
+        max_contact_law_residual_n=worst,
+    )
+    return out
 
 
 def loss_model_for(problem):
     """The simulator's LossModel describing the same joint losses as the OCP."""
-    from trajopt.sim.losses import LossModel
-
-    if isinstance(problem.losses, LossModel):
-        return problem.losses
-    if problem.losses == "calibrated":
-        return LossModel.calibrated()
-    # "urdf": the generator's joint dynamics, which the OlympusParams carry
-    r = problem.robot.ranges
-    return LossModel(
-        motor_damping_nms_per_rad=r.motor_damping_nms_per_rad,
-        motor_friction_nm=r.motor_friction_nm,
-        knee_damping_nms_per_rad=r.knee_damping_nms_per_rad,
-        knee_friction_nm=r.knee_friction_nm,
-        coulomb_velocity_rad_s=problem.friction_smoothing_rad_s,
-    )
+    return problem.loss_model()
 
 
 def torque_schedule(t: np.ndarray, tau: np.ndarray, scheme: str) -> tuple[np.ndarray, np.ndarray]:
@@ -211,6 +244,19 @@ class OcpReplay:
         return {"mode": self.mode, "kp": self.kp, "kd": self.kd, "liftoff_s": self.liftoff_s}
 
 
+def preloaded_start(result: OcpResult, robot, loss) -> np.ndarray:
+    """The OCP's initial configuration with the simulator's paws compressed by the OCP's
+    initial normal force (its static penetration under the simulator's contact stiffness):
+    a compliant-paw OCP already starts compressed, by its own (the same) law; a rigid-paw OCP
+    starts on the surface; a replay on another paw shifts the body by the difference."""
+    q0 = result.trajectory.q[0].copy()
+    n_paws = max(1, len(robot.legs))
+    fz0 = float(result.metrics["initial_normal_force_n"])
+    ocp_penetration = float(result.metrics.get("initial_paw_penetration_m", 0.0))
+    q0[robot.idx_q("base_z")] -= fz0 / loss.contact.stiffness_n_per_m / n_paws - ocp_penetration
+    return q0
+
+
 def replay(
     result: OcpResult, mode: str = "open-loop", robot=None, loss=None, landing_time_s: float = 0.05
 ) -> dict:
@@ -222,12 +268,7 @@ def replay(
     robot = robot if robot is not None else problem_robot(p)
     loss = loss if loss is not None else loss_model_for(p)
     sim = Simulator(robot, loss, p.gravity_m_s2, SimOptions(contact_substeps=4))
-    traj = result.trajectory
-    q0 = traj.q[0].copy()
-    # Preload the compliant paw with the OCP's initial normal force (static penetration).
-    fz0 = float(result.metrics["initial_normal_force_n"])
-    iz = robot.idx_q("base_z")
-    q0[iz] -= fz0 / loss.contact.stiffness_n_per_m / max(1, len(robot.legs))
+    q0 = preloaded_start(result, robot, loss)
     controller = OcpReplay(result, mode)
     g = p.gravity_m_s2
     vz = result.metrics["takeoff_com_velocity_m_s"][1]
@@ -356,10 +397,7 @@ def replay_landing(result: OcpResult, loss=None, settle_s: float = 0.5) -> dict:
     robot = problem_robot(p)
     loss = loss if loss is not None else loss_model_for(p)
     sim = Simulator(robot, loss, p.gravity_m_s2, SimOptions(contact_substeps=4))
-    q0 = traj.q[0].copy()
-    q0[robot.idx_q("base_z")] -= float(result.metrics["initial_normal_force_n"]) / (
-        loss.contact.stiffness_n_per_m
-    )
+    q0 = preloaded_start(result, robot, loss)
     ctrl = OcpLandingReplay(result)
     duration = float(traj.t[-1]) + settle_s
     sim_traj = sim.run(ctrl, q0, duration_s=duration, full_series=False)
