@@ -29,8 +29,14 @@ from trajopt.viz.source import robot_for
 CASES = {
     "rail": lambda: vertical_jump(gravity="earth", spring_n_per_m=870.0, knots=30),
     "rail-free": lambda: vertical_jump(gravity="mars", knots=30, flight_posture="free"),
-    "gantry": lambda: forward_jump(gravity="earth", knots=20, gantry=True),
-    "pitch": lambda: forward_jump(gravity="earth", knots=20, gantry=False),
+    # 20-knot forward jumps keep the rigid stance paw (flight facts; a compliant paw needs
+    # >= 25 knots to resolve its contact mode over the shortest stance)
+    "gantry": lambda: forward_jump(gravity="earth", knots=20, gantry=True).with_(
+        paw_contact="rigid"
+    ),
+    "pitch": lambda: forward_jump(gravity="earth", knots=20, gantry=False).with_(
+        paw_contact="rigid"
+    ),
 }
 EXACT_APEX = ("rail", "rail-free", "gantry")  # no body pitch: the closed form's apex is exact
 
@@ -216,7 +222,7 @@ def test_transcribed_flight_is_not_resampled():
     """Jump and land: the flight is transcribed (its knots are the plan), nothing is appended."""
     from trajopt.ocp.library import jump_and_land
 
-    problem = jump_and_land(knots=20, flight_knots=15, landing_knots=15)
+    problem = jump_and_land(knots=20, flight_knots=15, landing_knots=15).with_(paw_contact="rigid")
     result = solve(problem)
     assert result.success, result.status
     traj = result.trajectory

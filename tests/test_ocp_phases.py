@@ -24,7 +24,7 @@ from trajopt.ocp.transcription import JumpTranscription
 
 
 def test_forward_jump_at_30_deg():
-    problem = forward_jump(gravity="earth", knots=20, gantry=False)
+    problem = forward_jump(gravity="earth", knots=20, gantry=False).with_(paw_contact="rigid")
     result = solve(problem)
     assert result.success, result.status
     m = result.metrics
