@@ -10,8 +10,10 @@ travel from the start to touchdown (body back at its standing height); apogee: t
 Earth and Mars; the calibrated joint losses; the stance paw is the simulator's compliant paw
 (`JumpProblem.paw_contact`, default); each optimum replayed in the simulator on that paw, open
 loop and with feedforward + PD, and open loop on a near-rigid paw (for comparison). The stance
-step must resolve the paw's contact mode (<= 2.2 ms), so 40 knots bound the push to ~0.09 s.
-Free in pitch, nothing stabilises the body open loop: those replays fall over.
+step must resolve the paw's contact mode (<= 2.0 ms), so 120 knots bound the stance to ~0.24 s;
+forward optima want longer stances (to lean over the paw before the push: a rigid paw used
+0.27-0.78 s), and this bound is active in every row (`stance_duration_s`). Free in pitch,
+nothing stabilises the body open loop.
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free
@@ -28,6 +30,7 @@ from trajopt.ocp.library import forward_jump
 from trajopt.report import write_markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
+KNOTS = 120  # stance knots: the compliant paw's step bound (see the module docstring)
 
 
 def build_problem(**options):
@@ -77,7 +80,11 @@ def main() -> int:
         for gravity in ("earth", "mars"):
             for angle in (30.0, None):
                 problem = forward_jump(
-                    gravity=gravity, takeoff_angle_deg=angle, gantry=gantry, losses="calibrated"
+                    gravity=gravity,
+                    takeoff_angle_deg=angle,
+                    gantry=gantry,
+                    losses="calibrated",
+                    knots=KNOTS,
                 )
                 result = solve(problem)
                 row = {

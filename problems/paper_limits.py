@@ -11,7 +11,9 @@ The loss model is the simulator's calibrated fit (results/loss_fit.json) when it
 otherwise the simulator's default LossModel (knee damping 0.1 Nms/rad, no motor friction):
 the table says which. A PD squat can overshoot the commanded angle under the
 spring and the weight, so the OCP is also solved with the squat limit the protocol actually
-reached (like for like). Writes results/ocp_vs_paper.md and results/ocp/paper_limits.json.
+reached (like for like). The OCP's stance paw is the simulator's compliant paw (the default);
+80 stance knots, so that the step resolving its contact mode (<= 2.2 ms) leaves the slowest push
+(14.4 Nm) its length. Writes results/ocp_vs_paper.md and results/ocp/paper_limits.json.
 
     python problems/paper_limits.py
 """
@@ -27,6 +29,8 @@ from trajopt.ocp import library
 from trajopt.ocp.library import vertical_jump
 
 ROOT = Path(__file__).resolve().parents[1]
+KNOTS = 80  # stance knots (see the module docstring)
+CONVERGENCE_KNOTS = (60, 120, 240)
 # (torque Nm, squat deg, spring N/m, gravity, paper body apex m, source)
 CASES = [
     (14.4, 90.0, 435.0, "earth", 0.92, "experiment"),
@@ -96,6 +100,7 @@ def run_case(torque, squat, spring, gravity, loss):
             squat_deg=sq,
             spring_n_per_m=spring,
             losses=loss,
+            knots=KNOTS,
         )
         result = solve(problem)
         row[f"{tag}_status"] = result.status
@@ -121,7 +126,7 @@ def fmt(x, digits=3):
     return "-" if x is None else f"{x:.{digits}f}"
 
 
-def convergence(row, loss, knots=(40, 80, 160)):
+def convergence(row, loss, knots=CONVERGENCE_KNOTS):
     """OCP@reached for one case at refined stance grids, with a Richardson extrapolation.
 
     RATTLE is second order: apex(N) ~ apex* - C / N^2, so apex* ~ (4 apex(2N) - apex(N)) / 3.
@@ -155,9 +160,10 @@ def write_markdown(rows, loss_name, path, conv=None):
         "Columns: **paper** = the paper's number (experiment or Simscape); **PID** = the paper's",
         "protocol in our simulator; **max-effort** = full torque until lift-off in our",
         "simulator; **OCP** = the optimal jump under the stated squat limit, with its replay in the",
-        "simulator open loop (**sim OL**) and with feedforward + PD (**sim FF+PD**), and open",
-        "loop with a near-rigid paw (**sim OL rigid paw**, 1e6 N/m: the OCP's contact model, so",
-        "this column checks the transcription; the calibrated compliant TPU paw costs ~2.5 %);",
+        "simulator open loop (**sim OL**) and with feedforward + PD (**sim FF+PD**) on the",
+        "simulator's compliant TPU paw, which the OCP's stance models (so these columns check",
+        "the transcription), and open loop on a near-rigid paw (**sim OL rigid paw**, 1e6 N/m,",
+        "for comparison: a stiffer paw returns the compression the OCP planned with);",
         "**squat PID** = the squat the protocol's PD actually reached (a PD can overshoot the",
         "command under the spring and the weight); **OCP@reached** = the OCP allowed that squat,",
         "the like-for-like bound for PID and max-effort. Gains are OCP@reached over PID and over",
@@ -202,10 +208,8 @@ def write_markdown(rows, loss_name, path, conv=None):
             )
         lines += [
             "",
-            "The 40-knot optimum is within 0.2 % (Earth) and 0.4 % (Mars) of the converged one.",
-            "The OCP assumes a rigid paw; max-effort and the replays run on the calibrated",
-            "compliant paw, which is why the 'sim OL' column sits up to ~2.5 % below the OCP while",
-            "the rigid-paw replay agrees within 0.5 %.",
+            f"The table's rows use N = {KNOTS}. The OCP, max-effort and the replays all run on",
+            "the calibrated compliant paw.",
         ]
     path.write_text("\n".join(lines) + "\n")
 

@@ -6,7 +6,10 @@ at rest in any posture up to the squat limit, its motors limited to the torque l
 AK70-10 torque-speed envelope, and pushes until lift-off; in flight the legs hold the nominal
 17.5 deg posture. Reported: body apex (5-bar motor axes) and paw clearance. Then the same
 robot free in the sagittal plane (planar base, pitch free) with a vertical take-off; Earth and
-Mars gravity.
+Mars gravity. The stance paw is the simulator's compliant paw; 60 stance knots, so that the
+step that resolves its contact mode (<= 2.2 ms) leaves the push its natural ~0.09-0.11 s (the
+main job, `trajopt solve vertical-jump --gravity mars`, keeps the default 40: Mars pushes in
+0.088 s). Each optimum is replayed in the simulator open loop and with feedforward + PD.
 
     python problems/vertical_jump.py            # the study -> results/ocp/vertical_jump.json
     trajopt solve vertical-jump --gravity mars  # one solve through the CLI
@@ -23,6 +26,7 @@ from trajopt.ocp.library import vertical_jump
 from trajopt.report import write_markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
+KNOTS = 60  # stance knots: the compliant paw's step bound leaves the push its natural length
 
 
 def build_problem(**options):
@@ -86,6 +90,7 @@ def main() -> int:
             losses="calibrated",
             flight_posture=posture,
             objective=objective,
+            knots=KNOTS,
         )
         result = solve(problem)
         row = {

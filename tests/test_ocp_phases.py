@@ -62,7 +62,7 @@ def test_touchdown_impulse_dissipates_and_stops_the_paw(landing):
     pin.updateFramePlacements(fns.model, fns.data)
     fid = fns.model.getFrameId(fns.paw_frames[0])
     jp = pin.getFrameJacobian(fns.model, fns.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    assert np.max(np.abs(jp[:3] @ v_plus)) < 1e-7
+    assert np.max(np.abs(jp[:3] @ v_plus)) < 1e-6  # IPOPT tolerance on ~30 rad/s speeds
     assert abs(traj.series["contact_force"][k, 0, 2]) < 1e-9  # no contact force in flight
 
 
@@ -85,7 +85,7 @@ def _cli(*args):
 
 def test_cli_vertical_jump_mars_json(tmp_path):
     out = tmp_path / "vj"
-    proc = _cli("vertical-jump", "--gravity", "mars", "--knots", "25", "--json", "--out", str(out))
+    proc = _cli("vertical-jump", "--gravity", "mars", "--json", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     data = json.loads(proc.stdout)
     for key in (

@@ -25,7 +25,8 @@ from trajopt.ocp.validate import energy_audit, replay, residuals
 
 @pytest.fixture(scope="module")
 def earth_870():
-    problem = vertical_jump(gravity="earth", spring_n_per_m=870.0, knots=30)
+    # 50 knots: the compliant stance step (<= 2.2 ms) leaves Earth's ~0.11 s push its length
+    problem = vertical_jump(gravity="earth", spring_n_per_m=870.0, knots=50)
     result = solve(problem)
     assert result.success, result.status
     return problem, result
@@ -130,10 +131,10 @@ def test_compliant_stance_resolves_the_contact_mode(earth_870):
 
 def test_free_flight_posture_raises_body_and_tuck_raises_paw(earth_870):
     _, nominal = earth_870
-    body = solve(vertical_jump(spring_n_per_m=870.0, knots=30, flight_posture="free"))
+    body = solve(vertical_jump(spring_n_per_m=870.0, knots=50, flight_posture="free"))
     paw = solve(
         vertical_jump(
-            spring_n_per_m=870.0, knots=30, flight_posture="free", objective="paw-clearance"
+            spring_n_per_m=870.0, knots=50, flight_posture="free", objective="paw-clearance"
         )
     )
     assert body.success and paw.success

@@ -30,8 +30,8 @@ class JumpLimits:
     the knee angle stays this far from 0 and 180 deg (calf not aligned with thigh: the 5-bar
     singularity where a motor loses leverage). `friction_coefficient`: paw-ground Coulomb cone
     of the rigid paw (a compliant paw takes its ContactModel's). `min_normal_force_fraction`:
-    rigid paw only, the stance normal force stays above this share of the weight per paw until
-    the lift-off knot (a compliant paw models its own unloading, see `JumpProblem.paw_contact`).
+    the stance normal force stays above this share of the weight per paw until the lift-off knot
+    (a paw at zero force "on" the ground would be a hop, a flight the stance does not model).
     """
 
     torque_limit_nm: float = 24.8

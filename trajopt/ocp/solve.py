@@ -351,6 +351,7 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
         initial_holding_torque_nm=np.atleast_1d(value(tr.expr["initial_tau"])).tolist(),
         initial_normal_force_n=float(np.sum(np.atleast_1d(value(tr.expr["initial_force"]))[1::2])),
         paw_contact=p.paw_contact,
+        stance_max_step_s=tr.phases[0].extras.get("max_step_s"),
         initial_paw_penetration_m=(
             float(np.max(np.atleast_1d(value(tr.expr["initial_penetration"]))))
             if "initial_penetration" in tr.expr

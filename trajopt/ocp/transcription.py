@@ -432,15 +432,16 @@ class JumpTranscription:
         if not rattle:  # RATTLE starts from v = 0 by construction
             opti.subject_to(stance.v[:, 0] == 0)
         self._static(stance.q[:, 0], "initial")
+        # Contact kept with a margin until the lift-off knot: a paw may sit at zero force
+        # "on" the ground (rigid: any force; compliant: zero penetration, grazing), which is a
+        # hop, a flight this phase does not model (the simulator sees a lift-off, a touchdown).
+        f_min = self.problem.limits.min_normal_force_fraction * f.weight_n / f.n_paws
+        opti.subject_to(stance.force[1::2, :-1] >= f_min)
         if self.paw is not None:
             self._compliant_paw(stance, anchor)
             self._compliant_initial_state(stance.q[:, 0], anchor)
         else:
             self._anchor(stance.q, anchor)
-            # Contact kept with a margin until the lift-off knot: a rigid contact may sit at
-            # zero force with the paw "on" the ground, which a compliant paw turns into a hop.
-            f_min = self.problem.limits.min_normal_force_fraction * f.weight_n / f.n_paws
-            opti.subject_to(stance.force[1::2, :-1] >= f_min)
             # Lift-off: the normal force has reached zero at the last stance knot.
             opti.subject_to(stance.force[1::2, -1] == 0)
         if "base_x" in f.base_idx:
@@ -627,6 +628,8 @@ class JumpTranscription:
         theta0 = min(p.limits.squat_rad, math.radians(110.0))
         thetas = theta0 + (NOMINAL_THETA - theta0) * (np.linspace(0, 1, n + 1) ** 2)
         qs = np.column_stack([standing_q(self.robot, f, th) for th in thetas])
+        if self.paw is not None:  # standing on the paw compressed by the weight
+            qs[f.base_idx["base_z"], :] -= self.static_penetration_m
         if "base_x" in f.base_idx and p.takeoff_angle_deg is not None:
             pass  # planar guess stays vertical; the solver tilts it
         vs = np.zeros_like(qs)

@@ -1,12 +1,15 @@
 """Check an OCP solution against physics it was not built from.
 
-* `energy_audit`: along the stance, motor work minus joint losses against the mechanical
-  energy gained (kinetic + gravity + spring), all recomputed with Pinocchio. Backward Euler
-  is dissipative, so `work - losses - gained` is the scheme's numerical dissipation: >= 0 up
-  to round-off, and small (a fake energy source would make it negative).
+* `energy_audit`: along the stance, motor work minus joint losses plus the work of the paw's
+  contact forces (the simulator's own contact laws on Pinocchio kinematics: the compliant paw
+  returns its preload and dissipates in its Hunt-Crossley and tangential damping) against the
+  mechanical energy gained (kinetic + gravity + spring), all recomputed with Pinocchio. Backward
+  Euler is dissipative, so `work - losses + contact work - gained` is the scheme's numerical
+  dissipation: >= 0 up to round-off, and small (a fake energy source would make it negative).
 * `residuals`: closure and contact residuals at the knots (Pinocchio kinematics).
 * `replay`: the optimal torques in the forward simulator (`trajopt.sim`, RK4 at 500 Hz
-  control, compliant paw contact), open loop or feedforward + PD; in flight the legs are held
+  control, compliant paw contact, starting compressed by the OCP's initial normal force),
+  open loop or feedforward + PD; in flight the legs are held
   at the OCP's apex posture by PD, as the paper's controller holds nominal. The simulated apex
   is compared with the OCP's.
 """
@@ -172,8 +175,8 @@ def _scheme(result: OcpResult) -> str:
 
 
 def near_rigid_paw(loss, stiffness_n_per_m: float = 1e6):
-    """`loss` with a near-rigid paw contact: the OCP's own contact model, so a replay on it
-    checks the transcription (the calibrated compliant paw is a model difference)."""
+    """`loss` with a near-rigid paw contact: the own contact model of a rigid-paw OCP
+    (`paw_contact="rigid"`), so a replay on it checks that transcription."""
     return loss.with_(
         contact_stiffness_n_per_m=stiffness_n_per_m,
         contact_tangential_stiffness_n_per_m=stiffness_n_per_m,
