@@ -12,8 +12,11 @@ Earth and Mars; the calibrated joint losses; the stance paw is the simulator's c
 loop and with feedforward + PD, and open loop on a near-rigid paw (for comparison). The stance
 step must resolve the paw's contact mode (<= 2.0 ms), so 120 knots bound the stance to ~0.24 s;
 forward optima want longer stances (to lean over the paw before the push: a rigid paw used
-0.27-0.78 s), and this bound is active in every row (`stance_duration_s`). Free in pitch,
-nothing stabilises the body open loop.
+0.27-0.78 s), and this bound is active in every row (`stance_duration_s`). On the gantry the
+open-loop replay drifts most on Earth (the body's horizontal motion over the paw is unstable
+and the push longest): feedforward + PD tracks it. Free in pitch, 0.24 s leave too little time
+to lean over the paw: those optima are near-vertical hops, far below the rigid paw's 0.7 s
+leans (more knots are the remedy, at minutes per solve).
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free

@@ -5,7 +5,9 @@ transcribed flight (the legs move freely, the paw stays above the ground), touch
 plastic impulse map with the loop closures active (the paw stops), then a landing stance that
 ends at rest, statically held, with the torques within the limit and the AK70-10 envelope. The
 objective is the body apex (nominal posture at the apex) or, with --objective energy and
---target-height, the least electrical energy.
+--target-height, the least electrical energy. The push stands on the simulator's compliant
+paw (the landing's impulse map and stance keep the rigid paw); 50 stance knots, so that the
+step resolving the paw's contact mode (<= 2.2 ms) leaves the push its length.
 
     python problems/jump_and_land.py            # -> results/ocp/jump_and_land.json
     trajopt solve jump-and-land --gravity mars
@@ -22,6 +24,7 @@ from trajopt.ocp.library import jump_and_land
 from trajopt.report import write_markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
+STANCE_KNOTS = 50  # see the module docstring
 
 
 def build_problem(**options):
@@ -63,7 +66,7 @@ def main() -> int:
 
     rows = []
     for gravity in ("earth", "mars"):
-        result = solve(jump_and_land(gravity=gravity, losses="calibrated"))
+        result = solve(jump_and_land(gravity=gravity, losses="calibrated", knots=STANCE_KNOTS))
         traj = result.trajectory
         row = {
             "gravity": gravity,

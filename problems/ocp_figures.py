@@ -34,14 +34,14 @@ def _load(name: str):
 def paper_case_replay():
     """(OCP trajectory, simulator replay) of the paper's best simulated limits on Earth."""
     sys.path.insert(0, str(ROOT / "problems"))
-    from paper_limits import loss_model
+    from paper_limits import KNOTS, loss_model
 
     from trajopt.ocp.library import vertical_jump
     from trajopt.ocp.solve import load_warm_start, solve
     from trajopt.ocp.validate import replay
 
     loss, _ = loss_model()
-    problem = vertical_jump(**PAPER_CASE, losses=loss)
+    problem = vertical_jump(**PAPER_CASE, losses=loss, knots=KNOTS)
     result = solve(problem, warm_start=load_warm_start(RESULTS / PAPER_FILE))
     saved = _load(PAPER_FILE).metrics["apex_body_height_m"]
     apex = result.metrics["apex_body_height_m"]

@@ -30,7 +30,7 @@ from trajopt.ocp.library import vertical_jump
 
 ROOT = Path(__file__).resolve().parents[1]
 KNOTS = 80  # stance knots (see the module docstring)
-CONVERGENCE_KNOTS = (60, 120, 240)
+CONVERGENCE_KNOTS = (60, 120)
 # (torque Nm, squat deg, spring N/m, gravity, paper body apex m, source)
 CASES = [
     (14.4, 90.0, 435.0, "earth", 0.92, "experiment"),
@@ -133,7 +133,7 @@ def convergence(row, loss, knots=CONVERGENCE_KNOTS):
     """
     from trajopt.ocp.solve import solve
 
-    apex = []
+    apex, stance, bound = [], [], []
     for n in knots:
         problem = vertical_jump(
             gravity=row["gravity"],
@@ -145,8 +145,16 @@ def convergence(row, loss, knots=CONVERGENCE_KNOTS):
         )
         result = solve(problem)
         apex.append(result.metrics["apex_body_height_m"] if result.success else None)
+        stance.append(result.metrics["stance_duration_s"])
+        bound.append(n * result.metrics["stance_max_step_s"])
     extrapolated = (4 * apex[-1] - apex[-2]) / 3 if None not in apex[-2:] else None
-    return {"knots": list(knots), "apex_m": apex, "richardson_apex_m": extrapolated}
+    return {
+        "knots": list(knots),
+        "apex_m": apex,
+        "stance_duration_s": stance,
+        "stance_bound_s": bound,
+        "richardson_apex_m": extrapolated,
+    }
 
 
 def write_markdown(rows, loss_name, path, conv=None):
@@ -194,7 +202,11 @@ def write_markdown(rows, loss_name, path, conv=None):
             "## Grid convergence of the OCP",
             "",
             "The OCP's stance scheme (RATTLE) is second order: OCP@reached on refined stance",
-            "grids, with the Richardson extrapolation (4 apex(2N) - apex(N)) / 3:",
+            "grids (stance duration in brackets), with the Richardson extrapolation",
+            "(4 apex(2N) - apex(N)) / 3. With the compliant paw, N also bounds the stance",
+            "(T <= N h_max, the step that resolves the paw's contact mode): where the stance sits",
+            "at that bound the optimum is limited by it (a longer push or a countermovement from",
+            "a shallower squat would do better) and the extrapolation mixes both effects.",
             "",
             "| case | " + " | ".join(f"N = {n}" for n in knots) + " | Richardson | max-effort |",
             "|---|" + "---|" * (len(knots) + 2),
@@ -203,7 +215,12 @@ def write_markdown(rows, loss_name, path, conv=None):
             r = c["row"]
             lines.append(
                 f"| {r['torque_limit_nm']:g} Nm, {r['spring_n_per_m']:g} N/m, {r['gravity']} | "
-                + " | ".join(fmt(a) for a in c["apex_m"])
+                + " | ".join(
+                    f"{fmt(a)} ({t * 1e3:.0f} ms{' = bound' if t >= 0.999 * b else ''})"
+                    for a, t, b in zip(
+                        c["apex_m"], c["stance_duration_s"], c["stance_bound_s"], strict=True
+                    )
+                )
                 + f" | {fmt(c['richardson_apex_m'])} | {fmt(r['max_effort_apex_m'])} |"
             )
         lines += [
