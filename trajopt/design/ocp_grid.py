@@ -64,7 +64,11 @@ def squat_height_m(design: Design, squat_deg: float) -> float:
 
 
 def ocp_problem(design: Design, protocol: JumpProtocol):
-    """The vertical-jump OCP of `design` under the protocol's gravity and limits."""
+    """The vertical-jump OCP of `design` under the protocol's gravity and limits.
+
+    Rigid stance paw, as the committed OCP grids and co-design results were computed (the
+    compliant paw, the OCP's default, needs more stance knots at this torque limit to resolve
+    its contact mode; re-running these studies with it is left to their next regeneration)."""
     from trajopt.ocp.library import vertical_jump
 
     rig = replace(design_params(design), name="olympus_leg", legs=1)
@@ -74,7 +78,7 @@ def ocp_problem(design: Design, protocol: JumpProtocol):
         squat_deg=protocol.squat_deg,
         spring_n_per_m=design.k_n_per_m,
     )
-    return problem.with_(robot=rig)
+    return problem.with_(robot=rig, paw_contact="rigid")
 
 
 def ocp_jump(design: Design, protocol: JumpProtocol, warm: dict | None = None):

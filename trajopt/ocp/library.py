@@ -109,8 +109,13 @@ def jump_and_land(
     landing_knots: int = 30,
     losses="urdf",
     target_height_m: float | None = None,
+    paw_contact: str = "rigid",
 ) -> JumpProblem:
-    """Jump on the rail, fly, touch down (impulse map) and come to rest within the limits."""
+    """Jump on the rail, fly, touch down (impulse map) and come to rest within the limits.
+
+    `paw_contact` of the push: rigid by default (the landing's impulse map and stance are rigid
+    anyway); with the compliant paw this problem solves on Earth (50 stance knots) but IPOPT
+    reports Infeasible_Problem_Detected on Mars at 30 and 50 knots (open)."""
     return JumpProblem(
         name="jump_and_land",
         robot=leg_rig("rail", spring_n_per_m),
@@ -124,6 +129,7 @@ def jump_and_land(
         objective=objective,
         losses=losses,
         target_height_m=target_height_m,
+        paw_contact=paw_contact,
     )
 
 
