@@ -51,12 +51,15 @@ f_z = k delta (1 + alpha d(delta)/dt) and the tangential force the elasto-plasti
 stick regime, f_x = -k_t (paw_x - anchor) - c_t d(paw_x)/dt, kept inside the friction cone (so
 the simulator's paw does not slip either); the rates are the paw velocities J_paw(q_k) v_k at
 the scheme's knot velocities (RATTLE: the mean of the adjacent chords). The anchor is the paw's
-position at the start (where the simulator anchors its stick spring). Lift-off is the knot
-where the penetration is gone (delta_N = 0: the normal force is zero); the RATTLE end step
-then projects onto the closures only (the paw is no constraint). The initial state is a static
-equilibrium on the compressed paw (delta_0 = f_z / k, zero tangential deflection). The paw's
-stored energy and the contact damping enter the energy audit. `paw_contact="rigid"` keeps the
-paw at its anchor on the ground (no-slip, zero penetration) with a normal-force margin.
+position at the start (where the simulator anchors its stick spring). Lift-off is the last
+knot, where the clipped law's normal force is zero (no penetration left, or the paw rising
+faster than 1 / alpha); before it the normal force keeps the stance's margin (a zero-force paw
+on the ground would be a hop). The RATTLE end step then projects onto the closures only (the
+paw is no constraint). The initial state is a static equilibrium on the compressed paw
+(delta_0 = f_z / k, zero tangential deflection). The step h = T / N must resolve the paw's
+contact mode (omega h <= CONTACT_MODE_RESOLUTION, omega from the paw's apparent mass), which
+bounds the stance to T <= N h_max. The paw's contact work enters the energy audit.
+`paw_contact="rigid"` keeps the paw at its anchor on the ground (no-slip, zero penetration).
 
 Smoothing: the tension-only spring is a softplus (`spring_smoothing_m`), Coulomb friction a tanh;
 the torque-speed envelope is two linear half-planes per motor: tau <= k (w0 - w),
@@ -387,7 +390,7 @@ class JumpTranscription:
         self.opti.subject_to(ph.duration <= t_max)
         ph.extras["max_step_s"] = h_max
 
-    def _compliant_initial_state(self, q0, anchor) -> None:
+    def _compliant_initial_state(self, q0) -> None:
         """The static equilibrium's forces are the compliant paw's at rest: f_z = k delta_0
         with delta_0 = r - paw_z(q_0) >= 0, f_x = 0 (the paw at its anchor)."""
         f, c = self.fns, self.paw
@@ -439,7 +442,7 @@ class JumpTranscription:
         opti.subject_to(stance.force[1::2, :-1] >= f_min)
         if self.paw is not None:
             self._compliant_paw(stance, anchor)
-            self._compliant_initial_state(stance.q[:, 0], anchor)
+            self._compliant_initial_state(stance.q[:, 0])
         else:
             self._anchor(stance.q, anchor)
             # Lift-off: the normal force has reached zero at the last stance knot.
