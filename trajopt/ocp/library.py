@@ -72,7 +72,7 @@ def forward_jump(
     takeoff_angle_deg: float | None = PAPER_TAKEOFF_ANGLE_DEG,
     flight_posture: str = "nominal",
     objective: str = "distance",
-    knots: int = 40,
+    knots: int = 60,
     losses="urdf",
     target_distance_m: float | None = None,
     gantry: bool = True,
@@ -82,6 +82,9 @@ def forward_jump(
     `gantry` (default): the body pitch locked (the simulator's forward-jump gantry, the
     counterpart of the vertical rail); otherwise the pitch is free and must be within 20 deg
     at touchdown (open-loop unstable in pitch: the simulator replay then falls over).
+    `knots` 60: the compliant paw's stance step (<= 2.2 ms) bounds the stance to N x 2.2 ms,
+    and forward jumps lean before they push (at 40 knots the Mars gantry jump degenerates to
+    a hop; 60 knots: 5.83 m in ~3 s; 120: 6.19 m in ~15 s).
     """
     return JumpProblem(
         name="forward_jump",
