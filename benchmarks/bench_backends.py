@@ -1,7 +1,9 @@
 """The vertical-jump OCP on four solver backends against the project's IPOPT (MUMPS) solve.
 
-Baseline: `trajopt.ocp.solve.solve(vertical_jump(knots=N))`, what `trajopt solve vertical-jump`
-runs: IPOPT with MUMPS on the Opti transcription, RATTLE stance (the default scheme). Ours: the
+Baseline: `trajopt.ocp.solve.solve(rigid_paw(vertical_jump(knots=N)))`, what `trajopt solve
+vertical-jump --rigid-paw` runs: IPOPT with MUMPS on the Opti transcription, RATTLE stance (the
+default scheme) on the rigid stance paw (the stage-wise NLP does not write the compliant paw
+that `trajopt solve` models by default). Ours: the
 same NLP in stage order (`trajopt.crosscheck.backends.build_stagewise`) solved by IPOPT, FATROP
 (stage-wise Riccati), and both on CasADi-generated C compiled with gcc (cached under
 ~/.cache/trajopt/casadi; a first compilation takes about a minute per N and solver and is
@@ -34,6 +36,7 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
             BACKENDS,
             NotCompiled,
             build_stagewise,
+            rigid_paw,
             solve_backend,
             transcription_nlp,
         )
@@ -45,7 +48,7 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
     repeats = 3 if quick else 5
     out = []
     for n in KNOTS:
-        problem = vertical_jump(knots=n)
+        problem = rigid_paw(vertical_jump(knots=n))  # the contact the stage-wise NLP writes
         runs = [solve(problem) for _ in range(repeats)]
         base = runs[0]
         if not base.success:
@@ -53,7 +56,7 @@ def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
             continue
         base_s = statistics.median(r.solve_time_s for r in runs)
         base_apex = float(base.metrics["apex_body_height_m"])
-        baseline = f"trajopt.ocp IPOPT-MUMPS (Opti, {problem.scheme})"
+        baseline = f"trajopt.ocp IPOPT-MUMPS (Opti, {problem.scheme}, rigid paw)"
         stagewise = build_stagewise(problem)
         # the stage-wise NLP on every backend, and `trajopt solve`'s own NLP on compiled C
         cases = [(stagewise, b, f"{b} (stage-wise NLP)") for b in BACKENDS]

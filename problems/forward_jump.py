@@ -7,10 +7,16 @@ vertical (the paper) or at the best angle; the legs hold the nominal posture in 
 bodies: on a gantry (pitch locked, the simulator's forward-jump rig, the counterpart of the
 vertical rail), and free in pitch, which must land within 20 deg of level. Distance: body
 travel from the start to touchdown (body back at its standing height); apogee: the body apex.
-Earth and Mars; the calibrated joint losses; each optimum replayed in the simulator, open
-loop and with feedforward + PD on the calibrated compliant paw, and open loop on a near-rigid
-paw (the OCP's contact model: the transcription check). The optimum unweights the paw before
-the push, where the compliant paw's compression and shear change the take-off direction.
+Earth and Mars; the calibrated joint losses; the stance paw is the simulator's compliant paw
+(`JumpProblem.paw_contact`, default); each optimum replayed in the simulator on that paw, open
+loop and with feedforward + PD, and open loop on a near-rigid paw (for comparison). The stance
+step must resolve the paw's contact mode (<= 2.0 ms), so 120 knots bound the stance to ~0.24 s;
+forward optima want longer stances (to lean over the paw before the push: a rigid paw used
+0.27-0.78 s), and this bound is active in every row (`stance_duration_s`). On the gantry the
+open-loop replay drifts most on Earth (the body's horizontal motion over the paw is unstable
+and the push longest): feedforward + PD tracks it. Free in pitch, 0.24 s leave too little time
+to lean over the paw: those optima are near-vertical hops, far below the rigid paw's 0.7 s
+leans (more knots are the remedy, at minutes per solve).
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free
@@ -27,6 +33,7 @@ from trajopt.ocp.library import forward_jump
 from trajopt.report import write_markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
+KNOTS = 120  # stance knots: the compliant paw's step bound (see the module docstring)
 
 
 def build_problem(**options):
@@ -76,7 +83,11 @@ def main() -> int:
         for gravity in ("earth", "mars"):
             for angle in (30.0, None):
                 problem = forward_jump(
-                    gravity=gravity, takeoff_angle_deg=angle, gantry=gantry, losses="calibrated"
+                    gravity=gravity,
+                    takeoff_angle_deg=angle,
+                    gantry=gantry,
+                    losses="calibrated",
+                    knots=KNOTS,
                 )
                 result = solve(problem)
                 row = {

@@ -24,7 +24,7 @@ from trajopt.ocp.transcription import JumpTranscription
 
 
 def test_forward_jump_at_30_deg():
-    problem = forward_jump(gravity="earth", knots=20, gantry=False)
+    problem = forward_jump(gravity="earth", knots=20, gantry=False).with_(paw_contact="rigid")
     result = solve(problem)
     assert result.success, result.status
     m = result.metrics
@@ -62,7 +62,7 @@ def test_touchdown_impulse_dissipates_and_stops_the_paw(landing):
     pin.updateFramePlacements(fns.model, fns.data)
     fid = fns.model.getFrameId(fns.paw_frames[0])
     jp = pin.getFrameJacobian(fns.model, fns.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    assert np.max(np.abs(jp[:3] @ v_plus)) < 1e-7
+    assert np.max(np.abs(jp[:3] @ v_plus)) < 1e-6  # IPOPT tolerance on ~30 rad/s speeds
     assert abs(traj.series["contact_force"][k, 0, 2]) < 1e-9  # no contact force in flight
 
 
@@ -85,7 +85,7 @@ def _cli(*args):
 
 def test_cli_vertical_jump_mars_json(tmp_path):
     out = tmp_path / "vj"
-    proc = _cli("vertical-jump", "--gravity", "mars", "--knots", "25", "--json", "--out", str(out))
+    proc = _cli("vertical-jump", "--gravity", "mars", "--json", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     data = json.loads(proc.stdout)
     for key in (
@@ -101,10 +101,10 @@ def test_cli_vertical_jump_mars_json(tmp_path):
     ):
         assert key in data
     assert data["success"] is True
-    # within 3 %: the calibrated compliant paw costs ~2.5 % against the OCP's rigid contact;
-    # on a near-rigid paw (the OCP's contact model) within 1 %
-    assert abs(data["sim_apex_body_height_m"] / data["apex_body_height_m"] - 1) < 0.03
-    assert abs(data["sim_rigid_paw_apex_relative_error"]) < 0.01
+    # the OCP's stance paw is the simulator's compliant paw: open loop and FF+PD within 1.5 %
+    assert abs(data["sim_apex_body_height_m"] / data["apex_body_height_m"] - 1) < 0.015
+    assert abs(data["sim_pd_apex_relative_error"]) < 0.015
+    assert "sim_rigid_paw_apex_relative_error" not in data  # only for a --rigid-paw OCP
     assert abs(data["numerical_dissipation_j"]) < 0.005 * data["motor_work_j"]
     assert data["max_closure_residual_m"] < 1e-8
     assert (tmp_path / "vj.json").is_file() and (tmp_path / "vj.npz").is_file()
@@ -133,7 +133,8 @@ def test_cli_bad_input_exits_2_with_one_line(args, needle):
 def test_cli_codesign_moves_the_design_and_saves_the_optimal_robot(tmp_path):
     out = tmp_path / "cd"
     proc = _cli("vertical-jump", "--gravity", "mars", "--spring", "800", "--codesign",
-                "l1,l3,k", "--knots", "25", "--no-sim", "--json", "--out", str(out))  # fmt: skip
+                "l1,l3,k", "--knots", "25", "--rigid-paw", "--no-sim", "--json", "--out",
+                str(out))  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     data = json.loads(proc.stdout)
     assert data["success"] is True

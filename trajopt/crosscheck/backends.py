@@ -187,12 +187,23 @@ class BackendResult:
     compile_time_s: float = 0.0
 
 
+def rigid_paw(problem: JumpProblem) -> JumpProblem:
+    """`problem` with the rigid stance paw (the contact this module writes stage-wise;
+    `trajopt solve` defaults to the simulator's compliant paw)."""
+    return problem.with_(paw_contact="rigid")
+
+
 def implicit_euler(problem: JumpProblem) -> JumpProblem:
-    """`problem` with the implicit-Euler stance scheme."""
-    return problem.with_(scheme="implicit-euler")
+    """`problem` with the implicit-Euler stance scheme (and the rigid paw it is written with)."""
+    return problem.with_(scheme="implicit-euler", paw_contact="rigid")
 
 
 def _check_supported(problem: JumpProblem) -> None:
+    if problem.paw_contact != "rigid":
+        raise ValueError(
+            "the stage-wise NLP writes the rigid stance paw, not the compliant one: pass "
+            "rigid_paw(problem)"
+        )
     if problem.robot.base != "rail" or len(problem.phases) != 2:
         raise ValueError("the stage-wise NLP covers rail vertical jumps (Stance + Flight)")
     if not problem.flight.closed_form:

@@ -43,11 +43,14 @@ def vertical_jump(
     base: str = "rail",
     flight_posture: str = "nominal",
     objective: str = "body-apex",
-    knots: int = 40,
+    knots: int = 60,
     losses="urdf",
     target_height_m: float | None = None,
 ) -> JumpProblem:
-    """Highest vertical jump from a standing squat (rail: like the paper's grid search)."""
+    """Highest vertical jump from a standing squat (rail: like the paper's grid search).
+
+    `knots` 60: the compliant paw's step bound (<= 2.2 ms) then leaves the push its natural
+    length (Mars: 0.089 s against the bound's 0.133 s; at 40 knots the bound is reached)."""
     if base not in ("rail", "planar"):
         raise ValueError(f"base must be 'rail' or 'planar' for a vertical jump, got {base!r}")
     return JumpProblem(
@@ -72,7 +75,7 @@ def forward_jump(
     takeoff_angle_deg: float | None = PAPER_TAKEOFF_ANGLE_DEG,
     flight_posture: str = "nominal",
     objective: str = "distance",
-    knots: int = 40,
+    knots: int = 60,
     losses="urdf",
     target_distance_m: float | None = None,
     gantry: bool = True,
@@ -82,6 +85,9 @@ def forward_jump(
     `gantry` (default): the body pitch locked (the simulator's forward-jump gantry, the
     counterpart of the vertical rail); otherwise the pitch is free and must be within 20 deg
     at touchdown (open-loop unstable in pitch: the simulator replay then falls over).
+    `knots` 60: the compliant paw's stance step (<= 2.2 ms) bounds the stance to N x 2.2 ms,
+    and forward jumps lean before they push (at 40 knots the Mars gantry jump degenerates to
+    a hop; 60 knots: 5.83 m in ~3 s; 120: 6.19 m in ~15 s).
     """
     return JumpProblem(
         name="forward_jump",
@@ -109,8 +115,13 @@ def jump_and_land(
     landing_knots: int = 30,
     losses="urdf",
     target_height_m: float | None = None,
+    paw_contact: str = "rigid",
 ) -> JumpProblem:
-    """Jump on the rail, fly, touch down (impulse map) and come to rest within the limits."""
+    """Jump on the rail, fly, touch down (impulse map) and come to rest within the limits.
+
+    `paw_contact` of the push: rigid by default (the landing's impulse map and stance are rigid
+    anyway); with the compliant paw this problem solves on Earth (50 stance knots) but IPOPT
+    reports Infeasible_Problem_Detected on Mars at 30 and 50 knots (open)."""
     return JumpProblem(
         name="jump_and_land",
         robot=leg_rig("rail", spring_n_per_m),
@@ -124,6 +135,7 @@ def jump_and_land(
         objective=objective,
         losses=losses,
         target_height_m=target_height_m,
+        paw_contact=paw_contact,
     )
 
 

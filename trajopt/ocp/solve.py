@@ -356,6 +356,20 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
     metrics.update(
         initial_holding_torque_nm=np.atleast_1d(value(tr.expr["initial_tau"])).tolist(),
         initial_normal_force_n=float(np.sum(np.atleast_1d(value(tr.expr["initial_force"]))[1::2])),
+        paw_contact=p.paw_contact,
+        stance_max_step_s=tr.phases[0].extras.get("max_step_s"),
+        # the compliant paw's step bound caps the stance at knots x max step: where the
+        # optimum sits on it, the knots (not the robot) limit the push: raise them
+        stance_step_bound_active=bool(
+            tr.phases[0].extras.get("max_step_s") is not None
+            and float(value(tr.phases[0].duration))
+            >= tr.phases[0].knots * tr.phases[0].extras["max_step_s"] * (1.0 - 1e-4)
+        ),
+        initial_paw_penetration_m=(
+            float(np.max(np.atleast_1d(value(tr.expr["initial_penetration"]))))
+            if "initial_penetration" in tr.expr
+            else 0.0
+        ),
         stance_duration_s=phases[0][2] - phases[0][1],
         nlp_apex_body_height_m=float(value(tr.expr["apex_body_height"])),
         objective=float(value(tr.expr["goal"])),
