@@ -38,6 +38,7 @@ from trajopt.design.store import GridStore
 from trajopt.model.olympus import OlympusParams
 
 OCP_EVALUATOR = "ocp"
+OCP_STUDY_KNOTS = 40  # stance knots of the design studies' OCP (rigid paw, see ocp_problem)
 PAW_RADIUS_M = OlympusParams().paw_radius_m
 
 
@@ -66,9 +67,9 @@ def squat_height_m(design: Design, squat_deg: float) -> float:
 def ocp_problem(design: Design, protocol: JumpProtocol):
     """The vertical-jump OCP of `design` under the protocol's gravity and limits.
 
-    Rigid stance paw, as the committed OCP grids and co-design results were computed (the
-    compliant paw, the OCP's default, needs more stance knots at this torque limit to resolve
-    its contact mode; re-running these studies with it is left to their next regeneration)."""
+    Rigid stance paw and 40 stance knots, as the committed OCP grids and co-design results
+    were computed (the compliant paw, the OCP's default, needs more stance knots to resolve its
+    contact mode; re-running these studies with it is left to their next regeneration)."""
     from trajopt.ocp.library import vertical_jump
 
     rig = replace(design_params(design), name="olympus_leg", legs=1)
@@ -77,6 +78,7 @@ def ocp_problem(design: Design, protocol: JumpProtocol):
         torque_limit_nm=protocol.torque_limit_nm,
         squat_deg=protocol.squat_deg,
         spring_n_per_m=design.k_n_per_m,
+        knots=OCP_STUDY_KNOTS,
     )
     return problem.with_(robot=rig, paw_contact="rigid")
 
