@@ -90,7 +90,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="M",
         help="energy objective: forward distance to reach, m",
     )
-    parser.add_argument("--knots", type=int, default=None, help="stance knots (default 40)")
+    parser.add_argument(
+        "--knots", type=int, default=None, help="stance knots (default 60; jump-and-land 30)"
+    )
     parser.add_argument(
         "--losses",
         default="calibrated",
