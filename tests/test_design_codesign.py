@@ -16,13 +16,14 @@ import numpy as np
 import pytest
 
 from trajopt.design.codesign import (
+    DesignBounds,
     as_design,
     codesign,
     design_variables,
     top_designs,
     validate,
 )
-from trajopt.design.codesign_nested import DesignBounds, codesign_nested
+from trajopt.design.codesign_nested import codesign_nested
 from trajopt.design.evaluate import JumpProtocol
 from trajopt.design.ocp_grid import ocp_problem
 from trajopt.design.space import make_design

@@ -76,6 +76,33 @@ def as_design(values: dict[str, float], start: Design) -> Design:
     return Design(**d, layout="symmetric" if symmetric else "free")
 
 
+class DesignBounds:
+    """The unit cube of (l1, l3, k) over a box (the grid's by default) and back to designs."""
+
+    def __init__(self, variables: DesignVariables | None = None, l0_m: float = 0.09) -> None:
+        self.variables = variables or design_variables()
+        if self.variables.names != ("l1_m", "l3_m", "k_n_per_m"):
+            raise ValueError(
+                f"the nested search varies (l1_m, l3_m, k_n_per_m), got {self.variables.names}"
+            )
+        self.l0_m = l0_m
+
+    def lower(self) -> np.ndarray:
+        return np.array(self.variables.lower)
+
+    def upper(self) -> np.ndarray:
+        return np.array(self.variables.upper)
+
+    def design(self, u: np.ndarray) -> Design:
+        """Design at unit-cube point u (clipped into the box)."""
+        x = self.lower() + np.clip(u, 0.0, 1.0) * (self.upper() - self.lower())
+        return make_design(round(x[0], 5), round(x[1], 5), round(x[2], 2), self.l0_m)
+
+    def unit(self, d: Design) -> np.ndarray:
+        x = np.array([d.l1_m, d.l3_m, d.k_n_per_m])
+        return (x - self.lower()) / (self.upper() - self.lower())
+
+
 @dataclass
 class CodesignResult:
     design: Design
@@ -175,12 +202,10 @@ def validate(result: CodesignResult, protocol: JumpProtocol) -> dict:
     from trajopt.ocp.validate import replay
 
     design = result.design
-    problem = ocp_problem(design, protocol)
-    if result.method == "nlp":
-        problem = result.result.problem  # the exact optimal numbers, not rounded
-        fixed = solve(problem, warm_start=fixed_design_warm_start(result.raw))
+    if result.method == "nlp":  # the optimum's exact numbers, not the rounded design
+        fixed = solve(result.result.problem, warm_start=fixed_design_warm_start(result.raw))
     else:
-        fixed = solve(problem, warm_start=result.raw)
+        fixed = solve(ocp_problem(design, protocol), warm_start=result.raw)
     if not fixed.success:
         raise RuntimeError(
             f"re-solving the co-design optimum at fixed design failed: {fixed.status}"
@@ -213,12 +238,7 @@ def validate(result: CodesignResult, protocol: JumpProtocol) -> dict:
 def top_designs(rows: list[dict], n: int, min_separation: float = 0.15) -> list[Design]:
     """The best `n` ok designs of grid rows, at least `min_separation` apart in the unit cube
     of (l1, l3, k) over the grid's box (distinct basins for the multistart)."""
-    box = design_variables()
-    lo, hi = np.array(box.lower), np.array(box.upper)
-
-    def unit(d: Design) -> np.ndarray:
-        return (np.array([d.l1_m, d.l3_m, d.k_n_per_m]) - lo) / (hi - lo)
-
+    unit = DesignBounds().unit
     ok = sorted(
         (r for r in rows if r["status"] == "ok" and math.isfinite(r["body_max_m"])),
         key=lambda r: -r["body_max_m"],
@@ -235,6 +255,7 @@ def top_designs(rows: list[dict], n: int, min_separation: float = 0.15) -> list[
 
 __all__ = [
     "CodesignResult",
+    "DesignBounds",
     "DEFAULT_BOUNDS",
     "as_design",
     "codesign",

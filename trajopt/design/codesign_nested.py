@@ -21,37 +21,9 @@ from dataclasses import asdict
 
 import numpy as np
 
-from trajopt.design.codesign import CodesignResult, design_variables
+from trajopt.design.codesign import CodesignResult, DesignBounds
 from trajopt.design.evaluate import JumpProtocol
 from trajopt.design.space import Design, make_design
-from trajopt.model.parametric import DesignVariables
-
-
-class DesignBounds:
-    """The unit cube of (l1, l3, k) over a box (the grid's by default) and back to designs."""
-
-    def __init__(self, variables: DesignVariables | None = None, l0_m: float = 0.09) -> None:
-        self.variables = variables or design_variables()
-        if self.variables.names != ("l1_m", "l3_m", "k_n_per_m"):
-            raise ValueError(
-                f"the nested search varies (l1_m, l3_m, k_n_per_m), got {self.variables.names}"
-            )
-        self.l0_m = l0_m
-
-    def lower(self) -> np.ndarray:
-        return np.array(self.variables.lower)
-
-    def upper(self) -> np.ndarray:
-        return np.array(self.variables.upper)
-
-    def design(self, u: np.ndarray) -> Design:
-        """Design at unit-cube point u (clipped into the box)."""
-        x = self.lower() + np.clip(u, 0.0, 1.0) * (self.upper() - self.lower())
-        return make_design(round(x[0], 5), round(x[1], 5), round(x[2], 2), self.l0_m)
-
-    def unit(self, d: Design) -> np.ndarray:
-        x = np.array([d.l1_m, d.l3_m, d.k_n_per_m])
-        return (x - self.lower()) / (self.upper() - self.lower())
 
 
 class _Objective:
@@ -193,4 +165,4 @@ def codesign_nested(
     )
 
 
-__all__ = ["DesignBounds", "codesign_nested"]
+__all__ = ["codesign_nested"]

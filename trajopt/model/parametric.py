@@ -183,13 +183,11 @@ class ParametricModel:
         # Errors relative to each entry's range over the box, floored at 1e-3 of the largest
         # entry of its block: rounding noise in entries that are zero (off-diagonal inertia
         # terms) or nearly constant is not a failure of the fit.
+        y_all = np.vstack([y, y_check])
         block = np.concatenate(
-            [
-                np.full(ref_vary[k].size, np.abs(np.vstack([y, y_check])[:, self._slice(k)]).max())
-                for k in keys
-            ]
+            [np.full(ref_vary[k].size, np.abs(y_all[:, self._slices[k]]).max()) for k in keys]
         )
-        scale = np.maximum(np.ptp(np.vstack([y, y_check]), axis=0), 1e-3 * block)
+        scale = np.maximum(np.ptp(y_all, axis=0), 1e-3 * block)
         scale = np.maximum(scale, 1e-12)
         error = np.abs(self._basis(x_check) @ coeffs - y_check) / scale
         self.identification_error = float(error.max())
@@ -234,9 +232,6 @@ class ParametricModel:
         """The fitted numbers at design x (numpy), keyed as in `keys`."""
         flat = (self._basis(np.asarray(x, dtype=float)) @ self.coefficients).ravel()
         return self._split(flat)
-
-    def _slice(self, key: str) -> slice:
-        return self._slices[key]
 
     def _split(self, flat) -> dict:
         return {key: flat[self._slices[key]] for key in self.keys}
