@@ -9,14 +9,14 @@ vertical rail), and free in pitch, which must land within 20 deg of level. Dista
 travel from the start to touchdown (body back at its standing height); apogee: the body apex.
 Earth and Mars; the calibrated joint losses; the stance paw is the simulator's compliant paw
 (`JumpProblem.paw_contact`, default); each optimum replayed in the simulator on that paw, open
-loop and with feedforward + PD, and open loop on a near-rigid paw (for comparison). The stance
-step must resolve the paw's contact mode (<= 2.0 ms), so 120 knots bound the stance to ~0.24 s;
-forward optima want longer stances (to lean over the paw before the push: a rigid paw used
-0.27-0.78 s), and this bound is active in every row (`stance_duration_s`). On the gantry the
-open-loop replay drifts most on Earth (the body's horizontal motion over the paw is unstable
-and the push longest): feedforward + PD tracks it. Free in pitch, 0.24 s leave too little time
-to lean over the paw: those optima are near-vertical hops, far below the rigid paw's 0.7 s
-leans (more knots are the remedy, at minutes per solve).
+loop and with feedforward + PD, and open loop on a near-rigid paw (for comparison). A forward
+jump prepares for ~1 s before it pushes (it rises, pitches and drops into a countermovement),
+so the stance has two grids (`Stance.lean_knots`): 40 lean knots (paw held, near-standing
+load) and 80 push knots resolving the paw's contact mode. The free-angle jump starts from the
+30 deg optimum (a feasible point of it: its optimum is at least as long). Open loop, the lean
+over the paw is unstable (the body falls off the reference within the second): only tracked
+replays can land where the OCP does; on the gantry feedforward + PD does, free in pitch the
+body's pitch and position are not what joint PD controls.
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free
@@ -33,7 +33,7 @@ from trajopt.ocp.library import forward_jump
 from trajopt.report import write_markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
-KNOTS = 120  # stance knots: the compliant paw's step bound (see the module docstring)
+KNOTS = 120  # stance knots: 40 of them the lean, 80 the push (see the module docstring)
 
 
 def build_problem(**options):
@@ -52,6 +52,9 @@ COLUMNS = [
     "apogee_m",
     "takeoff_angle_deg",
     "stance_duration_s",
+    "lean_duration_s",
+    "stance_step_bound_active",
+    "energy_residue_j",
     "sim_open-loop_distance_m",
     "sim_open-loop_apex_m",
     "sim_feedforward-pd_distance_m",
@@ -75,12 +78,14 @@ def write_table(rows, path):
 
 def main() -> int:
     from trajopt.ocp.solve import solve
-    from trajopt.ocp.validate import loss_model_for, near_rigid_paw, replay
+    from trajopt.ocp.transcription import JumpTranscription
+    from trajopt.ocp.validate import energy_audit, loss_model_for, near_rigid_paw, replay
     from trajopt.sim.simulator import SimulationError
 
     rows = []
     for gantry in (True, False):
         for gravity in ("earth", "mars"):
+            start = None  # the free angle starts from the 30 deg optimum
             for angle in (30.0, None):
                 problem = forward_jump(
                     gravity=gravity,
@@ -89,7 +94,8 @@ def main() -> int:
                     losses="calibrated",
                     knots=KNOTS,
                 )
-                result = solve(problem)
+                result = solve(problem, warm_start=start)
+                start = result.raw if result.success else None
                 row = {
                     "body": "gantry" if gantry else "free pitch",
                     "gravity": gravity,
@@ -106,10 +112,15 @@ def main() -> int:
                     "takeoff_angle_deg",
                     "pitch_touchdown_deg",
                     "stance_duration_s",
+                    "lean_duration_s",
+                    "stance_step_bound_active",
                     "takeoff_speed_m_s",
                 )
                 row.update({k: result.metrics.get(k) for k in keys})
                 if result.success:
+                    audit = energy_audit(result, JumpTranscription(problem).fns)
+                    row["motor_work_j"] = audit["motor_work_j"]
+                    row["energy_residue_j"] = audit["numerical_dissipation_j"]
                     rigid = near_rigid_paw(loss_model_for(problem))
                     replays = (
                         ("sim_open-loop", "open-loop", {}),

@@ -139,7 +139,7 @@ def test_unsupported_problems_are_rejected():
     with pytest.raises(ValueError, match="rigid stance paw"):
         build_stagewise(library.vertical_jump(knots=8))  # the default compliant paw
     with pytest.raises(ValueError, match="rail vertical jumps"):
-        build_stagewise(rigid_paw(forward_jump(knots=8)))
+        build_stagewise(rigid_paw(forward_jump(knots=8, lean_knots=0)))
     with pytest.raises(ValueError, match="maximises one of"):
         build_stagewise(vertical_jump(knots=8, objective="energy", target_height_m=0.8))
     with pytest.raises(ValueError, match="backend must be one of"):

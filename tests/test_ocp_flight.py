@@ -31,10 +31,10 @@ CASES = {
     "rail-free": lambda: vertical_jump(gravity="mars", knots=30, flight_posture="free"),
     # 20-knot forward jumps keep the rigid stance paw (flight facts; a compliant paw needs
     # >= 25 knots to resolve its contact mode over the shortest stance)
-    "gantry": lambda: forward_jump(gravity="earth", knots=20, gantry=True).with_(
+    "gantry": lambda: forward_jump(gravity="earth", knots=20, lean_knots=0, gantry=True).with_(
         paw_contact="rigid"
     ),
-    "pitch": lambda: forward_jump(gravity="earth", knots=20, gantry=False).with_(
+    "pitch": lambda: forward_jump(gravity="earth", knots=20, lean_knots=0, gantry=False).with_(
         paw_contact="rigid"
     ),
 }

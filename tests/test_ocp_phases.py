@@ -24,7 +24,9 @@ from trajopt.ocp.transcription import JumpTranscription
 
 
 def test_forward_jump_at_30_deg():
-    problem = forward_jump(gravity="earth", knots=20, gantry=False).with_(paw_contact="rigid")
+    problem = forward_jump(gravity="earth", knots=20, lean_knots=0, gantry=False).with_(
+        paw_contact="rigid"
+    )
     result = solve(problem)
     assert result.success, result.status
     m = result.metrics

@@ -91,7 +91,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="energy objective: forward distance to reach, m",
     )
     parser.add_argument(
-        "--knots", type=int, default=None, help="stance knots (default 60; jump-and-land 30)"
+        "--knots",
+        type=int,
+        default=None,
+        help="stance knots (default 60; forward-jump 120; jump-and-land 30)",
+    )
+    parser.add_argument(
+        "--lean-knots",
+        type=int,
+        default=None,
+        help="forward jumps: stance knots of the lean before the push (default 40 of 120; 0: "
+        "one uniform grid)",
     )
     parser.add_argument(
         "--losses",
@@ -182,6 +192,8 @@ def problem_options(args: argparse.Namespace) -> dict:
         opts["target_distance_m"] = args.target_distance
     if args.knots is not None:
         opts["knots"] = args.knots
+    if args.lean_knots is not None:
+        opts["lean_knots"] = args.lean_knots
     return opts
 
 

@@ -75,24 +75,37 @@ def forward_jump(
     takeoff_angle_deg: float | None = PAPER_TAKEOFF_ANGLE_DEG,
     flight_posture: str = "nominal",
     objective: str = "distance",
-    knots: int = 60,
+    knots: int = 120,
     losses="urdf",
     target_distance_m: float | None = None,
     gantry: bool = True,
+    lean_knots: int = 40,
 ) -> JumpProblem:
     """Longest forward jump (planar rig), at a take-off angle from vertical or a free one.
 
     `gantry` (default): the body pitch locked (the simulator's forward-jump gantry, the
     counterpart of the vertical rail); otherwise the pitch is free and must be within 20 deg
     at touchdown (open-loop unstable in pitch: the simulator replay then falls over).
-    `knots` 60: the compliant paw's stance step (<= 2.2 ms) bounds the stance to N x 2.2 ms,
-    and forward jumps lean before they push (at 40 knots the Mars gantry jump degenerates to
-    a hop; 60 knots: 5.83 m in ~3 s; 120: 6.19 m in ~15 s).
+    Forward jumps prepare before they push (they rise, pitch the body and drop into a
+    countermovement: ~1 s): `lean_knots` of the `knots` stance knots are this lean (up to 1 s,
+    25 ms steps; the paw held under a near-standing load, `Stance.lean_load_fraction`), the
+    rest the push, whose step resolves the compliant paw (<= 2.2 ms: 80 push knots allow
+    0.18 s; the pushes take ~0.09 s). `lean_knots=0`: one uniform grid, the whole stance within knots x 2.2 ms.
     """
+    if not 0 <= lean_knots <= knots - 4:
+        raise ValueError(
+            f"lean_knots must be in [0, knots - 4] = [0, {knots - 4}], got {lean_knots}"
+        )
+    stance = (
+        Stance(knots=knots, lean_knots=lean_knots, duration_s=(0.05, 1.2),
+               lean_duration_s=(0.02, 1.0))
+        if lean_knots
+        else Stance(knots=knots)
+    )  # fmt: skip
     return JumpProblem(
         name="forward_jump",
         robot=leg_rig("planar", spring_n_per_m),
-        phases=(Stance(knots=knots), Flight()),
+        phases=(stance, Flight()),
         gravity=gravity,
         limits=JumpLimits(torque_limit_nm=torque_limit_nm, squat_deg=squat_deg),
         objective=objective,
@@ -101,6 +114,7 @@ def forward_jump(
         losses=losses,
         target_distance_m=target_distance_m,
         lock_pitch=gantry,
+        level_start=True,
     )
 
 
@@ -153,6 +167,7 @@ OPTION_FLAGS = {  # keyword -> the `trajopt solve` flag that sets it (for error 
     "target_height_m": "--target-height",
     "target_distance_m": "--target-distance",
     "knots": "--knots",
+    "lean_knots": "--lean-knots",
 }
 
 

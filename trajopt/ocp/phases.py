@@ -25,15 +25,59 @@ class Stance:
     """Paws `contacts` (None: every paw) fixed on the ground while the motors push.
 
     The phase ends at lift-off: the normal force of every paw is zero at its last knot.
+
+    `lean_knots` > 0 splits the stance in two time grids: the first `lean_knots` steps are the
+    lean (the slow motion over the paw before a forward push, duration within
+    `lean_duration_s`, its own step), the other `knots - lean_knots` the push. With the
+    compliant paw the push resolves the paw's contact mode and the lean holds the paw where it
+    stands (compressed by the weight, as the simulator's paw under a slowly varying load): a
+    long lean then costs a few knots instead of hundreds of 2 ms steps. Holding the paw is
+    the simulator's paw while the load stays near the standing one: the lean's paw force stays
+    within `lean_load_fraction` of the weight per paw of its standing value (normal and
+    tangential), so the held paw is off the compliant one by at most that share of the static
+    compression (the push, not the lean, does the pushing). And the lean is slow: every
+    coordinate's acceleration at its knots, the junction with the push included, stays within
+    `lean_max_accel` (rad/s^2 or m/s^2), so its long steps resolve its motion and the push's
+    fast start happens on the push's grid (a velocity jump hidden in the junction's long
+    half step is a motion the simulator cannot follow).
     """
 
     knots: int = 40
     duration_s: tuple[float, float] = (0.05, 0.8)
     contacts: tuple[str, ...] | None = None
     name: str = "stance"
+    lean_knots: int = 0
+    lean_duration_s: tuple[float, float] = (0.02, 1.0)
+    lean_load_fraction: float = 0.5
+    lean_max_accel: float = 50.0
 
     def __post_init__(self) -> None:
         _check_common(self.name, self.knots, self.duration_s, 4)
+        if int(self.lean_knots) != self.lean_knots or not (0 <= self.lean_knots <= self.knots - 4):
+            raise ValueError(
+                f"{self.name}: lean_knots must be an integer in [0, knots - 4] = "
+                f"[0, {self.knots - 4}], got {self.lean_knots}"
+            )
+        if not (0.0 < self.lean_load_fraction <= 1.0):
+            raise ValueError(
+                f"{self.name}: lean_load_fraction must be in (0, 1], got {self.lean_load_fraction}"
+            )
+        if not (0.0 < self.lean_max_accel < 1e4):
+            raise ValueError(
+                f"{self.name}: lean_max_accel must be in (0, 1e4) rad/s^2, got "
+                f"{self.lean_max_accel}"
+            )
+        if self.lean_knots:
+            _check_common(f"{self.name} lean", self.lean_knots, self.lean_duration_s, 1)
+            if self.lean_duration_s[0] >= self.duration_s[1]:
+                raise ValueError(
+                    f"{self.name}: the shortest lean {self.lean_duration_s[0]} s must be below "
+                    f"the longest stance {self.duration_s[1]} s"
+                )
+
+    @property
+    def push_knots(self) -> int:
+        return self.knots - self.lean_knots
 
 
 @dataclass(frozen=True)

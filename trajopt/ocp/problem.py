@@ -100,7 +100,9 @@ class JumpProblem:
     stance as the simulator does (Hunt-Crossley normal force, stick spring-damper tangential
     force, lift-off when the penetration is gone), with the parameters of the simulator's
     `ContactModel` in `loss_model().contact`; "rigid" keeps the paw on the ground at its
-    anchor (no-slip, zero penetration).
+    anchor (no-slip, zero penetration). `level_start`: a body free in pitch starts level
+    (the robot standing, as the forward jumps do; otherwise the OCP may start from any
+    balanced tilt, as the planar vertical jumps do: their start tilts 6.1-6.4 deg).
     """
 
     name: str
@@ -122,6 +124,7 @@ class JumpProblem:
     scheme: str = "rattle"  # stance transcription: rattle (2nd order) | implicit-euler
     design_variables: DesignVariables | None = None  # co-design (None: the design is fixed)
     paw_contact: str = "compliant"  # stance paw: compliant (the simulator's) | rigid
+    level_start: bool = False  # free pitch: the jump starts standing with the body level
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:

@@ -302,7 +302,11 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
     for ph in tr.phases:
         n = ph.knots
         dur = float(value(ph.duration))
-        tk = t_start + np.linspace(0.0, dur, n + 1)
+        if "steps" in ph.extras:  # a lean, then the push: two steps
+            steps = np.atleast_1d(np.asarray(value(ph.steps), dtype=float).ravel())
+            tk = t_start + np.concatenate([[0.0], np.cumsum(steps)])
+        else:
+            tk = t_start + np.linspace(0.0, dur, n + 1)
         q = np.atleast_2d(value(ph.q)).reshape(f.nq, n + 1)
         v = np.atleast_2d(value(ph.v)).reshape(f.nv, n + 1)
         m = n + 1 if ph.extras.get("scheme") == "rattle" else n  # knot vs interval values
@@ -361,9 +365,9 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
         # the compliant paw's step bound caps the stance at knots x max step: where the
         # optimum sits on it, the knots (not the robot) limit the push: raise them
         stance_step_bound_active=bool(
-            tr.phases[0].extras.get("max_step_s") is not None
-            and float(value(tr.phases[0].duration))
-            >= tr.phases[0].knots * tr.phases[0].extras["max_step_s"] * (1.0 - 1e-4)
+            stance.extras.get("max_step_s") is not None
+            and float(value(stance.extras.get("push_duration", stance.duration)))
+            >= p.stance.push_knots * stance.extras["max_step_s"] * (1.0 - 1e-4)
         ),
         initial_paw_penetration_m=(
             float(np.max(np.atleast_1d(value(tr.expr["initial_penetration"]))))
@@ -371,6 +375,9 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
             else 0.0
         ),
         stance_duration_s=phases[0][2] - phases[0][1],
+        lean_duration_s=(
+            float(value(stance.extras["lean_duration"])) if p.stance.lean_knots else 0.0
+        ),
         nlp_apex_body_height_m=float(value(tr.expr["apex_body_height"])),
         objective=float(value(tr.expr["goal"])),
         electrical_energy_j=float(value(tr.expr["electrical_energy"])),

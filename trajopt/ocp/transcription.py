@@ -61,6 +61,18 @@ contact mode (omega h <= CONTACT_MODE_RESOLUTION, omega from the paw's apparent 
 bounds the stance to T <= N h_max. The paw's contact work enters the energy audit.
 `paw_contact="rigid"` keeps the paw at its anchor on the ground (no-slip, zero penetration).
 
+Lean (`Stance.lean_knots` > 0, forward jumps): the stance has two time grids, the lean's
+steps (its own duration variable) then the push's, so a ~1 s preparation costs 40 knots
+instead of ~450 steps of 2.2 ms. RATTLE with variable steps: q_k+1 = q_k + h_k u_k and the knot
+balance takes acc = (u_k - u_k-1) / ((h_k-1 + h_k) / 2) (the variational integrator of the two
+grids; the same scheme where they are equal). On the lean's long steps the paw contact mode
+is not resolved, so the lean does not model it: the compliant paw is held where it stands at
+the start (compressed by the weight; lean knots 1..L, the junction knot too, whose force acts
+over half a lean step) with its force within `Stance.lean_load_fraction` of the weight of the
+standing force. The simulator's paw under such a slowly varying load is at most that share of
+the static compression (0.5 x 1.5 mm on Mars) from the held one; `residuals` reports the lean's
+offset from the compliant law. The push knots obey the compliant law and its step bound.
+
 Smoothing: the tension-only spring is a softplus (`spring_smoothing_m`), Coulomb friction a tanh;
 the torque-speed envelope is two linear half-planes per motor: tau <= k (w0 - w),
 -tau <= k (w0 + w), k = peak / (w0 - w1), plus |tau| <= limit.
@@ -90,6 +102,8 @@ COPPER_FACTOR = 1.5  # 3-phase PMSM, amplitude-invariant dq currents: P_cu = 1.5
 # optimiser gain from the discretisation: at omega h <= 1 the 40-knot Mars jump found a 0.16 s
 # countermovement "worth" +1.7 % that an 80-knot grid does not have (and the simulator not).
 CONTACT_MODE_RESOLUTION = 0.5
+MIN_PUSH_S = 0.01  # shortest push after a lean (s): keeps its steps away from zero
+LEAN_GUESS_S, PUSH_GUESS_S = 0.5, 0.1  # initial guess of a stance with a lean
 
 
 @dataclass
@@ -109,7 +123,23 @@ class PhaseVariables:
 
     @property
     def step(self) -> ca.MX:
+        """The step of a uniform grid (a stance with a lean has two: see `steps`)."""
+        if "steps" in self.extras:
+            raise ValueError(f"{self.name}: a stance with a lean has no single step: use steps")
         return self.duration / self.knots
+
+    @property
+    def steps(self) -> ca.MX:
+        """Step of every interval (1 x N): lean steps then push steps, or the uniform step."""
+        if "steps" in self.extras:
+            return self.extras["steps"]
+        return ca.repmat(self.duration / self.knots, 1, self.knots)
+
+    @property
+    def knot_weights(self) -> ca.MX:
+        """Trapezoidal quadrature weights of knot values (1 x N+1)."""
+        h = self.steps
+        return 0.5 * (ca.horzcat(h, 0) + ca.horzcat(0, h))
 
 
 def standing_q(robot: RobotModel, fns: RobotFunctions, theta_rad: float) -> np.ndarray:
@@ -234,8 +264,24 @@ class JumpTranscription:
         knots, the take-off velocity v_end; forces and torques at every knot (N + 1)."""
         f, opti = self.fns, self.opti
         n = spec.knots
-        duration = opti.variable()
-        self._bounds(spec.duration_s[0], duration, spec.duration_s[1])
+        extras = {}
+        if spec.lean_knots:  # two grids: lean steps, then push steps
+            lean, push = opti.variable(), opti.variable()
+            self._bounds(*spec.lean_duration_s[:1], lean, spec.lean_duration_s[1])
+            self._bounds(MIN_PUSH_S, push, spec.duration_s[1])
+            duration = lean + push
+            self._bounds(spec.duration_s[0], duration, spec.duration_s[1])
+            extras.update(
+                lean_duration=lean,
+                push_duration=push,
+                steps=ca.horzcat(
+                    ca.repmat(lean / spec.lean_knots, 1, spec.lean_knots),
+                    ca.repmat(push / spec.push_knots, 1, spec.push_knots),
+                ),
+            )
+        else:
+            duration = opti.variable()
+            self._bounds(spec.duration_s[0], duration, spec.duration_s[1])
         q = opti.variable(f.nq, n + 1)
         chords = opti.variable(f.nv, n)
         v_end = opti.variable(f.nv)
@@ -247,6 +293,7 @@ class JumpTranscription:
         ph.extras.update(
             first_new_knot=0, q_new=q, v_new=None, chords=chords, v_end=v_end, scheme="rattle"
         )
+        ph.extras.update(extras)
         return ph
 
     def _rattle_dynamics(self, ph: PhaseVariables) -> None:
@@ -260,27 +307,38 @@ class JumpTranscription:
         RATTLE projection; the knot-N forces are its multipliers).
         """
         f, opti = self.fns, self.opti
-        n, h = ph.knots, ph.step
+        n = ph.knots
         q, u, v_end = ph.q, ph.extras["chords"], ph.extras["v_end"]
-        opti.subject_to(q[:, 1:] == q[:, :-1] + h * u)
+        if "steps" in ph.extras:  # a lean: variable steps, knot balance over (h_k-1 + h_k) / 2
+            h = ph.steps
+            h_first, h_last = h[0], h[-1]
+            h_knot = ca.repmat(0.5 * (h[:-1] + h[1:]), f.nv, 1)
+            opti.subject_to(q[:, 1:] == q[:, :-1] + ca.repmat(h, f.nq, 1) * u)
+        else:
+            h = h_first = h_last = h_knot = ph.step
+            opti.subject_to(q[:, 1:] == q[:, :-1] + h * u)
         zero = ca.DM.zeros(f.nv, 1)
         res0 = f.dynamics_residual(
-            q[:, 0], zero, u[:, 0] / (0.5 * h), ph.tau[:, 0], ph.lam[:, 0], ph.force[:, 0]
+            q[:, 0], zero, u[:, 0] / (0.5 * h_first), ph.tau[:, 0], ph.lam[:, 0], ph.force[:, 0]
         )
         v_mid = 0.5 * (u[:, :-1] + u[:, 1:])
-        acc = (u[:, 1:] - u[:, :-1]) / h
+        acc = (u[:, 1:] - u[:, :-1]) / h_knot
         res = f.dynamics_residual.map(n - 1)(
             q[:, 1:-1], v_mid, acc, ph.tau[:, 1:-1], ph.lam[:, 1:-1], ph.force[:, 1:-1]
         )
         res_n = f.dynamics_residual(
             q[:, -1],
             v_end,
-            (v_end - u[:, -1]) / (0.5 * h),
+            (v_end - u[:, -1]) / (0.5 * h_last),
             ph.tau[:, -1],
             ph.lam[:, -1],
             ph.force[:, -1],
         )
         opti.subject_to(ca.vertcat(res0, ca.vec(res), res_n) / f.weight_n == 0)
+        lean = self.problem.stance.lean_knots
+        if lean:  # the lean is slow: its steps resolve its motion (Stance.lean_max_accel)
+            a_max = self.problem.stance.lean_max_accel
+            self._bounds(-1.0, ca.horzcat(u[:, 0] / (0.5 * h_first), acc[:, :lean]) / a_max, 1.0)
         if self.paw is None:  # rigid paw: the contact is a constraint of the projection too
             jp = f.paw_jacobian(q[:, -1])
             jp_xz = ca.vertcat(*[jp[r, :] for i in range(f.n_paws) for r in (3 * i, 3 * i + 2)])
@@ -394,19 +452,33 @@ class JumpTranscription:
         earlier would be the lift-off)."""
         f, opti = self.fns, self.opti
         k0 = 0 if ph.extras.get("scheme") == "rattle" else 1
-        m = ph.knots + 1 - k0
+        lean = self.problem.stance.lean_knots
+        # a lean holds the paw at knots 1..lean (the last lean knot too: its force acts over
+        # half a lean step, a law-driven force there would be an impulse the push lacks)
+        knots = [0, *range(lean + 1, ph.knots + 1)] if lean else list(range(k0, ph.knots + 1))
+        m = len(knots)
+        q, v, stance_force = ph.q[:, knots], ph.v[:, knots], ph.force[:, knots]
         delta = self.static_penetration_m * opti.variable(f.n_paws, m)
         opti.subject_to(ca.vec(delta) >= 0)
         design = [] if self.design is None else [ca.repmat(self.design, 1, m)]
-        gap, force = self._compliant_paw_law().map(m)(
-            ph.q[:, k0:], ph.v[:, k0:], delta, ca.repmat(anchor, 1, m), *design
-        )
+        gap, force = self._compliant_paw_law().map(m)(q, v, delta, ca.repmat(anchor, 1, m), *design)
         opti.subject_to(ca.vec(gap) == 0)
-        opti.subject_to(ca.vec(ph.force[:, :-1] / f.weight_n - force[:, :-1]) == 0)
-        opti.subject_to(ph.force[:, -1] == 0)
+        opti.subject_to(ca.vec(stance_force[:, :-1] / f.weight_n - force[:, :-1]) == 0)
+        opti.subject_to(stance_force[:, -1] == 0)
         opti.subject_to(force[1::2, -1] <= 0)
         opti.subject_to(f.paw_position(ph.q[:, 0])[0::3] == anchor)
+        if lean:  # lean knots 1..lean: the paw held where it stands at the start, under a
+            # load near the standing one (Stance.lean_load_fraction)
+            paws = f.paw_position.map(lean)(ph.q[:, 1 : lean + 1])
+            start = f.paw_position(ph.q[:, 0])
+            for i in range(f.n_paws):
+                for r in (3 * i, 3 * i + 2):
+                    opti.subject_to((paws[r, :] - start[r]) / self.static_penetration_m == 0)
+            band = self.problem.stance.lean_load_fraction / f.n_paws
+            load = (ph.force[:, 1 : lean + 1] - ca.repmat(ph.force[:, 0], 1, lean)) / f.weight_n
+            self._bounds(-band, load, band)
         ph.extras["penetration"] = delta
+        ph.extras["paw_law_knots"] = knots
         self._contact_step_limit(ph)
 
     def contact_mode_rad_s(self, n_postures: int = 6) -> float:
@@ -433,16 +505,19 @@ class JumpTranscription:
     def _contact_step_limit(self, ph: PhaseVariables) -> None:
         """h <= CONTACT_MODE_RESOLUTION / omega: the stance step resolves the paw's contact
         mode (an under-resolved stiff contact aliases: see CONTACT_MODE_RESOLUTION)."""
+        spec = self.problem.stance
         h_max = CONTACT_MODE_RESOLUTION / self.contact_mode_rad_s()
-        t_max = ph.knots * h_max
-        lo = self.problem.stance.duration_s[0]
+        t_max = spec.push_knots * h_max
+        lean_max = spec.lean_duration_s[1] if spec.lean_knots else 0.0
+        lo = spec.duration_s[0] - lean_max
         if lo > t_max:
+            what = "push knots" if spec.lean_knots else "knots"
             raise ValueError(
-                f"{ph.name}: knots={ph.knots} cannot resolve the compliant paw (step <= "
-                f"{h_max * 1e3:.2f} ms) over the shortest stance {lo} s: use knots >= "
+                f"{ph.name}: {what}={spec.push_knots} cannot resolve the compliant paw (step <= "
+                f"{h_max * 1e3:.2f} ms) over the shortest push {lo} s: use {what} >= "
                 f"{math.ceil(lo / h_max)}"
             )
-        self.opti.subject_to(ph.duration <= t_max)
+        self.opti.subject_to(ph.extras.get("push_duration", ph.duration) <= t_max)
         ph.extras["max_step_s"] = h_max
 
     def _compliant_initial_state(self, q0) -> None:
@@ -509,6 +584,8 @@ class JumpTranscription:
             self._compliant_initial_state(stance.q[:, 0])
         if "base_x" in f.base_idx:
             opti.subject_to(anchor == 0)  # the jump starts with the paws at x = 0
+        if "base_pitch" in f.base_idx and p.level_start:  # standing with the body level
+            opti.subject_to(stance.q[f.base_idx["base_pitch"], 0] == 0)
         q_to, v_to = stance.q[:, -1], stance.v[:, -1]
         self._flight_closed_form(q_to, v_to)
         if isinstance(p.flight, Flight) and not p.flight.closed_form:
@@ -659,7 +736,10 @@ class JumpTranscription:
                 power = tau * w[act.idx_v, :]
                 eps = POSITIVE_WORK_SMOOTHING_W
                 positive = eps * ca.log1p(ca.exp(power / eps))
-                total = total + ph.step * ca.sum2(ca.DM(weights).T * (copper + positive))
+                if "steps" in ph.extras:  # a lean: two steps
+                    total = total + ca.sum2(ph.knot_weights * (copper + positive))
+                else:
+                    total = total + ph.step * ca.sum2(ca.DM(weights).T * (copper + positive))
         return total
 
     def _objective(self) -> None:
@@ -701,15 +781,27 @@ class JumpTranscription:
         n = stance.knots
         t_s = duration_s or float(np.clip(0.2, *p.stance.duration_s))
         theta0 = min(p.limits.squat_rad, math.radians(110.0))
-        thetas = theta0 + (NOMINAL_THETA - theta0) * (np.linspace(0, 1, n + 1) ** 2)
+        lean = p.stance.lean_knots
+        if lean:  # a countermovement: the lean squats from standing, the push opens it
+            t_lean = float(np.clip(LEAN_GUESS_S, *p.stance.lean_duration_s))
+            t_push = PUSH_GUESS_S
+            push = p.stance.push_knots
+            steps = np.r_[np.full(lean, t_lean / lean), np.full(push, t_push / push)]
+            squat = 0.5 - 0.5 * np.cos(np.linspace(0.0, math.pi, lean + 1))
+            s = np.r_[1.0 - squat, np.linspace(0, 1, push + 1)[1:] ** 2]
+            opti.set_initial(stance.extras["lean_duration"], t_lean)
+            opti.set_initial(stance.extras["push_duration"], t_push)
+        else:
+            steps = np.full(n, t_s / n)
+            s = np.linspace(0, 1, n + 1) ** 2
+            opti.set_initial(stance.duration, t_s)
+        thetas = theta0 + (NOMINAL_THETA - theta0) * s
         qs = np.column_stack([standing_q(self.robot, f, th) for th in thetas])
         if self.paw is not None:  # standing on the paw compressed by the weight
             qs[f.base_idx["base_z"], :] -= self.static_penetration_m
-        if "base_x" in f.base_idx and p.takeoff_angle_deg is not None:
-            pass  # planar guess stays vertical; the solver tilts it
+        # (a planar guess stays vertical: the solver tilts it)
         vs = np.zeros_like(qs)
-        vs[:, 1:] = np.diff(qs, axis=1) / (t_s / n)
-        opti.set_initial(stance.duration, t_s)
+        vs[:, 1:] = np.diff(qs, axis=1) / steps
         opti.set_initial(stance.q, qs)
         if stance.extras.get("scheme") == "rattle":
             opti.set_initial(stance.extras["chords"], vs[:, 1:])

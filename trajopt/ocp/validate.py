@@ -125,19 +125,26 @@ def residuals(result: OcpResult, tr: JumpTranscription) -> dict:
     contact = result.problem.loss_model().contact
     traj_f = traj.series["contact_force"][: n + 1, 0]
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    worst = 0.0
+    law_knots = set(tr.phases[0].extras.get("paw_law_knots", range(n + 1)))
+    worst, worst_lean = 0.0, 0.0
     for k, (q, v) in enumerate(zip(traj.q[:n], traj.v[:n], strict=True)):
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         vel = pin.getFrameJacobian(model, data, fid, lwa)[:3] @ v
         fn = normal_force(contact, penetration[k], -vel[2])
         fx = friction_force(contact, fn, paws[k, 0] - paws[0, 0], vel[0])[0]
-        worst = max(worst, abs(fn - traj_f[k, 2]), abs(fx - traj_f[k, 0]))
+        err = max(abs(fn - traj_f[k, 2]), abs(fx - traj_f[k, 0]))
+        if k in law_knots:
+            worst = max(worst, err)
+        else:  # a lean knot: the paw is held, its force is the stance's, not the law's
+            worst_lean = max(worst_lean, err)
     out.update(
         max_paw_penetration_m=float(np.max(penetration)),
         min_paw_penetration_m=float(np.min(penetration[:-1])),
         max_contact_law_residual_n=worst,
     )
+    if len(law_knots) < n + 1:
+        out["max_lean_contact_law_residual_n"] = worst_lean
     return out
 
 

@@ -1,0 +1,101 @@
+"""A stance with a lean (`Stance.lean_knots`): two time grids in one RATTLE stance.
+
+Facts checked on the Earth forward jump on the gantry (the library's default, 40 lean knots
+then 80 push knots): the knot times follow the two grids; the lean holds the paw where it
+stands (Pinocchio, 1e-9 m) under a load within the lean band of the standing one; the push
+obeys the simulator's compliant paw law (1e-6 N) with its step resolving the contact mode; the
+variable-step scheme still closes the energy balance (1 % of the motor work); the simulator
+(compliant paw, feedforward + PD) lands within 2 % of the OCP's distance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from trajopt.ocp.library import forward_jump
+from trajopt.ocp.phases import Stance
+from trajopt.ocp.solve import solve
+from trajopt.ocp.transcription import CONTACT_MODE_RESOLUTION, JumpTranscription
+from trajopt.ocp.validate import energy_audit, replay, residuals
+
+
+@pytest.fixture(scope="module")
+def gantry_earth():
+    problem = forward_jump(gravity="earth", gantry=True, losses="calibrated")
+    result = solve(problem)
+    assert result.success, result.status
+    return problem, result, JumpTranscription(problem)
+
+
+def test_knot_times_follow_the_two_grids(gantry_earth):
+    problem, result, tr = gantry_earth
+    spec = problem.stance
+    t = result.trajectory.t[: spec.knots + 1]
+    h = np.diff(t)
+    lean, push = h[: spec.lean_knots], h[spec.lean_knots :]
+    assert np.ptp(lean) < 1e-12 and np.ptp(push) < 1e-12
+    assert abs(lean.sum() - result.metrics["lean_duration_s"]) < 1e-12
+    assert lean[0] > 5 * push[0]  # the lean's step is long, the push's short
+    assert tr.contact_mode_rad_s() * push[0] <= CONTACT_MODE_RESOLUTION * (1 + 1e-6)
+    assert not result.metrics["stance_step_bound_active"]
+
+
+def test_lean_holds_the_paw_under_a_near_standing_load(gantry_earth):
+    problem, result, tr = gantry_earth
+    spec, fns = problem.stance, tr.fns
+    traj = result.trajectory
+    fid = fns.model.getFrameId(fns.paw_frames[0])
+    paw = []
+    for q in traj.q[: spec.lean_knots + 1]:
+        pin.framesForwardKinematics(fns.model, fns.data, q)
+        paw.append(fns.data.oMf[fid].translation.copy())
+    paw = np.array(paw)
+    assert np.max(np.abs(paw - paw[0])) < 1e-9
+    force = traj.series["contact_force"][: spec.lean_knots + 1, 0][:, [0, 2]]
+    band = spec.lean_load_fraction * fns.weight_n
+    assert np.max(np.abs(force - force[0])) <= band * (1 + 1e-6)
+    # the push obeys the compliant law; the lean's offset from it (held paw against the law
+    # at the knots' positions and velocities) is reported apart
+    res = residuals(result, tr)
+    assert res["max_contact_law_residual_n"] < 1e-6
+    assert res["max_lean_contact_law_residual_n"] > 1e-3
+
+
+def test_energy_balance_closes_across_the_two_grids(gantry_earth):
+    problem, result, tr = gantry_earth
+    audit = energy_audit(result, tr.fns)
+    assert audit["motor_work_j"] > 30.0
+    assert abs(audit["numerical_dissipation_j"]) < 0.01 * audit["motor_work_j"], audit
+
+
+def test_simulator_lands_where_the_ocp_does(gantry_earth):
+    _, result, _ = gantry_earth
+    sim = replay(result, "feedforward-pd")
+    distance = result.metrics["distance_m"]
+    assert abs(sim["sim_distance_m"] - distance) < 0.02 * distance, (sim, distance)
+
+
+def test_free_pitch_starts_level():
+    problem = forward_jump(gravity="earth", knots=20, lean_knots=0, gantry=False)
+    problem = problem.with_(paw_contact="rigid")
+    result = solve(problem)
+    assert result.success, result.status
+    ip = JumpTranscription(problem).fns.base_idx["base_pitch"]
+    assert abs(result.trajectory.q[0, ip]) < 1e-9
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"knots": 10, "lean_knots": 8}, "lean_knots must be an integer in"),
+        ({"knots": 40, "lean_knots": 10, "lean_load_fraction": 0.0}, "lean_load_fraction"),
+        ({"knots": 40, "lean_knots": 10, "lean_duration_s": (0.9, 1.0)}, "shortest lean"),
+    ],
+)
+def test_bad_leans_are_rejected(kwargs, match):
+    if "lean_duration_s" in kwargs:
+        kwargs = {**kwargs, "duration_s": (0.05, 0.8)}
+    with pytest.raises(ValueError, match=match):
+        Stance(**kwargs)
