@@ -25,7 +25,19 @@ from trajopt.dynamics.forces import spring_energy_numeric
 from trajopt.ocp.solve import OcpResult
 from trajopt.ocp.transcription import JumpTranscription
 
-REPLAY_MODES = ("open-loop", "feedforward-pd")
+REPLAY_MODES = ("open-loop", "feedforward-pd", "feedforward-lqr")
+
+
+def replay_lqr_weights():
+    """The TVLQR weights of the "feedforward-lqr" replay: a minimum-effort regulator (torque
+    weight 1 / (1e-3 x limit)^2, Bryson weights on the state otherwise). The free-pitch
+    forward jump leans at the OCP's normal-force margin (half the weight): a stiffer
+    feedback (torque_fraction >= 0.03) unloads the paw within 50 ms and the replay hops
+    (measured on the Mars rigid-paw jump, problems/lqr_replay.py); this one only stabilises
+    the unstable lean and keeps the paw loaded."""
+    from trajopt.sim.lqr import LqrWeights
+
+    return LqrWeights(torque_fraction=1e-3)
 
 
 def _energy(fns, q, v, smoothing_m):
@@ -189,8 +201,10 @@ class OcpReplay:
 
     `mode` "open-loop": the scheme's piecewise-constant torque averaged over each control
     period (the exact zero-order-hold equivalent); "feedforward-pd": the same plus PD tracking
-    of the OCP's motor angles and speeds. After the OCP's lift-off time the legs are held at
-    the apex posture (kp, kd as the paper's controller).
+    of the OCP's motor angles and speeds; "feedforward-lqr": the same torques plus TVLQR
+    feedback (`trajopt.sim.lqr`) on the full state in the closures' tangent space, linearised
+    on the simulator it runs in (`reset`) along `lqr_reference`. After the OCP's lift-off time
+    the legs are held at the apex posture (kp, kd as the paper's controller).
     """
 
     def __init__(
@@ -200,6 +214,8 @@ class OcpReplay:
         kp: float = 85.0,
         kd: float = 2.0,
         period_s: float = 0.002,
+        lqr_weights=None,
+        lqr_stance: str | None = None,
     ):
         if mode not in REPLAY_MODES:
             raise ValueError(f"mode must be one of {REPLAY_MODES}, got {mode!r}")
@@ -214,11 +230,24 @@ class OcpReplay:
         self.q_apex = np.asarray(traj.metadata["q_apex"], dtype=float)
         self.limit = result.problem.limits.torque_limit_nm
         self.jump_time_s = 0.0
+        self.result, self.lqr_weights, self.lqr_stance = result, lqr_weights, lqr_stance
+        self.lqr = None
 
     def reset(self, sim, q0, v0) -> None:
         acts = sim.robot.actuators
         self._iq = np.array([a.idx_q for a in acts], dtype=int)
         self._iv = np.array([a.idx_v for a in acts], dtype=int)
+        if self.mode == "feedforward-lqr" and self.lqr is None:  # gains once per simulator
+            from trajopt.sim.lqr import TvlqrController
+
+            ref = lqr_reference(self.result, sim, self.period_s)
+            weights = self.lqr_weights or replay_lqr_weights()
+            # the OCP's own stance model: a rigid paw pinned, a compliant one the simulator's law
+            stance = self.lqr_stance or (
+                "pinned" if self.result.problem.paw_contact == "rigid" else "compliant"
+            )
+            self.lqr = TvlqrController(ref, self.limit, weights, stance=stance)
+            self.lqr.design(sim)
 
     def _ff(self, t0: float) -> np.ndarray:
         """Mean scheme torque over [t0, t0 + period] (the exact zero-order-hold equivalent)."""
@@ -231,6 +260,8 @@ class OcpReplay:
         if t >= self.liftoff_s:
             tau = self.kp * (self.q_apex[self._iq] - q[self._iq]) - self.kd * v[self._iv]
             return np.clip(tau, -self.limit, self.limit)
+        if self.mode == "feedforward-lqr":
+            return self.lqr(t, q, v, contact)
         tau = self._ff(t)
         if self.mode == "feedforward-pd":
             tm = t + 0.5 * self.period_s
@@ -244,7 +275,78 @@ class OcpReplay:
         return np.clip(tau, -self.limit, self.limit)
 
     def settings(self) -> dict:
-        return {"mode": self.mode, "kp": self.kp, "kd": self.kd, "liftoff_s": self.liftoff_s}
+        out = {"mode": self.mode, "kp": self.kp, "kd": self.kd, "liftoff_s": self.liftoff_s}
+        if self.lqr is not None:
+            out["lqr"] = self.lqr.settings()
+        return out
+
+
+def _rattle_interpolant(t, q, v_end, grid):
+    """RATTLE's continuous state: the accelerations piecewise constant on the torque cells
+    [t_k - h/2, t_k + h/2] (as `torque_schedule`), so v is piecewise linear from rest through
+    the chords u_k = (q_k+1 - q_k) / h at the cell boundaries t_k + h/2 to the take-off
+    velocity, and q its exact integral from q_0 (within O(h^2 da) of the knots). The OCP's
+    torques produce this motion where the scheme's accelerations hold; interpolating the knot
+    values instead starts the impulsive first half step at the wrong speed."""
+    chords = np.diff(q, axis=0) / np.diff(t)[:, None]
+    tb = np.concatenate([[t[0]], 0.5 * (t[:-1] + t[1:]), [t[-1]]])
+    vb = np.vstack([np.zeros(q.shape[1]), chords, v_end])
+    qb = q[0] + np.vstack(
+        [np.zeros(q.shape[1]), np.cumsum(0.5 * np.diff(tb)[:, None] * (vb[:-1] + vb[1:]), axis=0)]
+    )
+    j = np.clip(np.searchsorted(tb, grid, side="right") - 1, 0, len(tb) - 2)
+    w = ((grid - tb[j]) / (tb[j + 1] - tb[j]))[:, None]
+    v_grid = (1.0 - w) * vb[j] + w * vb[j + 1]
+    q_grid = qb[j] + (grid - tb[j])[:, None] * 0.5 * (vb[j] + v_grid)
+    return q_grid, v_grid
+
+
+def lqr_reference(result: OcpResult, sim, period_s: float = 0.002):
+    """The OCP's stance on the control grid, for TVLQR: knots interpolated at t_k = k T (the
+    scheme's interpolant, as `OcpReplay`), projected onto the closures; the feedforward is the
+    scheme's torque averaged over each period. A rigid-paw OCP's reference is moved by the
+    simulator paw's deformation under the OCP's contact force (normal and tangential), so the
+    linearisation sees the paw loaded as the OCP does; a compliant OCP already carries its own
+    (the simulator's) deformation."""
+    from trajopt.model.closure import project_state
+    from trajopt.sim.lqr import TrackingReference
+
+    p, traj = result.problem, result.trajectory
+    n = p.stance.knots
+    t, scheme = traj.t[: n + 1], _scheme(result)
+    liftoff = float(t[-1])
+    grid = np.minimum(np.arange(int(math.ceil(liftoff / period_s - 1e-9)) + 1) * period_s, liftoff)
+    q_knots, v_knots = traj.q[: n + 1], traj.v[: n + 1]
+    force = traj.series["contact_force"][: n + 1]
+    robot, contact = sim.robot, sim.loss.contact
+    ix = robot.idx_q("base_x") if robot.model.existJointName("base_x") else None
+    iz = robot.idx_q("base_z")
+    if scheme == "rattle":
+        q_grid, v_grid = _rattle_interpolant(t, q_knots, v_knots[-1], grid)
+    else:  # implicit Euler: q linear, v[k] on (t[k-1], t[k]] (its own interpolant)
+        q_grid = np.array(
+            [[np.interp(tk, t, q_knots[:, i]) for i in range(len(q_knots[0]))] for tk in grid]
+        )
+        v_grid = v_knots[np.minimum(np.searchsorted(t, grid), n)]
+    qs, vs = [], []
+    for tk, q, v in zip(grid, q_grid, v_grid, strict=True):
+        q, v = q.copy(), v.copy()
+        if p.paw_contact == "rigid":  # one paw per leg; every paw carries its own force
+            f = np.array([np.interp(tk, t, force[:, 0, i]) for i in range(3)])
+            q[iz] -= f[2] / contact.stiffness_n_per_m
+            if ix is not None:
+                q[ix] -= f[0] / contact.tangential_stiffness_n_per_m
+        q, v = project_state(robot, q, v)
+        qs.append(q)
+        vs.append(v)
+    pin.framesForwardKinematics(sim.model, sim.data, q_knots[0])  # the OCP's stick points
+    anchors = np.array([sim.data.oMf[paw.frame_id].translation[:2] for paw in sim.paws])
+    breaks, values = torque_schedule(t, traj.series["tau"][: n + 1], scheme)
+    iv = [a.idx_v for a in robot.actuators]
+    tau = np.array(
+        [mean_torque(breaks, values, a, min(a + period_s, liftoff))[iv] for a in grid[:-1]]
+    )
+    return TrackingReference(period_s, np.array(qs), np.array(vs), tau, anchors)
 
 
 def preloaded_start(result: OcpResult, robot, loss) -> np.ndarray:
