@@ -187,7 +187,7 @@ def test_tvlqr_recovers_a_push_that_joint_pd_does_not(standing):
     assert np.max(np.abs(traj.q[:, ip] - q[ip])) < 0.2
     assert ctrl.linearisation_s is not None
 
-    joint = JointPD(q[[a.idx_q for a in sim.robot.actuators]])
+    joint = JointPD(q)
     try:
         fallen = sim.run(joint, q1, v1, duration_s=2.0, full_series=False)
         worst = np.max(np.abs(fallen.q[:, ip] - q[ip]))
