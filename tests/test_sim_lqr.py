@@ -206,3 +206,30 @@ def test_bad_input_names_the_parameter():
         TvlqrController(ref, 24.8, stance="sticky")
     with pytest.raises(ValueError, match="torque_limit_nm"):
         TvlqrController(ref, 0.0)
+
+
+@pytest.mark.slow
+def test_lqr_replay_of_the_free_pitch_forward_jump():
+    """The rigid-paw Mars forward jump free in pitch (30 deg, 60 knots; a 0.75 s lean over the
+    paw, then the push) on the near-rigid paw: feedforward + PD lands > 10 % long (it cannot
+    hold the underactuated lean), TVLQR within 3 % of the OCP's distance. Its apex is 5-8 %
+    high (a 2 deg steeper take-off: the lean lags by ~0.03 rad before the push), measured,
+    not yet explained (see the README)."""
+    from trajopt.ocp.library import forward_jump
+    from trajopt.ocp.solve import solve
+    from trajopt.ocp.validate import loss_model_for, near_rigid_paw, replay
+
+    problem = forward_jump(
+        gravity="mars", takeoff_angle_deg=30.0, gantry=False, losses="calibrated", knots=60
+    ).with_(paw_contact="rigid")
+    result = solve(problem)
+    assert result.success, result.status
+    loss = near_rigid_paw(loss_model_for(problem))
+    distance = result.metrics["distance_m"]
+    pd = replay(result, "feedforward-pd", loss=loss)
+    lqr = replay(result, "feedforward-lqr", loss=loss)
+    assert pd["sim_distance_m"] / distance - 1 > 0.10
+    assert abs(lqr["sim_distance_m"] / distance - 1) < 0.03
+    assert 0.0 < lqr["apex_relative_error"] < 0.08
+    lin_s = lqr["trajectory"].metadata["controller"]["lqr"]["linearisation_s"]
+    assert lin_s < 30.0  # ~3 s for the 373 control periods of the stance

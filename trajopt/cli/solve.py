@@ -287,7 +287,10 @@ def run(args: argparse.Namespace) -> int:
     elif not args.no_sim:
         from trajopt.ocp.validate import replay
 
-        for mode, prefix in (("open-loop", "sim"), ("feedforward-pd", "sim_pd")):
+        modes = [("open-loop", "sim"), ("feedforward-pd", "sim_pd")]
+        if problem.robot.base == "planar" and not problem.lock_pitch:  # free pitch: TVLQR too
+            modes.append(("feedforward-lqr", "sim_lqr"))
+        for mode, prefix in modes:
             rep = replay(result, mode)
             traj = rep.pop("trajectory")
             if mode == "open-loop":
@@ -295,7 +298,7 @@ def run(args: argparse.Namespace) -> int:
             for k, v in rep.items():
                 if k == "mode":
                     continue
-                name = k if prefix == "sim" else k.replace("sim_", "sim_pd_", 1)
+                name = k if prefix == "sim" else k.replace("sim_", f"{prefix}_", 1)
                 if k == "apex_relative_error":
                     name = f"{prefix}_apex_relative_error"
                 result.trajectory.metrics[name] = v

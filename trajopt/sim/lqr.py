@@ -19,12 +19,19 @@ Method: finite-horizon, time-varying LQR along a nominal trajectory (R. Tedrake,
   not differentiated (it is not smooth at the bound); it stays in the simulation.
 * Discretisation at the control period with the exact zero-order hold (`scipy.linalg.expm`
   of the augmented matrix), as the robot's 500 Hz controller holds its command.
+* Stance model (`TvlqrController(stance=...)`): "compliant" linearises the simulator's paw
+  law as it is (its stiff contact modes included); "pinned" adds the paws to the constraints
+  (the rigid-paw OCP's own stance): the base translations become dependent coordinates too and
+  `PinnedDynamics` adds the paw force that keeps the paw still (Gauss's principle on the
+  simulator's acceleration), so the gains do not act on the paw's contact vibration.
 * Backward Riccati recursion with Bryson-rule weights (`LqrWeights`), the torque effort
-  normalised by the torque limit; the control ``u = u_ff + K_k (x_ref - x)``, clipped to the
-  torque limit.
+  normalised by the torque limit, on the affine model z_k+1 = A z_k + B du_k + e_k whose
+  defects e_k are the reference's own mismatch with the simulator (the OCP's discretisation,
+  interpolation, contact model); the control ``u = u_ff + K_k (x_ref - x) - k_k``, clipped to
+  the torque limit (iLQR's backward pass without the forward one).
 
 The paws' friction anchors are part of the simulator's state (elasto-plastic friction): the
-linearisation holds them at the stance's stick point (`TvlqrController.reset`).
+linearisation holds them at the stance's stick point (`TvlqrController.design`).
 """
 
 from __future__ import annotations
