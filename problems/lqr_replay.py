@@ -1,12 +1,15 @@
-"""TVLQR replay ("feedforward-lqr") against feedforward + PD on four OCP jumps (Mars).
+"""TVLQR replay ("feedforward-lqr") against feedforward + PD on OCP jumps (Mars).
 
 Rows: the rigid-paw forward jump free in pitch (30 deg, 60 knots) replayed on the near-rigid
 paw (its own contact model) and on the default compliant simulator paw; the gantry forward
-jump (compliant OCP, 60 knots); the vertical main job (rail, compliant). Each replay reports
-the simulated distance and body apex against the OCP's, and the seconds the linearisation
-along the stance takes.
+jump (compliant OCP, 60 knots); the vertical main job (rail, compliant); the free-pitch jump
+at 120 knots. Each replay reports the simulated distance and body apex against the OCP's, and
+the seconds the linearisation along the stance takes. A second table starts the simulator on
+the OCP's own state just before the push and replays the rest open loop: the take-off COM
+velocity and ballistic COM apex against the OCP's: the OCP's own accuracy over its push,
+where the torques are saturated and feedback can only take torque away.
 
-    python problems/lqr_replay.py     # -> results/ocp/lqr_replay.json and .md
+    python problems/lqr_replay.py     # -> results/ocp/lqr_replay.json, .md, _push.md
 """
 
 from __future__ import annotations
@@ -30,12 +33,61 @@ def cases():
         gravity="mars", takeoff_angle_deg=30.0, gantry=False, losses="calibrated", knots=60
     ).with_(paw_contact="rigid")
     gantry = forward_jump(gravity="mars", takeoff_angle_deg=30.0, gantry=True, knots=60)
+    fine = forward_jump(
+        gravity="mars", takeoff_angle_deg=30.0, gantry=False, losses="calibrated", knots=120
+    ).with_(paw_contact="rigid")
     return [
         ("forward free pitch, rigid OCP", free, "near-rigid"),
         ("forward free pitch, rigid OCP", free, "compliant"),
         ("forward gantry", gantry, "compliant"),
         ("vertical main job", vertical_jump(gravity="mars"), "compliant"),
+        ("forward free pitch, rigid OCP, 120 knots", fine, "near-rigid"),
+        ("forward free pitch, rigid OCP, 120 knots", fine, "compliant"),
     ]
+
+
+def push_from_reference(result, loss, lead_s: float = 0.1) -> dict:
+    """Open loop from the OCP's state `lead_s` before lift-off (the TVLQR reference on the
+    500 Hz grid): the take-off COM velocity and ballistic COM apex against the OCP's."""
+    import pinocchio as pin
+
+    from trajopt.ocp.transcription import problem_robot
+    from trajopt.ocp.validate import OcpReplay, lqr_reference
+    from trajopt.sim.simulator import SimOptions, Simulator
+
+    p = result.problem
+    robot = problem_robot(p)
+    sim = Simulator(robot, loss, p.gravity_m_s2, SimOptions(contact_substeps=4))
+    ctrl = OcpReplay(result, "open-loop")
+    ref = lqr_reference(result, sim)
+    period = ref.period_s
+    k0 = round((ctrl.liftoff_s - lead_s) / period)
+    t0 = k0 * period
+
+    class Shifted:
+        """The replay's clock started at t0."""
+
+        def reset(self, sim_, q, v):
+            ctrl.reset(sim_, q, v)
+
+        def __call__(self, t, q, v, contact):
+            return ctrl(t + t0, q, v, contact)
+
+    k_liftoff = round((ctrl.liftoff_s - t0) / period)
+    traj = sim.run(Shifted(), ref.q[k0], ref.v[k0], duration_s=(k_liftoff + 1) * period)
+    data = robot.model.createData()
+    pin.centerOfMass(robot.model, data, traj.q[k_liftoff], traj.v[k_liftoff])
+    vx, vz = float(data.vcom[0][0]), float(data.vcom[0][2])
+    ocp_v = result.metrics["takeoff_com_velocity_m_s"]
+    return {
+        "start s": t0,
+        "sim com vx m/s": vx,
+        "ocp com vx m/s": ocp_v[0],
+        "sim com vz m/s": vz,
+        "ocp com vz m/s": ocp_v[1],
+        "sim com apex m": float(data.com[0][2]) + vz * vz / (2 * p.gravity_m_s2),
+        "ocp com apex m": result.metrics["com_apex_m"],
+    }
 
 
 def rel(sim, ocp):
@@ -72,9 +124,21 @@ def main() -> int:
                 row["lqr linearisation s"] = ctrl["lqr"]["linearisation_s"]
         rows.append(row)
         print(json.dumps(row), flush=True)
+    pushes = []
+    for name, problem, paw in cases():
+        if paw != "near-rigid":
+            continue
+        row = {
+            "case": name,
+            **push_from_reference(solved[name], near_rigid_paw(loss_model_for(problem))),
+        }
+        pushes.append(row)
+        print(json.dumps(row), flush=True)
     out_dir = ROOT / "results" / "ocp"
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "lqr_replay.json").write_text(json.dumps(rows, indent=1) + "\n")
+    (out_dir / "lqr_replay.json").write_text(
+        json.dumps({"replays": rows, "push_from_reference": pushes}, indent=1) + "\n"
+    )
     write_markdown_table(
         out_dir / "lqr_replay.md",
         "TVLQR replay against feedforward + PD (Mars)",
@@ -82,6 +146,14 @@ def main() -> int:
         list(rows[0]),
         rows,
         "Errors relative to the OCP's distance and body apex.",
+    )
+    write_markdown_table(
+        out_dir / "lqr_replay_push.md",
+        "The OCP's push replayed open loop from its own state 0.1 s before lift-off (near-rigid)",
+        "problems/lqr_replay.py",
+        list(pushes[0]),
+        pushes,
+        "The OCP's own accuracy over its (saturated) push.",
     )
     return 0
 
