@@ -186,17 +186,21 @@ class ClosureChart:
         raise RuntimeError(f"chart retraction did not converge: residual {np.max(np.abs(r)):.3g}")
 
     def state(
-        self, q_ref: np.ndarray, v_ref: np.ndarray, z: np.ndarray
+        self,
+        q_ref: np.ndarray,
+        v_ref: np.ndarray,
+        z: np.ndarray,
+        basis_ref: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The constrained state at chart coordinates z around (q_ref, v_ref)."""
+        """The constrained state at chart coordinates z around (q_ref, v_ref); `basis_ref`:
+        N(q_ref) if the caller has it."""
         ni = self.ni
-        q = q_ref
-        if z[:ni].any():
-            target = self.paw_positions(q_ref) if self.pinned_paws else None
-            q = pin.integrate(self.robot.model, q_ref, self.basis(q_ref) @ z[:ni])
-            q = self._close(q, target)
-        v = self.basis(q) @ (v_ref[self.independent_v] + z[ni:])
-        return q, v
+        n_ref = self.basis(q_ref) if basis_ref is None else basis_ref
+        if not z[:ni].any():
+            return q_ref, n_ref @ (v_ref[self.independent_v] + z[ni:])
+        target = self.paw_positions(q_ref) if self.pinned_paws else None
+        q = self._close(pin.integrate(self.robot.model, q_ref, n_ref @ z[:ni]), target)
+        return q, self.basis(q) @ (v_ref[self.independent_v] + z[ni:])
 
     def error(
         self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray
@@ -280,13 +284,14 @@ def linearise(
     tau = np.asarray(tau, dtype=float)
     m = len(tau)
     zero = np.zeros(m)
-    q, v = chart.state(q, v, np.zeros(2 * ni))  # v on the constraints' tangent space
+    n_ref = chart.basis(q)
+    q, v = chart.state(q, v, np.zeros(2 * ni), n_ref)  # v on the constraints' tangent space
     a = np.zeros((ni, 2 * ni))
     for j in range(2 * ni):
         dz = np.zeros(2 * ni)
         dz[j] = eps
-        qp, vp = chart.state(q, v, dz)
-        qm, vm = chart.state(q, v, -dz)
+        qp, vp = chart.state(q, v, dz, n_ref)
+        qm, vm = chart.state(q, v, -dz, n_ref)
         # q columns: at the nominal torque (actuated speeds unchanged: the envelope is inactive
         # on a torque delivered at that speed); v columns: the drift, the torque term does not
         # depend on v
