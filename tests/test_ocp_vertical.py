@@ -89,7 +89,7 @@ def _stiff_paw():
     return near_rigid_paw(loss_model_for(vertical_jump()))
 
 
-@pytest.mark.parametrize("mode", ["open-loop", "feedforward-pd"])
+@pytest.mark.parametrize("mode", ["open-loop", "feedforward-pd", "feedforward-lqr"])
 def test_simulator_replay(earth_870, mode):
     """The compliant-paw OCP and the simulator describe the same robot: same apex (1.5 %)."""
     _, result = earth_870
@@ -109,6 +109,9 @@ def test_rigid_paw_replays_on_a_near_rigid_paw(earth_870_rigid):
     """The rigid-paw option's transcription check: its own contact model in the simulator."""
     rigid = replay(earth_870_rigid, "open-loop", loss=_stiff_paw())
     assert abs(rigid["apex_relative_error"]) < 0.01, rigid
+    lqr = replay(earth_870_rigid, "feedforward-lqr", loss=_stiff_paw())  # the paw pinned
+    assert lqr["trajectory"].metadata["controller"]["lqr"]["stance"] == "pinned"
+    assert abs(lqr["apex_relative_error"]) < 0.01, lqr
     res = residuals(earth_870_rigid, JumpTranscription(earth_870_rigid.problem))
     assert res["max_paw_drift_m"] < 1e-8 and res["max_paw_height_error_m"] < 1e-8
 

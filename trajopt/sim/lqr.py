@@ -118,23 +118,23 @@ class ClosureChart:
             )
         self.robot = robot
         self.pinned_paws = tuple(pinned_paws)
-        passive = []
+        dependent = []
         for j in passive_joints(robot):
             jm = robot.model.joints[j]
-            passive.extend(range(jm.idx_v, jm.idx_v + jm.nv))
+            dependent.extend(range(jm.idx_v, jm.idx_v + jm.nv))
         kinds = _coordinate_kinds(robot, np.arange(robot.nv))
         # pinned paws: their x (with a base_x) and z rows; the base translations follow
-        self._paw_rows = [0, 2] if robot.model.existJointName("base_x") else [2]
+        self.paw_rows = [0, 2] if robot.model.existJointName("base_x") else [2]
         if self.pinned_paws:
             translations = [i for i, k in enumerate(kinds) if k == "position"]
-            if len(translations) != len(self._paw_rows) * len(self.pinned_paws):
+            if len(translations) != len(self.paw_rows) * len(self.pinned_paws):
                 raise ValueError(
-                    f"pinned_paws needs {len(self._paw_rows)} base translations per paw "
+                    f"pinned_paws needs {len(self.paw_rows)} base translations per paw "
                     f"(base_x, base_z: rail or planar, one paw), got {len(translations)}"
                 )
-            passive.extend(translations)
-        self.passive_v = np.array(sorted(passive), dtype=int)
-        self.independent_v = np.setdiff1d(np.arange(robot.nv), self.passive_v)
+            dependent.extend(translations)
+        self.dependent_v = np.array(sorted(dependent), dtype=int)
+        self.independent_v = np.setdiff1d(np.arange(robot.nv), self.dependent_v)
         self.ni = len(self.independent_v)
         self.kinds = [kinds[i] for i in self.independent_v]
         self._data = robot.model.createData()
@@ -150,15 +150,15 @@ class ClosureChart:
         pin.updateFramePlacements(model, data)
         rows, res = [], []
         for i, fid in enumerate(self.pinned_paws):
-            rows.append(pin.getFrameJacobian(model, data, fid, LWA)[self._paw_rows])
-            pos = data.oMf[fid].translation[self._paw_rows]
+            rows.append(pin.getFrameJacobian(model, data, fid, LWA)[self.paw_rows])
+            pos = data.oMf[fid].translation[self.paw_rows]
             res.append(pos - (pos if paw_target is None else paw_target[i]))
         return np.concatenate([r, *res]), np.vstack([jac, *rows])
 
     def paw_positions(self, q: np.ndarray) -> np.ndarray:
         """(x, z) of each pinned paw at q."""
         pin.framesForwardKinematics(self.robot.model, self._data, q)
-        return np.array([self._data.oMf[f].translation[self._paw_rows] for f in self.pinned_paws])
+        return np.array([self._data.oMf[f].translation[self.paw_rows] for f in self.pinned_paws])
 
     def basis(self, q: np.ndarray) -> np.ndarray:
         """N(q), nv x ni: a basis of the null space of the constraint Jacobian whose
@@ -168,8 +168,10 @@ class ClosureChart:
     def _basis(self, jac: np.ndarray) -> np.ndarray:
         n = np.zeros((self.robot.nv, self.ni))
         n[self.independent_v] = np.eye(self.ni)
-        if self.passive_v.size:
-            n[self.passive_v] = -np.linalg.solve(jac[:, self.passive_v], jac[:, self.independent_v])
+        if self.dependent_v.size:
+            n[self.dependent_v] = -np.linalg.solve(
+                jac[:, self.dependent_v], jac[:, self.independent_v]
+            )
         return n
 
     def _close(self, q: np.ndarray, paw_target: np.ndarray | None) -> np.ndarray:
@@ -181,7 +183,7 @@ class ClosureChart:
             if np.max(np.abs(r)) < 1e-13:
                 return q
             step = np.zeros(self.robot.nv)
-            step[self.passive_v] = -np.linalg.solve(jac[:, self.passive_v], r)
+            step[self.dependent_v] = -np.linalg.solve(jac[:, self.dependent_v], r)
             q = pin.integrate(self.robot.model, q, step)
         raise RuntimeError(f"chart retraction did not converge: residual {np.max(np.abs(r)):.3g}")
 
@@ -246,7 +248,7 @@ class PinnedDynamics:
         m, d = self.model, self.data
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
-        rows = self.chart._paw_rows
+        rows = self.chart.paw_rows
         paws = self.chart.pinned_paws
         jac = np.vstack([pin.getFrameJacobian(m, d, f, LWA)[rows] for f in paws])
         zero = np.zeros(m.nv)
