@@ -31,10 +31,10 @@ REPLAY_MODES = ("open-loop", "feedforward-pd", "feedforward-lqr")
 def replay_lqr_weights():
     """The TVLQR weights of the "feedforward-lqr" replay: a minimum-effort regulator (torque
     weight 1 / (1e-3 x limit)^2, Bryson weights on the state otherwise). The free-pitch
-    forward jump leans at the OCP's normal-force margin (half the weight): a stiffer
-    feedback (torque_fraction >= 0.03) unloads the paw within 50 ms and the replay hops
-    (measured on the Mars rigid-paw jump, problems/lqr_replay.py); this one only stabilises
-    the unstable lean and keeps the paw loaded."""
+    forward jump swings and leans at the OCP's normal-force margin (half the weight): a
+    stiffer feedback (torque_fraction 0.01-0.1) unloads the paw within 50 ms and the replay
+    hops (measured on the Mars rigid-paw jump of problems/lqr_replay.py, on the near-rigid or
+    the compliant paw); this one stabilises the unstable lean and keeps the paw loaded."""
     from trajopt.sim.lqr import LqrWeights
 
     return LqrWeights(torque_fraction=1e-3)
@@ -237,7 +237,7 @@ class OcpReplay:
         acts = sim.robot.actuators
         self._iq = np.array([a.idx_q for a in acts], dtype=int)
         self._iv = np.array([a.idx_v for a in acts], dtype=int)
-        if self.mode == "feedforward-lqr" and self.lqr is None:  # gains once per simulator
+        if self.mode == "feedforward-lqr" and self.lqr is None:  # gains once per replay
             from trajopt.sim.lqr import TvlqrController
 
             ref = lqr_reference(self.result, sim, self.period_s)
@@ -302,12 +302,13 @@ def _rattle_interpolant(t, q, v_end, grid):
 
 
 def lqr_reference(result: OcpResult, sim, period_s: float = 0.002):
-    """The OCP's stance on the control grid, for TVLQR: knots interpolated at t_k = k T (the
-    scheme's interpolant, as `OcpReplay`), projected onto the closures; the feedforward is the
-    scheme's torque averaged over each period. A rigid-paw OCP's reference is moved by the
-    simulator paw's deformation under the OCP's contact force (normal and tangential), so the
+    """The OCP's stance on the control grid, for TVLQR: the scheme's continuous state at
+    t_k = k T (RATTLE: `_rattle_interpolant`; implicit Euler: its own interpolant), projected
+    onto the closures; the feedforward is the scheme's torque averaged over each period (as
+    `OcpReplay`). A rigid-paw OCP's reference is moved by the simulator paw's deformation
+    under the OCP's contact force (its knot forces interpolated, normal and tangential), so the
     linearisation sees the paw loaded as the OCP does; a compliant OCP already carries its own
-    (the simulator's) deformation."""
+    (the simulator's) deformation. The paw's stick point is the OCP's paw at the start."""
     from trajopt.model.closure import project_state
     from trajopt.sim.lqr import TrackingReference
 
@@ -331,7 +332,7 @@ def lqr_reference(result: OcpResult, sim, period_s: float = 0.002):
     qs, vs = [], []
     for tk, q, v in zip(grid, q_grid, v_grid, strict=True):
         q, v = q.copy(), v.copy()
-        if p.paw_contact == "rigid":  # one paw per leg; every paw carries its own force
+        if p.paw_contact == "rigid":  # the one-leg rigs: one paw moves the base with it
             f = np.array([np.interp(tk, t, force[:, 0, i]) for i in range(3)])
             q[iz] -= f[2] / contact.stiffness_n_per_m
             if ix is not None:
