@@ -13,10 +13,12 @@ loop and with feedforward + PD, and open loop on a near-rigid paw (for compariso
 jump prepares for ~1 s before it pushes (it rises, pitches and drops into a countermovement),
 so the stance has two grids (`Stance.lean_knots`): 40 lean knots (paw held, near-standing
 load) and 80 push knots resolving the paw's contact mode. The free-angle jump starts from the
-30 deg optimum (a feasible point of it: its optimum is at least as long). Open loop, the lean
-over the paw is unstable (the body falls off the reference within the second): only tracked
-replays can land where the OCP does; on the gantry feedforward + PD does, free in pitch the
-body's pitch and position are not what joint PD controls.
+30 deg optimum (a feasible point of it: its optimum is at least as long). Free in pitch the
+lean's load band is a quarter of the weight, reached by continuation from half (solved at half
+first; the row's time includes both): at half, the tracked replay's paw unloads during the
+drop into the countermovement and the robot hops mid-stance. Replays: open loop the lean over
+the paw is unstable (the body falls off the reference within the second); feedforward + PD
+and feedforward + TVLQR (`trajopt.sim.lqr`) track it.
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free
@@ -34,6 +36,8 @@ from trajopt.report import write_markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
 KNOTS = 120  # stance knots: 40 of them the lean, 80 the push (see the module docstring)
+LEAN_BAND_GANTRY = 0.5  # the lean's load band, a share of the weight (Stance.lean_load_fraction)
+LEAN_BAND_FREE_PITCH = 0.25  # (see the module docstring)
 
 
 def build_problem(**options):
@@ -59,6 +63,8 @@ COLUMNS = [
     "sim_open-loop_apex_m",
     "sim_feedforward-pd_distance_m",
     "sim_feedforward-pd_apex_m",
+    "sim_feedforward-lqr_distance_m",
+    "sim_feedforward-lqr_apex_m",
     "sim_rigid_paw_distance_m",
     "sim_rigid_paw_apex_m",
 ]
@@ -86,14 +92,21 @@ def main() -> int:
     for gantry in (True, False):
         for gravity in ("earth", "mars"):
             start = None  # the free angle starts from the 30 deg optimum
+            band = LEAN_BAND_GANTRY if gantry else LEAN_BAND_FREE_PITCH
             for angle in (30.0, None):
-                problem = forward_jump(
+                options = dict(
                     gravity=gravity,
                     takeoff_angle_deg=angle,
                     gantry=gantry,
                     losses="calibrated",
                     knots=KNOTS,
                 )
+                stage_s = 0.0  # a continuation's first solve, counted in the row's time
+                if start is None and band < LEAN_BAND_GANTRY:  # continuation in the band
+                    first = solve(forward_jump(**options, lean_load_fraction=LEAN_BAND_GANTRY))
+                    start = first.raw if first.success else None
+                    stage_s = first.solve_time_s
+                problem = forward_jump(**options, lean_load_fraction=band)
                 result = solve(problem, warm_start=start)
                 start = result.raw if result.success else None
                 row = {
@@ -103,7 +116,8 @@ def main() -> int:
                     "status": result.status,
                     "success": result.success,
                     "iterations": result.iterations,
-                    "solve_time_s": result.solve_time_s,
+                    "solve_time_s": result.solve_time_s + stage_s,
+                    "lean_load_fraction": band,
                 }
                 keys = (
                     "distance_m",
@@ -125,6 +139,7 @@ def main() -> int:
                     replays = (
                         ("sim_open-loop", "open-loop", {}),
                         ("sim_feedforward-pd", "feedforward-pd", {}),
+                        ("sim_feedforward-lqr", "feedforward-lqr", {}),
                         ("sim_rigid_paw", "open-loop", {"loss": rigid}),
                     )
                     for key, mode, kwargs in replays:

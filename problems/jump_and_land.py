@@ -5,9 +5,11 @@ transcribed flight (the legs move freely, the paw stays above the ground), touch
 plastic impulse map with the loop closures active (the paw stops), then a landing stance that
 ends at rest, statically held, with the torques within the limit and the AK70-10 envelope. The
 objective is the body apex (nominal posture at the apex) or, with --objective energy and
---target-height, the least electrical energy. The push stands on the simulator's compliant
-paw (the landing's impulse map and stance keep the rigid paw); 50 stance knots, so that the
-step resolving the paw's contact mode (<= 2.2 ms) leaves the push its length.
+--target-height, the least electrical energy. The push stands on the rigid paw, as the
+landing's impulse map and stance do (`jump_and_land(paw_contact=...)`; with the compliant paw
+IPOPT reports this problem infeasible on Mars); 30 stance knots (at 50 the KKT systems of this problem are so ill-conditioned that
+MUMPS reallocates its memory and an iteration takes ~0.3 s instead of ~10 ms: 278 iterations
+in 42 s on Earth).
 
     python problems/jump_and_land.py            # -> results/ocp/jump_and_land.json
     trajopt solve jump-and-land --gravity mars
@@ -24,7 +26,7 @@ from trajopt.ocp.library import jump_and_land
 from trajopt.report import write_markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
-STANCE_KNOTS = 50  # see the module docstring
+STANCE_KNOTS = 30  # see the module docstring
 
 
 def build_problem(**options):

@@ -10,6 +10,9 @@ velocity and ballistic COM apex against the OCP's: the OCP's own accuracy over i
 where the torques are saturated and feedback can only take torque away.
 
     python problems/lqr_replay.py     # -> results/ocp/lqr_replay.json, .md, _push.md
+The problems are the uniform-grid ones this study was made with (`lean_knots=0`, the start
+free to tilt: `level_start=False`); `problems/forward_jump.py` tracks the forward jumps with a
+lean.
 """
 
 from __future__ import annotations
@@ -30,12 +33,24 @@ MODES = ("feedforward-pd", "feedforward-lqr")
 def cases():
     """(name, problem, paw) of every row; paw "near-rigid" or "compliant"."""
     free = forward_jump(
-        gravity="mars", takeoff_angle_deg=30.0, gantry=False, losses="calibrated", knots=60
-    ).with_(paw_contact="rigid")
-    gantry = forward_jump(gravity="mars", takeoff_angle_deg=30.0, gantry=True, knots=60)
+        gravity="mars",
+        takeoff_angle_deg=30.0,
+        gantry=False,
+        losses="calibrated",
+        knots=60,
+        lean_knots=0,
+    ).with_(paw_contact="rigid", level_start=False)
+    gantry = forward_jump(
+        gravity="mars", takeoff_angle_deg=30.0, gantry=True, knots=60, lean_knots=0
+    )
     fine = forward_jump(
-        gravity="mars", takeoff_angle_deg=30.0, gantry=False, losses="calibrated", knots=120
-    ).with_(paw_contact="rigid")
+        gravity="mars",
+        takeoff_angle_deg=30.0,
+        gantry=False,
+        losses="calibrated",
+        knots=120,
+        lean_knots=0,
+    ).with_(paw_contact="rigid", level_start=False)
     return [
         ("forward free pitch, rigid OCP", free, "near-rigid"),
         ("forward free pitch, rigid OCP", free, "compliant"),

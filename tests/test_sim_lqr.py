@@ -220,8 +220,13 @@ def test_lqr_replay_of_the_free_pitch_forward_jump():
     from trajopt.ocp.validate import loss_model_for, near_rigid_paw, replay
 
     problem = forward_jump(
-        gravity="mars", takeoff_angle_deg=30.0, gantry=False, losses="calibrated", knots=60
-    ).with_(paw_contact="rigid")
+        gravity="mars",
+        takeoff_angle_deg=30.0,
+        gantry=False,
+        losses="calibrated",
+        knots=60,
+        lean_knots=0,
+    ).with_(paw_contact="rigid", level_start=False)
     result = solve(problem)
     assert result.success, result.status
     loss = near_rigid_paw(loss_model_for(problem))

@@ -80,6 +80,7 @@ def forward_jump(
     target_distance_m: float | None = None,
     gantry: bool = True,
     lean_knots: int = 40,
+    lean_load_fraction: float = 0.5,
 ) -> JumpProblem:
     """Longest forward jump (planar rig), at a take-off angle from vertical or a free one.
 
@@ -91,6 +92,8 @@ def forward_jump(
     25 ms steps; the paw held under a near-standing load, `Stance.lean_load_fraction`), the
     rest the push, whose step resolves the compliant paw (<= 2.2 ms: 80 push knots allow
     0.18 s; the pushes take ~0.09 s). `lean_knots=0`: one uniform grid, the whole stance within knots x 2.2 ms.
+    `lean_load_fraction`: the lean's load band (a share of the weight,
+    `Stance.lean_load_fraction`).
     """
     if not 0 <= lean_knots <= knots - 4:
         raise ValueError(
@@ -98,7 +101,7 @@ def forward_jump(
         )
     stance = (
         Stance(knots=knots, lean_knots=lean_knots, duration_s=(0.05, 1.2),
-               lean_duration_s=(0.02, 1.0))
+               lean_duration_s=(0.02, 1.0), lean_load_fraction=lean_load_fraction)
         if lean_knots
         else Stance(knots=knots)
     )  # fmt: skip

@@ -208,6 +208,9 @@ def fixed_design_warm_start(raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]
     return {"x": np.delete(raw["x"], raw["design_only_x"])}
 
 
+LANDING_MUMPS_PIVTOL = 1e-4  # see solve()
+
+
 def ipopt_options(max_iter: int = 2000, verbose: bool = False) -> dict:
     return {
         "print_level": 5 if verbose else 0,
@@ -239,6 +242,11 @@ def solve(
     else:
         tr.set_initial_guess()
     options = ipopt_options(max_iter, verbose)
+    if problem.landing is not None:
+        # The landing's impulse map and rest make the KKT matrices nearly singular: with
+        # MUMPS's default pivot tolerance (1e-6) it keeps reallocating its memory (Earth
+        # jump-and-land: 332 iterations at ~0.3 s each); a larger one keeps ~12 ms per iteration.
+        options["mumps_pivtol"] = LANDING_MUMPS_PIVTOL
     if warm_start is not None:  # start close to the solution: small barrier, no bound push
         options.update(
             warm_start_init_point="yes",
