@@ -252,12 +252,14 @@ def run(args: argparse.Namespace) -> int:
     keys = ("apex_body_height_m", "paw_clearance_m", "stance_duration_s")
     if problem.robot.base == "planar":
         keys += ("distance_m", "apogee_m", "takeoff_angle_deg", "pitch_touchdown_deg")
+    if problem.stance.lean_knots:
+        keys += ("lean_duration_s",)
     out.update({k: result.metrics.get(k) for k in keys})
     out["stance_step_bound_active"] = result.metrics.get("stance_step_bound_active", False)
     if out["stance_step_bound_active"] and result.success:
         print(
             f"warning: the stance ({result.metrics['stance_duration_s']:.4f} s) sits on the "
-            f"compliant paw's step bound ({problem.stance.knots} knots x "
+            f"compliant paw's step bound ({problem.stance.push_knots} push knots x "
             f"{result.metrics['stance_max_step_s'] * 1e3:.2f} ms): the knots limit the push; "
             "raise --knots (or --rigid-paw)",
             file=sys.stderr,
