@@ -48,23 +48,20 @@ NLP. The expanded NLP is 4-8 MB of C: a first compilation takes about a minute.
 
 from __future__ import annotations
 
-import hashlib
-import os
 import shutil
-import subprocess
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from trajopt.codegen import CACHE_DIR, COMPILE_FLAGS, NotCompiled, compile_c  # noqa: F401
+from trajopt.codegen import generate as _generate
 from trajopt.ocp.problem import JumpProblem
 from trajopt.ocp.solve import ipopt_options
 from trajopt.ocp.transcription import JumpTranscription
 
-CACHE_DIR = Path(os.environ.get("TRAJOPT_CACHE", Path.home() / ".cache" / "trajopt")) / "casadi"
 BACKENDS = ("ipopt", "fatrop", "ipopt-codegen", "fatrop-codegen")
 OBJECTIVES = ("body-apex", "paw-clearance")
 
@@ -457,49 +454,6 @@ def transcription_nlp(problem: JumpProblem) -> JumpNlp:
         x_order=np.arange(tr.opti.nx),
         g_order=np.arange(tr.opti.ng),
     )
-
-
-class NotCompiled(RuntimeError):
-    """The compiled code is not in the cache and compiling was not allowed."""
-
-
-COMPILE_FLAGS = ("-O1",)  # -O2 takes ~4x longer on the expanded NLP for ~10 % faster code
-
-
-def compile_c(source: Path, name: str, allow_compile: bool = True) -> tuple[Path, float]:
-    """Shared library of a generated C file, cached by the hash of the source and the flags.
-
-    Returns (library path, compile seconds: 0 on a cache hit). Raises NotCompiled on a miss
-    when `allow_compile` is False.
-    """
-    if shutil.which("gcc") is None:
-        raise RuntimeError("the compiled backend needs gcc on the PATH")
-    digest = hashlib.sha256(source.read_bytes() + " ".join(COMPILE_FLAGS).encode()).hexdigest()
-    lib = CACHE_DIR / f"{name}_{digest[:16]}.so"
-    if lib.exists():
-        return lib, 0.0
-    if not allow_compile:
-        raise NotCompiled(f"{lib.name} is not compiled yet (cache {CACHE_DIR})")
-    t0 = time.perf_counter()
-    partial = CACHE_DIR / f"{lib.name}.{os.getpid()}.tmp"
-    cmd = ["gcc", *COMPILE_FLAGS, "-fPIC", "-shared", str(source), "-o", str(partial), "-lm"]
-    subprocess.run(cmd, check=True, capture_output=True)
-    os.replace(partial, lib)
-    return lib, time.perf_counter() - t0
-
-
-def _generate(writer, name: str) -> Path:
-    """Run `writer(filename)` in a private directory of the cache (CasADi writes into the
-    working directory and names the file inside the code: the name must not vary)."""
-    work = CACHE_DIR / f"gen-{os.getpid()}"
-    work.mkdir(parents=True, exist_ok=True)
-    cwd = os.getcwd()
-    try:
-        os.chdir(work)
-        writer(f"{name}.c")
-    finally:
-        os.chdir(cwd)
-    return work / f"{name}.c"
 
 
 def compiled_function(fun: ca.Function, allow_compile: bool = True) -> tuple[ca.Function, float]:

@@ -22,6 +22,15 @@ flight (constant acceleration) like RK4; its closure drift is larger (more proje
 `flight_scheme` it keeps the apex of the paper jump within 4e-5 of the converged value (RK4:
 also 4e-5, tests/test_sim_schemes.py) at 12 % fewer right-hand sides; RK4 stays the default
 everywhere (the results in results/ are made with it).
+
+Compiled dynamics (`SimOptions.dynamics="compiled"`, :mod:`trajopt.sim.compiled`): the same
+right-hand side written with CasADi on the model's twin and each control period (all its
+substeps) generated as C, compiled once with gcc (cached) and called once per period: about
+5x less wall time at the same settings, the same trajectory to round-off (closures solved as
+an exact KKT system of their in-plane rows, which is what Pinocchio's proximal solve converges
+to). It needs gcc (a clear error names the option otherwise); `acceleration` and the default
+stay on Pinocchio. In the compiled runs the friction anchors live in the compiled state, not
+in the paws of this object.
 """
 
 from __future__ import annotations
@@ -45,6 +54,7 @@ from trajopt.units import gravity_m_s2
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 SCHEMES = ("rk4", "midpoint")
+DYNAMICS = ("pinocchio", "compiled")
 STAGES = {"rk4": 4, "midpoint": 2}  # right-hand sides per step
 # The force laws are written for an array module (numpy / casadi); on Python floats this
 # namespace evaluates them several times faster than numpy's scalar path.
@@ -101,6 +111,7 @@ class SimOptions:
     min_flight_s: float = 0.05  # stop condition: a flight at least this long is the jump
     ballistic_joint_speed: float = 1e-4  # rad/s: "legs at rest" for the ballistic fast-forward
     ballistic_joint_accel: float = 1e-2  # rad/s^2
+    dynamics: str = "pinocchio"  # pinocchio | compiled (see the module docstring)
 
     def __post_init__(self) -> None:
         if not self.control_period_s > 0.0:
@@ -110,6 +121,8 @@ class SimOptions:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
+        if self.dynamics not in DYNAMICS:
+            raise ValueError(f"dynamics must be one of {DYNAMICS}, got {self.dynamics!r}")
         for name in ("quiet_scheme", "flight_scheme"):
             value = getattr(self, name)
             if value is not None and value not in SCHEMES:
@@ -236,6 +249,31 @@ class Simulator:
         )
         self._contact = self.loss.contact
         self._info: tuple | None = None
+        self.compiled = None  # trajopt.sim.compiled.CompiledDynamics with dynamics="compiled"
+        if o.dynamics == "compiled":
+            from trajopt.sim.compiled import CompiledDynamics
+
+            self.compiled = CompiledDynamics(self, self._variants())
+
+    def _variants(self) -> list[tuple[str, int]]:
+        """The (scheme, substeps) pairs a control period can be integrated with."""
+        o = self.options
+        return [
+            (o.scheme, o.contact_substeps),
+            (o.quiet_scheme or o.scheme, o.flight_substeps),
+            (o.flight_scheme or o.scheme, o.flight_substeps),
+        ]
+
+    def _variant(self, min_low: float, v: np.ndarray, speed: float | None = None):
+        """(scheme, substeps) of a period from its lowest paw point and velocity: the flight
+        setting above the contact margin, the contact one near the ground, the quiet one
+        near the ground with every |v_i| below `quiet_speed` (`speed`: max |v_i| if known)."""
+        o = self.options
+        if not min_low < o.contact_margin_m:
+            return o.flight_scheme or o.scheme, o.flight_substeps
+        if (abs(v).max() if speed is None else speed) > o.quiet_speed:
+            return o.scheme, o.contact_substeps
+        return o.quiet_scheme or o.scheme, o.flight_substeps
 
     # ------------------------------------------------------------------ forces and dynamics
     def motor_torque(self, tau_cmd: np.ndarray, speed: np.ndarray) -> np.ndarray:
@@ -460,7 +498,10 @@ class Simulator:
         integrate = pin.integrate
         max_pen = self._contact.max_penetration_m
         margin = o.contact_margin_m
-        quiet = o.quiet_speed
+        compiled = self.compiled
+        if compiled is not None:
+            compiled.reset()
+            next_low, next_speed = float(self.paw_heights(q).min()), float(abs(v).max())
         oMf = self.data.oMf
         paw_frames = [(i, p.frame_id, p.radius_m + self._ground) for i, p in enumerate(self.paws)]
         no_contact = np.zeros(len(self.paws), dtype=bool)
@@ -470,20 +511,28 @@ class Simulator:
         while True:
             t = k * period
             tau_cmd = np.asarray(controller(t, q, v, contact_flags), dtype=float).tolist()
-            a1 = self._rhs(q, v, tau_cmd, record=True)
-            tau_act, forces = self._info
             rec.t[k] = t
             rec.q[k] = q
             rec.v[k] = v
+            if compiled is None:
+                a1 = self._rhs(q, v, tau_cmd, record=True)
+                tau_act, forces = self._info
+                rec.body[k] = oMf[self.body_frame_id].translation
+                min_low = math.inf
+                for i, frame_id, offset in paw_frames:
+                    low = oMf[frame_id].translation[2] - offset
+                    rec.paw_z[k, i] = low
+                    if low < min_low:
+                        min_low = low
+                closure = self._closure_now()
+            else:  # the whole period runs now, from the variant its start state calls for
+                started = self._variant(next_low, v, next_speed)
+                a1, tau_act, forces, lows, rec.body[k], closure, state_sum = compiled.start(
+                    q, v, tau_cmd, started
+                )
+                rec.paw_z[k] = lows
+                min_low = min(lows)
             rec.tau[k] = tau_act
-            rec.body[k] = oMf[self.body_frame_id].translation
-            min_low = math.inf
-            for i, frame_id, offset in paw_frames:
-                low = oMf[frame_id].translation[2] - offset
-                rec.paw_z[k, i] = low
-                if low < min_low:
-                    min_low = low
-            closure = self._closure_now()
             rec.closure[k] = closure
             if forces is not None:
                 rec.force[k] = forces
@@ -491,7 +540,9 @@ class Simulator:
             else:
                 contact_flags = no_contact
             # ---- safety checks (a sum is finite only if every entry is: NaN and inf propagate)
-            if not math.isfinite(float(v.sum()) + float(q.sum())):
+            if compiled is None:
+                state_sum = float(v.sum()) + float(q.sum())
+            if not math.isfinite(state_sum):
                 raise SimulationError(f"state is not finite at t = {t:.4f} s (diverged)")
             if closure > o.max_closure_residual_m:
                 raise SimulationError(
@@ -503,9 +554,11 @@ class Simulator:
                     f"paw penetrates the ground by {-min_low:.4f} m at t = {t:.4f} s "
                     f"(bound {max_pen:g} m): the contact cannot hold this load"
                 )
-            if closure > o.closure_projection_m:
-                # the record call left the kinematics at q in self.data
-                q, v = project_state(self.robot, q, v, tol=1e-13, data=self.data, model=m)
+            projected = closure > o.closure_projection_m
+            if projected:
+                # the record call left the kinematics at q in self.data (not the compiled one)
+                data = self.data if compiled is None else None
+                q, v = project_state(self.robot, q, v, tol=1e-13, data=data, model=m)
                 self.projections += 1
             # ---- online events for the stop condition
             any_contact = bool(contact_flags.any())
@@ -548,16 +601,18 @@ class Simulator:
                     q, v = rec.q[k + n_skip].copy(), rec.v[k + n_skip].copy()
                     ballistic_periods += n_skip
                     k += n_skip
+                    next_low, next_speed = float(rec.paw_z[k].min()), float(abs(v).max())
                     continue
             # ---- integrate one control period (zero-order hold on tau_cmd)
-            n_sub, step = o.flight_substeps, flight_scheme
-            if min_low < margin:
-                step = scheme
-                if abs(v).max() > quiet:
-                    n_sub = o.contact_substeps
-                else:
-                    step = quiet_scheme
+            if compiled is not None and not projected and min_low == next_low:
+                step, n_sub = started  # the same state: the variant the period ran with
+            else:
+                step, n_sub = self._variant(min_low, v)
             steps[step] += n_sub
+            k += 1
+            if compiled is not None:
+                q, v, next_speed, next_low = compiled.finish(q, v, (step, n_sub), projected)
+                continue
             h = period / n_sub
             hh = 0.5 * h
             rhs = self._rhs  # returns a fresh array (pin.constraintDynamics copies its result)
@@ -581,7 +636,6 @@ class Simulator:
                 a4 = rhs(q4, v4, tau_cmd)
                 q = integrate(m, q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
                 v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-            k += 1
         n = k + 1
         traj = self._trajectory(rec, n, controller, full_series)
         traj.metrics["wall_time_s"] = time.perf_counter() - wall0

@@ -1,0 +1,67 @@
+"""CasADi functions as compiled C: code generation, gcc, and a cache keyed by the source hash.
+
+Shared by the compiled NLP backends (:mod:`trajopt.crosscheck.backends`) and the compiled
+simulator right-hand side (:mod:`trajopt.sim.compiled`). The cache directory is
+``$TRAJOPT_CACHE/casadi`` (default ``~/.cache/trajopt/casadi``); a library is named after the
+hash of its generated source and compiler flags, so a changed model or law compiles anew and
+an unchanged one loads in milliseconds.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+CACHE_DIR = Path(os.environ.get("TRAJOPT_CACHE", Path.home() / ".cache" / "trajopt")) / "casadi"
+COMPILE_FLAGS = ("-O1",)  # -O2 takes ~4x longer on the expanded NLP for ~10 % faster code
+
+
+class NotCompiled(RuntimeError):
+    """The compiled code is not in the cache and compiling was not allowed."""
+
+
+def compile_c(
+    source: Path,
+    name: str,
+    allow_compile: bool = True,
+    flags: Sequence[str] = COMPILE_FLAGS,
+    needed_by: str = "the compiled backend",
+) -> tuple[Path, float]:
+    """Shared library of a generated C file, cached by the hash of the source and the flags.
+
+    Returns (library path, compile seconds: 0 on a cache hit). Raises NotCompiled on a miss
+    when `allow_compile` is False, and RuntimeError naming `needed_by` when gcc is missing.
+    """
+    if shutil.which("gcc") is None:
+        raise RuntimeError(f"{needed_by} needs gcc on the PATH")
+    digest = hashlib.sha256(source.read_bytes() + " ".join(flags).encode()).hexdigest()
+    lib = CACHE_DIR / f"{name}_{digest[:16]}.so"
+    if lib.exists():
+        return lib, 0.0
+    if not allow_compile:
+        raise NotCompiled(f"{lib.name} is not compiled yet (cache {CACHE_DIR})")
+    t0 = time.perf_counter()
+    partial = CACHE_DIR / f"{lib.name}.{os.getpid()}.tmp"
+    cmd = ["gcc", *flags, "-fPIC", "-shared", str(source), "-o", str(partial), "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True)
+    os.replace(partial, lib)
+    return lib, time.perf_counter() - t0
+
+
+def generate(writer: Callable[[str], object], name: str) -> Path:
+    """Run `writer(filename)` in a private directory of the cache (CasADi writes into the
+    working directory and names the file inside the code: the name must not vary)."""
+    work = CACHE_DIR / f"gen-{os.getpid()}"
+    work.mkdir(parents=True, exist_ok=True)
+    cwd = os.getcwd()
+    try:
+        os.chdir(work)
+        writer(f"{name}.c")
+    finally:
+        os.chdir(cwd)
+    return work / f"{name}.c"
