@@ -9,9 +9,11 @@ wall times of the two replays (with recording).
 
 Speed rows: wall time per simulated second of the paper jump from the jump command to the apex,
 each engine at the cheapest setting whose apex is within a tolerance of its own converged value
-(ours: the fastest of a ladder of schemes and substeps, `SimOptions.scheme`; MuJoCo: the time
-step, implicitfast). MuJoCo is timed as a user would run
-it (mj_step with nstep per 2 ms control period, no recording).
+(ours: the fastest of a ladder of schemes, substeps and the Pinocchio or compiled dynamics,
+`SimOptions.scheme` / `dynamics`; MuJoCo: the time step, implicitfast). MuJoCo is timed as a
+user would run it (mj_step with nstep per 2 ms control period, no recording). Our setup (for
+the compiled dynamics: code generation and loading the cached library, or compiling it once)
+is `ours_setup_s`, not in the per-run time, as MuJoCo's model compilation is not.
 Usage: python benchmarks/bench_mujoco.py [--quick] [--json]
 """
 
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -49,6 +52,21 @@ def _ours_ladder():
         ("midpoint, 2 substeps near the ground", SimOptions(scheme="midpoint")),
         ("RK4 near the ground (1 substep), midpoint in flight, closures projected beyond 10 um",
          SimOptions(flight_scheme="midpoint", contact_substeps=1, closure_projection_m=1e-5)),
+        ("RK4 near the ground (2 substeps), midpoint in flight, closures projected beyond 10 um",
+         SimOptions(flight_scheme="midpoint", closure_projection_m=1e-5)),
+        # the same physics compiled to C (SimOptions.dynamics): a projection is now the
+        # expensive part, so the 10 um threshold pays more than fewer substeps
+        ("compiled, RK4, 2 substeps near the ground (default settings)",
+         SimOptions(dynamics="compiled")),
+        ("compiled, RK4 near the ground (2 substeps), midpoint in flight, closures projected "
+         "beyond 10 um",
+         SimOptions(dynamics="compiled", flight_scheme="midpoint", closure_projection_m=1e-5)),
+        ("compiled, RK4 near the ground (1 substep), midpoint in flight, closures projected "
+         "beyond 10 um",
+         SimOptions(dynamics="compiled", flight_scheme="midpoint", contact_substeps=1,
+                    closure_projection_m=1e-5)),
+        ("compiled, midpoint, 2 substeps near the ground, closures projected beyond 10 um",
+         SimOptions(dynamics="compiled", scheme="midpoint", closure_projection_m=1e-5)),
     )  # fmt: skip
 
 
@@ -193,9 +211,11 @@ def rows(quick: bool = False) -> list[dict]:
     fine = Simulator(robot, options=SimOptions(contact_substeps=8, flight_substeps=4))
     ours_fine = fine.run(TorqueReplay(torques), qs, vs, duration_s=duration, full_series=False)
     apex_ours_ref = ours_fine.metrics["apex_body_height_m"]
-    ours = []  # (label, apex error vs our converged apex, wall s per run, apex)
+    ours = []  # (label, apex error vs our converged apex, wall s per run, apex, setup s)
     for setting, options in ladder:
-        s_opt = Simulator(robot, options=options)
+        setup0 = time.perf_counter()
+        s_opt = Simulator(robot, options=options)  # compiled: code generation, cache or gcc
+        setup_s = time.perf_counter() - setup0
         try:
             tr = s_opt.run(TorqueReplay(torques), qs, vs, duration_s=duration, full_series=False)
         except SimulationError as exc:  # this setting cannot run the jump: not a candidate
@@ -208,7 +228,7 @@ def rows(quick: bool = False) -> list[dict]:
             ),
             repeats,
         )
-        ours.append((setting, abs(apex_o - apex_ours_ref) / apex_ours_ref, wall, apex_o))
+        ours.append((setting, abs(apex_o - apex_ours_ref) / apex_ours_ref, wall, apex_o, setup_s))
     apex = {}
     for dt in (*LADDER_S, MUJOCO_REFERENCE_S):
         opt = replace(mujoco_options_like(sim, dt), duration_s=duration)
@@ -221,7 +241,7 @@ def rows(quick: bool = False) -> list[dict]:
         if not within:
             out.append(unavailable(name, f"no setting of ours reaches {tol:g}"))
             continue
-        ours_label, ours_err, ours_s, ours_apex = min(within, key=lambda o: o[2])
+        ours_label, ours_err, ours_s, ours_apex, ours_setup_s = min(within, key=lambda o: o[2])
         ok = [dt for dt in LADDER_S if abs(apex[dt] - apex_mj_ref) / apex_mj_ref <= tol]
         if not ok:
             out.append(unavailable(name, f"no MuJoCo step in {LADDER_S} reaches {tol:g}"))
@@ -247,6 +267,7 @@ def rows(quick: bool = False) -> list[dict]:
                 mujoco_apex_error=mj_err,
                 mujoco_timestep_s=dt,
                 simulated_s=duration,
+                ours_setup_s=ours_setup_s,
                 note=(
                     f"apex error vs own converged: ours {ours_err:.1e}, MuJoCo {mj_err:.1e}; "
                     f"{duration:.2f} s simulated"
