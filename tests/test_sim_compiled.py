@@ -97,21 +97,24 @@ def test_compiled_friction_anchor_equals_pinocchio(sims):
 
 
 @pytest.mark.parametrize(
-    "options",
+    "options, one_leg",
     [
-        SimOptions(),  # the default setting
-        # one substep, midpoint in flight, closures projected beyond 10 um: projections
-        # between the record and the period (the compiled "resume" path)
-        SimOptions(flight_scheme="midpoint", contact_substeps=1, closure_projection_m=1e-5),
+        (SimOptions(), True),  # the default setting
+        # one substep, midpoint in flight and quiet stance, closures projected beyond 10 um:
+        # projections between the record and the period (the compiled "resume" path); the
+        # biped, with the ballistic fast-forward of the flight
+        (SimOptions(flight_scheme="midpoint", quiet_scheme="midpoint", contact_substeps=1,
+                    closure_projection_m=1e-5), False),
     ],
-)
-def test_compiled_jump_equals_pinocchio(options):
-    """The paper's best experiment on the one-leg rig: same apex, lift-off and trajectory."""
+)  # fmt: skip
+def test_compiled_jump_equals_pinocchio(options, one_leg):
+    """The paper's best experiment: same apex, lift-off, trajectory and step counts."""
 
     def jump(dynamics):
         return simulate_jump(
-            paper_params(435.0), 18.0, 115.0, "earth", use_symmetry=True,
+            paper_params(435.0), 18.0, 115.0, "earth", use_symmetry=one_leg,
             options=replace(options, dynamics=dynamics), full_series=False,
+            ballistic_flight=not one_leg,
         )  # fmt: skip
 
     ours, ref = jump("compiled"), jump("pinocchio")
@@ -120,9 +123,11 @@ def test_compiled_jump_equals_pinocchio(options):
     assert ours.q.shape == ref.q.shape
     assert np.abs(ours.q - ref.q).max() < 1e-8
     assert abs(ours.events["liftoff"] - ref.events["liftoff"]) < 1e-12
-    for key in ("closure_projections", "rhs_evaluations", "integration_steps"):
+    for key in ("closure_projections", "rhs_evaluations", "integration_steps",
+                "ballistic_periods"):  # fmt: skip
         assert ours.metrics[key] == ref.metrics[key], key
     assert ref.metrics["closure_projections"] > 0  # the projection path ran
+    assert (ref.metrics["ballistic_periods"] > 0) == (not one_leg)
 
 
 def test_unknown_dynamics_is_an_error_naming_the_option():
