@@ -5,7 +5,9 @@
 Prints a table: wall and CPU time per jump, simulated time, real-time factor (simulated / CPU),
 control periods, integration steps and right-hand sides (4 per RK4 step, 2 per midpoint step),
 CPU time per step, and the bare ``pin.constraintDynamics`` call (two closures for the biped, one
-for the rig) measured in the same process. Best of N repeats (the machine is shared).
+for the rig) measured in the same process. Best of N repeats (the machine is shared). The
+"compiled" rows run `SimOptions(dynamics="compiled")`; its setup (code generation, loading or
+compiling the C) is done once before the timing.
 """
 
 from __future__ import annotations
@@ -91,11 +93,20 @@ def main(argv=None) -> int:
         ("rig, paper 24.8 Nm 120 deg, Mars", biped, "mars", True, False),
         ("rig, Mars, ballistic flight (grid path)", biped, "mars", True, None),
         ("rig, Mars, midpoint in flight (option)", biped, "mars", True, "midpoint"),
+        ("biped, Mars, no series, compiled (option)", biped, "mars", False, "compiled"),
+        ("rig, Mars, compiled (option)", biped, "mars", True, "compiled"),
     ]
+    special = {
+        "midpoint": SimOptions(flight_scheme="midpoint"),
+        "compiled": SimOptions(dynamics="compiled"),
+    }
     for label, p, g, sym, full in cases:
         fast = full is None
-        options = SimOptions(flight_scheme="midpoint") if full == "midpoint" else None
-        full = False if full == "midpoint" else full
+        options = special.get(full)
+        if options is not None:
+            full = False
+            # the compiled code is generated (and on a cache miss compiled) once, untimed
+            Simulator(build_sim_robot(leg_rig_params(p) if sym else p), loss, g, options)
         squat, torque = (115.0, 18.0) if g == "earth" else (120.0, 24.8)
         wall, cpu, traj = best(
             lambda p=p, g=g, sym=sym, full=full, squat=squat, torque=torque, fast=fast,

@@ -25,22 +25,35 @@ class NotCompiled(RuntimeError):
     """The compiled code is not in the cache and compiling was not allowed."""
 
 
+def require_gcc(needed_by: str = "the compiled backend") -> None:
+    """Raise RuntimeError naming `needed_by` when gcc is not on the PATH."""
+    if shutil.which("gcc") is None:
+        raise RuntimeError(f"{needed_by} needs gcc on the PATH")
+
+
+def library_path(name: str, digest: str) -> Path:
+    """Where the cache keeps the library `name` of a given key."""
+    return CACHE_DIR / f"{name}_{digest[:16]}.so"
+
+
 def compile_c(
     source: Path,
     name: str,
     allow_compile: bool = True,
     flags: Sequence[str] = COMPILE_FLAGS,
     needed_by: str = "the compiled backend",
+    digest: str | None = None,
 ) -> tuple[Path, float]:
-    """Shared library of a generated C file, cached by the hash of the source and the flags.
+    """Shared library of a generated C file, cached by the hash of the source and the flags
+    (or by `digest`, a key the caller derived from everything the source depends on).
 
     Returns (library path, compile seconds: 0 on a cache hit). Raises NotCompiled on a miss
     when `allow_compile` is False, and RuntimeError naming `needed_by` when gcc is missing.
     """
-    if shutil.which("gcc") is None:
-        raise RuntimeError(f"{needed_by} needs gcc on the PATH")
-    digest = hashlib.sha256(source.read_bytes() + " ".join(flags).encode()).hexdigest()
-    lib = CACHE_DIR / f"{name}_{digest[:16]}.so"
+    require_gcc(needed_by)
+    if digest is None:
+        digest = hashlib.sha256(source.read_bytes() + " ".join(flags).encode()).hexdigest()
+    lib = library_path(name, digest)
     if lib.exists():
         return lib, 0.0
     if not allow_compile:

@@ -28,22 +28,28 @@ ctypes on preallocated buffers.
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import shutil
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from trajopt.codegen import compile_c, generate
+from trajopt.codegen import compile_c, generate, library_path, require_gcc
 from trajopt.dynamics.forces import spring_law
 from trajopt.dynamics.twin import CasadiTwin
 
 COMPILE_FLAGS = ("-O2",)
 IN_PLANE_ROWS = (0, 2)  # world x and z: the sagittal plane of the simulator's robots
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+LIBRARY = "trajopt_sim"
+NEEDED_BY = "SimOptions.dynamics='compiled'"
+# The modules whose code ends up in the generated C (a change in them is a new cache key).
+_CODE = ("trajopt.sim.compiled", "trajopt.dynamics.twin", "trajopt.dynamics.forces")
 
 
 @dataclass(frozen=True)
@@ -275,6 +281,29 @@ def _functions(sim, variants) -> list[ca.Function]:
     return out
 
 
+def cache_key(sim, variants) -> str:
+    """Hash of everything the generated code depends on: the Pinocchio model (with gravity
+    and armature), the losses and contact law, springs, paws, closures, motor envelopes, the
+    options it bakes in, the variants, and the code that writes it (and CasADi's version)."""
+    import importlib
+
+    o = sim.options
+    parts = [
+        sim.model.saveToString(),
+        sim._damping.tolist(), sim._coulomb.tolist(), sim._veps, sim._has_coulomb,
+        repr(sim.loss.contact), [(repr(s), f1, f2) for s, f1, f2 in sim.springs],
+        [(p.frame_id, p.radius_m) for p in sim.paws],
+        [(c.name, c.frame1_id, c.frame2_id) for c in sim.closures],
+        sim._motors, sim._actuated_v_list, sim.body_frame_id, sim._ground,
+        o.baumgarte_kp, o.baumgarte_kd, o.control_period_s, list(variants),
+        ca.__version__, COMPILE_FLAGS,
+    ]  # fmt: skip
+    digest = hashlib.sha256(repr(parts).encode())
+    for module in _CODE:
+        digest.update(Path(importlib.import_module(module).__file__).read_bytes())
+    return digest.hexdigest()
+
+
 def variant_name(scheme: str, n_sub: int, resume: bool = False) -> str:
     """Name of the C function of a period variant; `resume`: the one that starts from a
     given first-stage acceleration and the anchors after the first record (see `finish`)."""
@@ -316,28 +345,29 @@ class CompiledDynamics:
     def __init__(self, sim, variants) -> None:
         self.layout = Layout(sim.model.nq, sim.model.nv, len(sim.robot.actuators), len(sim.paws))
         self.variants = tuple(dict.fromkeys(variants))
-        t0 = time.perf_counter()
-        funcs = _functions(sim, self.variants)
-        self.build_time_s = time.perf_counter() - t0
+        require_gcc(NEEDED_BY)
+        key = cache_key(sim, self.variants)
+        self.library = library_path(LIBRARY, key)
+        self.build_time_s = self.compile_time_s = 0.0
+        if not self.library.exists():  # generate the code (a second or so) and compile it
+            t0 = time.perf_counter()
+            funcs = _functions(sim, self.variants)
+            self.build_time_s = time.perf_counter() - t0
 
-        def write(fname: str) -> None:
-            gen = ca.CodeGenerator(fname, {"casadi_int": "long long int"})
-            for f in funcs:
-                gen.add(f)
-            gen.generate()
+            def write(fname: str) -> None:
+                gen = ca.CodeGenerator(fname, {"casadi_int": "long long int"})
+                for f in funcs:
+                    gen.add(f)
+                gen.generate()
 
-        source = generate(write, "trajopt_sim")
-        try:
-            lib_path, self.compile_time_s = compile_c(
-                source,
-                "trajopt_sim",
-                flags=COMPILE_FLAGS,
-                needed_by="SimOptions.dynamics='compiled'",
-            )
-        finally:
-            shutil.rmtree(source.parent, ignore_errors=True)
-        self.library = lib_path
-        lib = ctypes.CDLL(str(lib_path))
+            source = generate(write, LIBRARY)
+            try:
+                self.library, self.compile_time_s = compile_c(
+                    source, LIBRARY, flags=COMPILE_FLAGS, needed_by=NEEDED_BY, digest=key
+                )
+            finally:
+                shutil.rmtree(source.parent, ignore_errors=True)
+        lib = ctypes.CDLL(str(self.library))
         lay = self.layout
         self._rhs = _Compiled(lib, "rhs", lay.n_in, lay.nv)
         self.periods = {
