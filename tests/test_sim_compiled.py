@@ -142,3 +142,28 @@ def test_missing_compiler_is_an_error_naming_the_option(monkeypatch):
     robot = build_sim_robot(leg_rig_params(paper_params(435.0)))
     with pytest.raises(RuntimeError, match="dynamics='compiled'.*gcc"):
         Simulator(robot, options=SimOptions(dynamics="compiled"))
+
+
+def test_cache_key_follows_everything_the_code_bakes_in():
+    """A cached library is reused only for the same model, losses, gravity and options."""
+    from trajopt.sim.compiled import cache_key
+
+    robot = build_sim_robot(leg_rig_params(paper_params(435.0)))
+    stiffer = build_sim_robot(leg_rig_params(paper_params(870.0)))
+
+    def key(robot=robot, loss=LOSSES, gravity="earth", **options):
+        sim = Simulator(robot, loss, gravity, SimOptions(**options))
+        return cache_key(sim, sim._variants())
+
+    keys = [
+        key(),
+        key(robot=stiffer),
+        key(loss=LOSSES.with_(contact_stiffness_n_per_m=3e4)),
+        key(gravity="mars"),
+        key(baumgarte_kp=1000.0),
+        key(contact_substeps=3),
+        key(flight_scheme="midpoint"),
+    ]
+    assert len(set(keys)) == len(keys)
+    assert key() == keys[0]
+    assert key(closure_projection_m=1e-5) == keys[0]  # not in the generated code
