@@ -42,6 +42,7 @@ import pinocchio as pin
 from trajopt.codegen import compile_c, generate, library_path, require_gcc
 from trajopt.dynamics.forces import spring_law
 from trajopt.dynamics.twin import CasadiTwin
+from trajopt.sim.simulator import integrate_period
 
 COMPILE_FLAGS = ("-O2",)
 IN_PLANE_ROWS = (0, 2)  # world x and z: the sagittal plane of the simulator's robots
@@ -239,32 +240,31 @@ def _functions(sim, variants) -> list[ca.Function]:
     period = sim.options.control_period_s
     a_given = ca.MX.sym("a1", nv)
     for scheme, n_sub in variants:
-        h = period / n_sub
-        hh = 0.5 * h
         for resume in (False, True):
-            qk, vk, an, va = q, v, anchor, valid
-            first = None
-            for s in range(n_sub):
-                if resume and s == 0:  # the record of the first state was taken before
-                    a1 = a_given
-                    first = (a1, ca.MX.zeros(na), ca.MX.zeros(3 * npw), an, va)
-                else:
-                    a1, an, va, tau_act, forces = rec(qk, vk, tau_cmd, an, va)
-                if first is None:
-                    first = (a1, tau_act, forces, an, va)
-                if scheme == "midpoint":
-                    v2 = vk + hh * a1
-                    a2, an, va = stage(integrate(qk, vk * hh), v2, tau_cmd, an, va)
-                    qk, vk = integrate(qk, h * v2), vk + h * a2
-                    continue
-                q2, v2 = integrate(qk, vk * hh), vk + hh * a1
-                a2, an, va = stage(q2, v2, tau_cmd, an, va)
-                q3, v3 = integrate(qk, v2 * hh), vk + hh * a2
-                a3, an, va = stage(q3, v3, tau_cmd, an, va)
-                q4, v4 = integrate(qk, v3 * h), vk + h * a3
-                a4, an, va = stage(q4, v4, tau_cmd, an, va)
-                qk = integrate(qk, (h / 6.0) * (vk + 2.0 * v2 + 2.0 * v3 + v4))
-                vk = vk + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            held = {"anchor": anchor, "valid": valid}  # the friction anchors, stage to stage
+
+            def record(qk, vk, held=held):
+                a, held["anchor"], held["valid"], tau_act, forces = rec(
+                    qk, vk, tau_cmd, held["anchor"], held["valid"]
+                )
+                return a, tau_act, forces
+
+            def at_stage(qk, vk, held=held):
+                a, held["anchor"], held["valid"] = stage(
+                    qk, vk, tau_cmd, held["anchor"], held["valid"]
+                )
+                return a
+
+            if resume:  # the record of the first state was taken before: a1 is given
+                a1, tau_act, forces = a_given, ca.MX.zeros(na), ca.MX.zeros(3 * npw)
+            else:
+                a1, tau_act, forces = record(q, v)
+            first = (a1, tau_act, forces, held["anchor"], held["valid"])
+            qk, vk = integrate_period(
+                lambda qk, vk: record(qk, vk)[0], at_stage, integrate,
+                q, v, a1, scheme, n_sub, period,
+            )  # fmt: skip
+            an, va = held["anchor"], held["valid"]
             lows, body, closure = observe(q)
             end_lows = observe(qk)[0]
             end_low = end_lows[0]

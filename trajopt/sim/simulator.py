@@ -68,6 +68,38 @@ SCALAR_MATH = SimpleNamespace(
 )
 
 
+def integrate_period(record, stage, integrate, q, v, a1, scheme: str, n_sub: int, period: float):
+    """(q, v) after one control period of `n_sub` steps of `scheme` (the torques held).
+
+    `a1` is the acceleration at (q, v); `record(q, v)` the acceleration at the start of a
+    later step (it updates the friction anchors), `stage(q, v)` at an intermediate stage,
+    `integrate(q, dq)` the configuration reached along dq. Written once for the Pinocchio
+    path (numpy) and the compiled one (CasADi expressions)."""
+    h = period / n_sub
+    hh = 0.5 * h
+    for s in range(n_sub):
+        if s > 0:
+            a1 = record(q, v)
+        if scheme == "midpoint":
+            v2 = v + hh * a1
+            a2 = stage(integrate(q, v * hh), v2)
+            q = integrate(q, h * v2)
+            v = v + h * a2
+            continue
+        q2 = integrate(q, v * hh)
+        v2 = v + hh * a1
+        a2 = stage(q2, v2)
+        q3 = integrate(q, v2 * hh)
+        v3 = v + hh * a2
+        a3 = stage(q3, v3)
+        q4 = integrate(q, v3 * h)
+        v4 = v + h * a3
+        a4 = stage(q4, v4)
+        q = integrate(q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
+        v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return q, v
+
+
 class SimulationError(RuntimeError):
     """The simulation diverged or violated a constraint; the message says where and how."""
 
@@ -613,29 +645,12 @@ class Simulator:
             if compiled is not None:
                 q, v, next_speed, next_low = compiled.finish(q, v, (step, n_sub), projected)
                 continue
-            h = period / n_sub
-            hh = 0.5 * h
-            rhs = self._rhs  # returns a fresh array (pin.constraintDynamics copies its result)
-            for s in range(n_sub):
-                if s > 0:
-                    a1 = rhs(q, v, tau_cmd, record=True)
-                if step == "midpoint":
-                    v2 = v + hh * a1
-                    a2 = rhs(integrate(m, q, v * hh), v2, tau_cmd)
-                    q = integrate(m, q, h * v2)
-                    v = v + h * a2
-                    continue
-                q2 = integrate(m, q, v * hh)
-                v2 = v + hh * a1
-                a2 = rhs(q2, v2, tau_cmd)
-                q3 = integrate(m, q, v2 * hh)
-                v3 = v + hh * a2
-                a3 = rhs(q3, v3, tau_cmd)
-                q4 = integrate(m, q, v3 * h)
-                v4 = v + h * a3
-                a4 = rhs(q4, v4, tau_cmd)
-                q = integrate(m, q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
-                v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            q, v = integrate_period(
+                lambda q, v, u=tau_cmd: self._rhs(q, v, u, record=True),
+                lambda q, v, u=tau_cmd: self._rhs(q, v, u),
+                lambda q, dq: integrate(m, q, dq),
+                q, v, a1, step, n_sub, period,
+            )  # fmt: skip
         n = k + 1
         traj = self._trajectory(rec, n, controller, full_series)
         traj.metrics["wall_time_s"] = time.perf_counter() - wall0
