@@ -470,5 +470,5 @@ class CompiledDynamics:
             x[s.anchors] = y[s.recorded_anchors]
             x[s.given_a1] = y[s.a1]
             y = fn()
-        self._anchors = y[s.end_anchors].copy()
+        self._anchors = y[s.end_anchors]  # read by the next `start` before any call
         return y[s.q].copy(), y[s.v].copy(), float(y[s.end_speed]), float(y[-1])
