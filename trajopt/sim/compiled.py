@@ -42,6 +42,7 @@ import pinocchio as pin
 from trajopt.codegen import compile_c, generate, library_path, require_gcc
 from trajopt.dynamics.forces import spring_law
 from trajopt.dynamics.twin import CasadiTwin
+from trajopt.sim.contact import anchor_after_slip, friction_force, normal_force
 from trajopt.sim.simulator import integrate_period
 
 COMPILE_FLAGS = ("-O2",)
@@ -50,7 +51,12 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 LIBRARY = "trajopt_sim"
 NEEDED_BY = "SimOptions.dynamics='compiled'"
 # The modules whose code ends up in the generated C (a change in them is a new cache key).
-_CODE = ("trajopt.sim.compiled", "trajopt.dynamics.twin", "trajopt.dynamics.forces")
+_CODE = (
+    "trajopt.sim.compiled",
+    "trajopt.sim.contact",
+    "trajopt.dynamics.twin",
+    "trajopt.dynamics.forces",
+)
 
 
 @dataclass(frozen=True)
@@ -143,28 +149,13 @@ class _Laws:
             # a paw touching without an anchor sticks where it is (any call, as in _rhs)
             ax = ca.if_else(touching * (1 - was), pos[0], anchor[2 * i])
             ay = ca.if_else(touching * (1 - was), pos[1], anchor[2 * i + 1])
-            fn = ca.fmax(
-                0.0,
-                c.stiffness_n_per_m
-                * ca.fmax(pen, 0.0)
-                * (1.0 + c.hunt_crossley_s_per_m * (-vel[2])),
-            )
-            bound = c.friction_coefficient * fn
-            fx = self._clip(
-                -c.tangential_stiffness_n_per_m * (pos[0] - ax)
-                - c.tangential_damping_ns_per_m * vel[0],
-                bound,
-            )
-            fy = self._clip(
-                -c.tangential_stiffness_n_per_m * (pos[1] - ay)
-                - c.tangential_damping_ns_per_m * vel[1],
-                bound,
-            )
+            fn = normal_force(c, pen, -vel[2], ca)
+            fx = friction_force(c, fn, pos[0] - ax, vel[0], ca)[0]
+            fy = friction_force(c, fn, pos[1] - ay, vel[1], ca)[0]
             tau = tau + ca.mtimes(jac.T, ca.vertcat(fx, fy, fn))
             if record:  # the anchor slides to the friction limit; a paw in the air lets go
-                reach = c.friction_coefficient * fn / c.tangential_stiffness_n_per_m
-                ax = pos[0] - self._clip(pos[0] - ax, reach)
-                ay = pos[1] - self._clip(pos[1] - ay, reach)
+                ax = anchor_after_slip(c, fn, pos[0], ax, ca)
+                ay = anchor_after_slip(c, fn, pos[1], ay, ca)
                 new_valid.append(ca.if_else(touching, 1.0, 0.0))
             else:
                 new_valid.append(ca.if_else(touching, 1.0, valid[i]))
@@ -172,10 +163,6 @@ class _Laws:
             forces += [fx, fy, fn]
         a = self.constrained_acceleration(q, v, tau)
         return a, ca.vertcat(*new_anchor), ca.vertcat(*new_valid), tau_act, ca.vertcat(*forces)
-
-    @staticmethod
-    def _clip(x, bound):
-        return ca.fmin(ca.fmax(x, -bound), bound)
 
     def constrained_acceleration(self, q, v, tau):
         """Solve the KKT system of the closures (x, z rows) with Baumgarte stabilisation."""

@@ -14,11 +14,17 @@ shear compliance) anchored where the paw first touched, f_t = -k_t (x - x_anchor
 limited to |f_t| <= mu f_n; when the limit is reached the anchor slides with the paw (slip).
 Unlike a tanh(v / eps) law this stays explicit-integrator friendly: the light "paw sliding
 under the body" mode of the 5-bar (~0.1 kg) would need microsecond steps with a stiff tanh.
+
+The laws take an array module `xp` (Python floats by default, casadi for the compiled
+simulator; see :mod:`trajopt.scalar_math`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
+
+from trajopt.scalar_math import SCALAR_MATH
 
 
 @dataclass(frozen=True)
@@ -47,21 +53,21 @@ class ContactModel:
                 raise ValueError(f"ContactModel.{name} must be >= 0, got {getattr(self, name)}")
 
 
-def normal_force(model: ContactModel, penetration_m: float, penetration_rate_m_s: float) -> float:
+def normal_force(
+    model: ContactModel, penetration_m, penetration_rate_m_s, xp: Any = SCALAR_MATH
+) -> Any:
     """Hunt-Crossley normal force (N, >= 0) for penetration delta and its rate."""
-    if penetration_m <= 0.0:
-        return 0.0
     f = (
         model.stiffness_n_per_m
-        * penetration_m
+        * xp.fmax(penetration_m, 0.0)
         * (1.0 + model.hunt_crossley_s_per_m * penetration_rate_m_s)
     )
-    return f if f > 0.0 else 0.0
+    return xp.fmax(0.0, f)
 
 
 def friction_force(
-    model: ContactModel, normal_n: float, slide_m: float, slide_rate_m_s: float
-) -> tuple[float, bool]:
+    model: ContactModel, normal_n, slide_m, slide_rate_m_s, xp: Any = SCALAR_MATH
+) -> tuple[Any, Any]:
     """Tangential force (N) along one ground axis and whether the paw slips.
 
     `slide_m` is the paw's tangential displacement from its stick anchor.
@@ -70,18 +76,13 @@ def friction_force(
         slide_rate_m_s
     )
     bound = model.friction_coefficient * normal_n
-    if f > bound:
-        return bound, True
-    if f < -bound:
-        return -bound, True
-    return f, False
+    return xp.fmin(xp.fmax(f, -bound), bound), xp.fabs(f) > bound
 
 
-def anchor_after_slip(model: ContactModel, normal_n: float, paw_m: float, anchor_m: float) -> float:
+def anchor_after_slip(model: ContactModel, normal_n, paw_m, anchor_m, xp: Any = SCALAR_MATH) -> Any:
     """Anchor position after a step: moved so the tangential spring alone sits at mu f_n."""
     reach = model.friction_coefficient * normal_n / model.tangential_stiffness_n_per_m
-    if paw_m - anchor_m > reach:
-        return paw_m - reach
-    if paw_m - anchor_m < -reach:
-        return paw_m + reach
-    return anchor_m
+    slide = paw_m - anchor_m
+    return xp.if_else(
+        slide > reach, paw_m - reach, xp.if_else(slide < -reach, paw_m + reach, anchor_m)
+    )

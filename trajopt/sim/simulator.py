@@ -38,7 +38,6 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 from typing import Protocol
 
 import numpy as np
@@ -47,6 +46,7 @@ import pinocchio as pin
 from trajopt.dynamics.forces import spring_law
 from trajopt.model.closure import project_state
 from trajopt.model.robot import RobotModel
+from trajopt.scalar_math import SCALAR_MATH
 from trajopt.sim.contact import anchor_after_slip, friction_force, normal_force
 from trajopt.sim.losses import LossModel
 from trajopt.trajectory import Trajectory, provenance
@@ -56,16 +56,6 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 SCHEMES = ("rk4", "midpoint")
 DYNAMICS = ("pinocchio", "compiled")
 STAGES = {"rk4": 4, "midpoint": 2}  # right-hand sides per step
-# The force laws are written for an array module (numpy / casadi); on Python floats this
-# namespace evaluates them several times faster than numpy's scalar path.
-SCALAR_MATH = SimpleNamespace(
-    fmax=max,
-    sign=lambda x: float((x > 0.0) - (x < 0.0)),
-    exp=math.exp,
-    log1p=math.log1p,
-    fabs=abs,
-    tanh=math.tanh,
-)
 
 
 def integrate_period(record, stage, integrate, q, v, a1, scheme: str, n_sub: int, period: float):
