@@ -23,7 +23,6 @@ import pinocchio as pin
 from scipy.optimize import brentq
 
 from trajopt.model.closure import passive_joints, project_closure, project_velocity
-from trajopt.ocp.robot_functions import pitched_height
 
 FLIGHT_RATE_HZ = 200.0  # sampling rate of the interpolated closed-form flight
 # Min-jerk blend of the legs to the apex posture (at most the time to apex): about as fast as
@@ -65,14 +64,8 @@ def flight_metrics(fns, problem, q0, q_takeoff, v_takeoff, q_apex) -> dict:
     body_a, paw_a = _frame(model, data, q_apex, "body"), _frame(model, data, q_apex, paw)
     vz = float(vc[2])
     com_apex = float(c[2] + max(vz, 0.0) ** 2 / (2 * g))
-    pitch0, ang, rate = _flight_pitch(fns, q_takeoff, v_takeoff, q_apex)
-    if "base_pitch" in fns.base_idx:  # the rigid apex posture pitched at the apex
-        pitch_apex = pitch0 + rate * max(vz, 0.0) / g
-        body_apex = com_apex + float(pitched_height(body_a - c_a, pitch_apex))
-        clearance = com_apex + float(pitched_height(paw_a - c_a, pitch_apex)) - r
-    else:
-        body_apex = com_apex - float(c_a[2] - body_a[2])
-        clearance = body_apex - float(body_a[2] - paw_a[2]) - r
+    body_apex = com_apex - float(c_a[2] - body_a[2])
+    clearance = body_apex - float(body_a[2] - paw_a[2]) - r
     out = {
         "apex_body_height_m": body_apex,
         "paw_clearance_m": clearance,
@@ -89,12 +82,12 @@ def flight_metrics(fns, problem, q0, q_takeoff, v_takeoff, q_apex) -> dict:
     t_flight = (vz + math.sqrt(max(vz * vz + 2 * g * drop, 0.0))) / g  # drop < 0: crouched
     body_x_td = float(c[0] + vc[0] * t_flight - (c_a[0] - body_a[0]))
     body_x0 = float(_frame(model, data, q0, "body")[0])
+    pitch0, ang, rate = _flight_pitch(fns, q_takeoff, v_takeoff, q_apex)
     out.update(
         distance_m=body_x_td - body_x0,
         apogee_m=body_apex,
         flight_time_s=t_flight,
         pitch_touchdown_deg=math.degrees(pitch0 + rate * t_flight),
-        pitch_apex_deg=math.degrees(pitch0 + rate * max(vz, 0.0) / g),
         takeoff_angle_deg=math.degrees(math.atan2(vc[0], vc[2])),
         angular_momentum_kg_m2_s=ang,
     )

@@ -29,13 +29,6 @@ from trajopt.model.parametric import ParametricModel
 from trajopt.model.robot import RobotModel
 
 
-def pitched_height(offset, pitch):
-    """Height of a point at `offset` (x, y, z from a reference point, in the pitch-0 posture)
-    once the rigid robot is pitched by `pitch` about y (Pinocchio's base_pitch, R_y:
-    z' = -sin(p) x + cos(p) z). Floats or CasADi expressions."""
-    return -ca.sin(pitch) * offset[0] + ca.cos(pitch) * offset[2]
-
-
 @dataclass(frozen=True)
 class JointLosses:
     """Viscous (Nms/rad) and Coulomb (Nm) friction per velocity coordinate, and their source."""

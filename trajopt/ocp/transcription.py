@@ -92,7 +92,7 @@ from trajopt.model.parametric import ParametricModel
 from trajopt.model.robot import RobotModel
 from trajopt.ocp.phases import Flight, Landing, Stance
 from trajopt.ocp.problem import JumpProblem
-from trajopt.ocp.robot_functions import RobotFunctions, joint_losses, pitched_height
+from trajopt.ocp.robot_functions import RobotFunctions, joint_losses
 
 POSITIVE_WORK_SMOOTHING_W = 1.0  # softplus width of the positive mechanical power (energy goal)
 COPPER_FACTOR = 1.5  # 3-phase PMSM, amplitude-invariant dq currents: P_cu = 1.5 R I_q^2
@@ -639,17 +639,8 @@ class JumpTranscription:
         com_apex = c[2] + vc[2] ** 2 / (2 * g)
         com_above_body = f.com(q_a)[2] - f.body_position(q_a)[2]
         paw_below_body = f.body_position(q_a)[2] - f.paw_position(q_a)[2]
-        if "base_pitch" in f.base_idx:  # the rigid apex posture pitched at the apex
-            spin = f.angular_momentum_about_com(q_to, v_to) / self._pitch_inertia(q_a)
-            pitch_apex = f.body_pitch(q_to) + spin * vc[2] / g
-            body_rel = f.body_position(q_a) - f.com(q_a)
-            paw_rel = f.paw_position(q_a) - f.com(q_a)
-            body_apex = com_apex + pitched_height(body_rel, pitch_apex)
-            paw_clearance = com_apex + pitched_height(paw_rel, pitch_apex) - f.paw_radius_m
-            self.expr["pitch_apex"] = pitch_apex
-        else:
-            body_apex = com_apex - com_above_body
-            paw_clearance = body_apex - paw_below_body - f.paw_radius_m
+        body_apex = com_apex - com_above_body
+        paw_clearance = body_apex - paw_below_body - f.paw_radius_m
         self.opti.subject_to(paw_clearance >= 0.0)
         self.expr.update(
             com_takeoff=c,
@@ -673,6 +664,8 @@ class JumpTranscription:
         q0 = self.phases[0].q[:, 0]
         distance = body_x_td - f.body_position(q0)[0]
         if "base_pitch" in f.base_idx:
+            inertia = self._pitch_inertia(q_a)
+            spin = f.angular_momentum_about_com(q_to, v_to) / inertia
             pitch_td = f.body_pitch(q_to) + spin * t_flight
             lim = math.radians(p.limits.max_landing_pitch_deg)
             self._bounds(-lim, pitch_td, lim)
