@@ -30,27 +30,24 @@ ROOT = Path(__file__).resolve().parents[1]
 MODES = ("feedforward-pd", "feedforward-lqr")
 
 
-def cases():
-    """(name, problem, paw) of every row; paw "near-rigid" or "compliant"."""
-    free = forward_jump(
+def free_pitch_rigid(knots: int):
+    """The Mars forward jump free in pitch at 30 deg on the rigid paw, one uniform grid."""
+    return forward_jump(
         gravity="mars",
         takeoff_angle_deg=30.0,
         gantry=False,
         losses="calibrated",
-        knots=60,
+        knots=knots,
         lean_knots=0,
     ).with_(paw_contact="rigid", level_start=False)
+
+
+def cases():
+    """(name, problem, paw) of every row; paw "near-rigid" or "compliant"."""
+    free, fine = free_pitch_rigid(60), free_pitch_rigid(120)
     gantry = forward_jump(
         gravity="mars", takeoff_angle_deg=30.0, gantry=True, knots=60, lean_knots=0
     )
-    fine = forward_jump(
-        gravity="mars",
-        takeoff_angle_deg=30.0,
-        gantry=False,
-        losses="calibrated",
-        knots=120,
-        lean_knots=0,
-    ).with_(paw_contact="rigid", level_start=False)
     return [
         ("forward free pitch, rigid OCP", free, "near-rigid"),
         ("forward free pitch, rigid OCP", free, "compliant"),
