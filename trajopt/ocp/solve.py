@@ -209,6 +209,7 @@ def fixed_design_warm_start(raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]
 
 
 LANDING_MUMPS_PIVTOL = 1e-4  # see solve()
+LANDING_ACCEPTABLE_ITER = 5  # (IPOPT's default: 15)
 
 
 def ipopt_options(max_iter: int = 2000, verbose: bool = False) -> dict:
@@ -246,7 +247,11 @@ def solve(
         # The landing's impulse map and rest make the KKT matrices nearly singular: with
         # MUMPS's default pivot tolerance (1e-6) it keeps reallocating its memory (Earth
         # jump-and-land: 332 iterations at ~0.3 s each); a larger one keeps ~12 ms per iteration.
+        # Their flight and landing motions are a flat valley of the objective (Mars: the apex
+        # is converged to 1e-7 m by iteration ~600, then IPOPT crawls for 1300 more): accept
+        # after LANDING_ACCEPTABLE_ITER consecutive acceptable iterates (acceptable_tol 1e-6).
         options["mumps_pivtol"] = LANDING_MUMPS_PIVTOL
+        options["acceptable_iter"] = LANDING_ACCEPTABLE_ITER
     if warm_start is not None:  # start close to the solution: small barrier, no bound push
         options.update(
             warm_start_init_point="yes",
