@@ -14,9 +14,9 @@ jump prepares for ~1 s before it pushes (it rises, pitches and drops into a coun
 so the stance has two grids (`Stance.lean_knots`): 40 lean knots (paw held, near-standing
 load) and 80 push knots resolving the paw's contact mode. The free-angle jump starts from the
 30 deg optimum (a feasible point of it: its optimum is at least as long). Free in pitch the
-lean's load band is a quarter of the weight, reached by continuation from half (solved at half
-first; the row's time includes both): at half, the tracked replay's paw unloads during the
-drop into the countermovement and the robot hops mid-stance. Replays: open loop the lean over
+lean's load band is a quarter of the weight (`forward_jump`'s default), reached by continuation
+from half (`library.continuation`; the row's time includes both solves): at half, the tracked
+replay's paw unloads during the drop into the countermovement and the robot hops mid-stance. Replays: open loop the lean over
 the paw is unstable (the body falls off the reference within the second); feedforward + PD
 and feedforward + TVLQR (`trajopt.sim.lqr`) track it.
 
@@ -36,8 +36,6 @@ from trajopt.report import write_markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
 KNOTS = 120  # stance knots: 40 of them the lean, 80 the push (see the module docstring)
-LEAN_BAND_GANTRY = 0.5  # the lean's load band, a share of the weight (Stance.lean_load_fraction)
-LEAN_BAND_FREE_PITCH = 0.25  # (see the module docstring)
 
 
 def build_problem(**options):
@@ -83,7 +81,8 @@ def write_table(rows, path):
 
 
 def main() -> int:
-    from trajopt.ocp.solve import solve
+    from trajopt.ocp.library import continuation
+    from trajopt.ocp.solve import solve, solve_continuation
     from trajopt.ocp.transcription import JumpTranscription
     from trajopt.ocp.validate import energy_audit, loss_model_for, near_rigid_paw, replay
     from trajopt.sim.simulator import SimulationError
@@ -92,22 +91,18 @@ def main() -> int:
     for gantry in (True, False):
         for gravity in ("earth", "mars"):
             start = None  # the free angle starts from the 30 deg optimum
-            band = LEAN_BAND_GANTRY if gantry else LEAN_BAND_FREE_PITCH
             for angle in (30.0, None):
-                options = dict(
+                problem = forward_jump(
                     gravity=gravity,
                     takeoff_angle_deg=angle,
                     gantry=gantry,
                     losses="calibrated",
                     knots=KNOTS,
                 )
-                stage_s = 0.0  # a continuation's first solve, counted in the row's time
-                if start is None and band < LEAN_BAND_GANTRY:  # continuation in the band
-                    first = solve(forward_jump(**options, lean_load_fraction=LEAN_BAND_GANTRY))
-                    start = first.raw if first.success else None
-                    stage_s = first.solve_time_s
-                problem = forward_jump(**options, lean_load_fraction=band)
-                result = solve(problem, warm_start=start)
+                if start is None:  # free in pitch: the lean band reached from half
+                    result = solve_continuation(continuation(problem))
+                else:
+                    result = solve(problem, warm_start=start)
                 start = result.raw if result.success else None
                 row = {
                     "body": "gantry" if gantry else "free pitch",
@@ -116,8 +111,8 @@ def main() -> int:
                     "status": result.status,
                     "success": result.success,
                     "iterations": result.iterations,
-                    "solve_time_s": result.solve_time_s + stage_s,
-                    "lean_load_fraction": band,
+                    "solve_time_s": result.solve_time_s,
+                    "lean_load_fraction": problem.stance.lean_load_fraction,
                 }
                 keys = (
                     "distance_m",

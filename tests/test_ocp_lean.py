@@ -99,3 +99,15 @@ def test_bad_leans_are_rejected(kwargs, match):
         kwargs = {**kwargs, "duration_s": (0.05, 0.8)}
     with pytest.raises(ValueError, match=match):
         Stance(**kwargs)
+
+
+def test_continuation_reaches_the_free_pitch_band_and_the_free_angle():
+    """Free in pitch at a free angle: first 30 deg at half the weight's band, then 30 deg at a
+    quarter, then the free angle; the gantry at 30 deg and a vertical jump need one solve."""
+    from trajopt.ocp.library import continuation, vertical_jump
+
+    stages = continuation(forward_jump(gravity="mars", gantry=False, takeoff_angle_deg=None))
+    got = [(s.takeoff_angle_deg, s.stance.lean_load_fraction) for s in stages]
+    assert got == [(30.0, 0.5), (30.0, 0.25), (None, 0.25)]
+    assert len(continuation(forward_jump(gravity="mars"))) == 1
+    assert len(continuation(vertical_jump(gravity="mars"))) == 1

@@ -204,7 +204,8 @@ def _finite(x):
 
 
 def run(args: argparse.Namespace) -> int:
-    from trajopt.ocp.solve import load_warm_start, solve
+    from trajopt.ocp.library import continuation
+    from trajopt.ocp.solve import load_warm_start, solve, solve_continuation
     from trajopt.units import gravity_m_s2
 
     if not (0.0 < args.torque_limit <= 24.8):
@@ -239,8 +240,12 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             hint = " (set the start with --spring)" if "k_n_per_m" in str(exc) else ""
             raise UsageError(f"--codesign: start design: {exc}{hint}") from None
-    warm = load_warm_start(args.warm_start) if args.warm_start else None
-    result = solve(problem, warm_start=warm, max_iter=args.max_iter, verbose=args.verbose)
+    if args.warm_start:
+        warm = load_warm_start(args.warm_start)
+        result = solve(problem, warm_start=warm, max_iter=args.max_iter, verbose=args.verbose)
+    else:  # a problem that needs a continuation (trajopt.ocp.library.continuation) gets it
+        stages = continuation(problem)
+        result = solve_continuation(stages, max_iter=args.max_iter, verbose=args.verbose)
     problem = result.problem  # with --codesign: the problem at the optimal design
     out = {
         "problem": problem.name,
@@ -255,6 +260,8 @@ def run(args: argparse.Namespace) -> int:
     if problem.stance.lean_knots:
         keys += ("lean_duration_s",)
     out.update({k: result.metrics.get(k) for k in keys})
+    if len(result.metrics.get("continuation", ())) > 1:
+        out["continuation"] = result.metrics["continuation"]
     out["stance_step_bound_active"] = result.metrics.get("stance_step_bound_active", False)
     if out["stance_step_bound_active"] and result.success:
         print(

@@ -13,6 +13,7 @@ inertia of every body halves too.
 from __future__ import annotations
 
 import inspect
+from dataclasses import replace
 
 from trajopt.model.olympus import OlympusParams, SpringModel
 from trajopt.ocp.phases import Flight, Landing, Stance
@@ -20,6 +21,8 @@ from trajopt.ocp.problem import JumpLimits, JumpProblem
 
 SHORT_NAMES = ("vertical-jump", "forward-jump", "jump-and-land")
 PAPER_TAKEOFF_ANGLE_DEG = 30.0  # paper: forward jumps at 30 deg from vertical
+LEAN_BAND_GANTRY = 0.5  # forward jumps' lean load band (share of the weight), on the gantry
+LEAN_BAND_FREE_PITCH = 0.25  # and free in pitch (see forward_jump)
 
 
 def leg_rig(base: str = "rail", spring_n_per_m: float = 435.0) -> OlympusParams:
@@ -80,7 +83,7 @@ def forward_jump(
     target_distance_m: float | None = None,
     gantry: bool = True,
     lean_knots: int = 40,
-    lean_load_fraction: float = 0.5,
+    lean_load_fraction: float | None = None,
 ) -> JumpProblem:
     """Longest forward jump (planar rig), at a take-off angle from vertical or a free one.
 
@@ -93,8 +96,12 @@ def forward_jump(
     rest the push, whose step resolves the compliant paw (<= 2.2 ms: 80 push knots allow
     0.18 s; the pushes take ~0.09 s). `lean_knots=0`: one uniform grid, the whole stance within knots x 2.2 ms.
     `lean_load_fraction`: the lean's load band (a share of the weight,
-    `Stance.lean_load_fraction`).
+    `Stance.lean_load_fraction`); None: half on the gantry, a quarter free in pitch (at half,
+    a tracked replay's paw unloads in the drop and the robot hops mid-stance; `continuation`
+    reaches a quarter from half).
     """
+    if lean_load_fraction is None:
+        lean_load_fraction = LEAN_BAND_GANTRY if gantry else LEAN_BAND_FREE_PITCH
     if not 0 <= lean_knots <= knots - 4:
         raise ValueError(
             f"lean_knots must be in [0, knots - 4] = [0, {knots - 4}], got {lean_knots}"
@@ -154,6 +161,22 @@ def jump_and_land(
         target_height_m=target_height_m,
         paw_contact=paw_contact,
     )
+
+
+def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
+    """The problems to solve in turn, each warm-starting the next, the last being `problem`
+    (solved from a cold start when there is only it). A lean band tighter than the gantry's
+    is first solved at the gantry's (a cold start at a quarter of the weight hits the iteration
+    limit on the Mars forward jump free in pitch); a free take-off angle first at the paper's
+    30 deg (a feasible point of the free-angle problem: its optimum is at least as long)."""
+    stages = [problem]
+    if problem.takeoff_angle_deg is None and problem.objective == "distance":
+        stages.insert(0, problem.with_(takeoff_angle_deg=PAPER_TAKEOFF_ANGLE_DEG))
+    stance = problem.stance
+    if stance.lean_knots and stance.lean_load_fraction < LEAN_BAND_GANTRY:
+        loose = replace(stance, lean_load_fraction=LEAN_BAND_GANTRY)
+        stages.insert(0, stages[0].with_(phases=(loose, *problem.phases[1:])))
+    return tuple(stages)
 
 
 BUILDERS = {

@@ -278,6 +278,30 @@ def solve(
     return result
 
 
+def solve_continuation(
+    stages: tuple[JumpProblem, ...], max_iter: int = 2000, verbose: bool = False
+) -> OcpResult:
+    """Solve `stages` in turn, each from the previous stage's solution (a failed stage hands
+    on nothing: the next starts cold); returns the last stage's result, its `solve_time_s` the
+    sum over the stages and metrics `continuation` the stages' status, iterations and time."""
+    start, record, total = None, [], 0.0
+    for stage in stages:
+        result = solve(stage, warm_start=start, max_iter=max_iter, verbose=verbose)
+        total += result.solve_time_s
+        record.append(
+            {
+                "status": result.status,
+                "iterations": result.iterations,
+                "time_s": result.solve_time_s,
+            }
+        )
+        start = result.raw if result.success else None
+    result.solve_time_s = total
+    result.metrics["continuation"] = record
+    result.trajectory.metrics["continuation"] = record
+    return result
+
+
 def _timing(stats: dict) -> dict:
     keys = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
     out = {f"t_wall_{k}_s": float(stats.get(f"t_wall_{k}", 0.0)) for k in keys}
