@@ -81,6 +81,7 @@ def _comparison_row(name: str, c, mujoco_version: str) -> dict:
         apex_relative_difference=c.apex_relative_difference,
         com_apex_relative_difference=c.com_apex_relative_difference,
         liftoff_velocity_relative_difference=c.liftoff_velocity_relative_difference,
+        com_liftoff_velocity_relative_difference=c.com_liftoff_velocity_relative_difference,
         ours_apex_m=c.ours["apex_body_height_m"],
         mujoco_apex_m=c.mujoco["apex_body_height_m"],
         ours_liftoff_velocity_m_s=c.ours["liftoff_vertical_velocity_m_s"],
@@ -93,7 +94,8 @@ def _comparison_row(name: str, c, mujoco_version: str) -> dict:
         note=(
             f"apex {c.ours['apex_body_height_m']:.3f} vs {c.mujoco['apex_body_height_m']:.3f} m, "
             f"lift-off {c.ours['liftoff_vertical_velocity_m_s']:.3f} vs "
-            f"{c.mujoco['liftoff_vertical_velocity_m_s']:.3f} m/s, COM apex diff "
+            f"{c.mujoco['liftoff_vertical_velocity_m_s']:.3f} m/s (COM "
+            f"{c.com_liftoff_velocity_relative_difference:.2%}), COM apex diff "
             f"{c.com_apex_relative_difference:.2%}, closure drift "
             f"{c.ours['max_closure_residual_m']:.1e} vs {c.mujoco['max_closure_residual_m']:.1e} m"
         ),

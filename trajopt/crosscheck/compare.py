@@ -54,6 +54,10 @@ class EngineComparison:
     def com_apex_relative_difference(self) -> float:
         return self.relative("ballistic_com_apex_m")
 
+    @property
+    def com_liftoff_velocity_relative_difference(self) -> float:
+        return self.relative("liftoff_com_vertical_velocity_m_s")
+
     def as_dict(self) -> dict:
         return {
             "name": self.name,
@@ -63,6 +67,9 @@ class EngineComparison:
             "liftoff_velocity_relative_difference": self.liftoff_velocity_relative_difference,
             "apex_relative_difference": self.apex_relative_difference,
             "com_apex_relative_difference": self.com_apex_relative_difference,
+            "com_liftoff_velocity_relative_difference": (
+                self.com_liftoff_velocity_relative_difference
+            ),
         }
 
 
@@ -72,6 +79,7 @@ KEYS = (
     "apex_body_height_m",
     "paw_clearance_m",
     "ballistic_com_apex_m",
+    "liftoff_com_vertical_velocity_m_s",
     "max_closure_residual_m",
     "wall_time_s",
     "simulated_time_s",
@@ -149,12 +157,28 @@ def compare_jump(
     ours_metrics = dict(ours.metrics)
     for metrics, traj in ((ours_metrics, ours), (mj, theirs)):
         metrics["ballistic_com_apex_m"] = ballistic_com_apex(robot, traj, sim.gravity_m_s2)
+        com = liftoff_com(robot, traj)
+        metrics["liftoff_com_vertical_velocity_m_s"] = None if com is None else com[1]
     return EngineComparison(
         name=name,
         simulated_s=duration_s,
         ours={key: _plain(ours_metrics.get(key)) for key in KEYS},
         mujoco={key: _plain(mj.get(key)) for key in KEYS},
     )
+
+
+def liftoff_com(robot: RobotModel, traj: Trajectory) -> tuple[float, float] | None:
+    """(z, vz) of the COM at the lift-off sample (Pinocchio on the engine's state): the take-off
+    state of the whole robot, which the body's velocity at that instant is not (the legs are
+    still moving relative to the body when each engine lets go of the paw)."""
+    import pinocchio as pin
+
+    if "liftoff" not in traj.events:
+        return None
+    k = int(np.searchsorted(traj.t, traj.events["liftoff"]))
+    model, data = robot.model, robot.model.createData()
+    pin.centerOfMass(model, data, traj.q[k], traj.v[k])
+    return float(data.com[0][2]), float(data.vcom[0][2])
 
 
 def ballistic_com_apex(robot: RobotModel, traj: Trajectory, gravity_m_s2: float) -> float | None:
@@ -164,15 +188,11 @@ def ballistic_com_apex(robot: RobotModel, traj: Trajectory, gravity_m_s2: float)
     the legs swing in flight (unpowered legs swing chaotically: tiny differences at lift-off
     grow into different apex postures).
     """
-    import pinocchio as pin
-
-    if "liftoff" not in traj.events:
+    com = liftoff_com(robot, traj)
+    if com is None:
         return None
-    k = int(np.searchsorted(traj.t, traj.events["liftoff"]))
-    model, data = robot.model, robot.model.createData()
-    pin.centerOfMass(model, data, traj.q[k], traj.v[k])
-    vz = float(data.vcom[0][2])
-    return float(data.com[0][2]) + max(vz, 0.0) ** 2 / (2.0 * gravity_m_s2)
+    z, vz = com
+    return z + max(vz, 0.0) ** 2 / (2.0 * gravity_m_s2)
 
 
 def _plain(x):
