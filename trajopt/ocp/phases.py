@@ -31,7 +31,8 @@ class Stance:
     `lean_duration_s`, its own step), the other `knots - lean_knots` the push. With the
     compliant paw the push resolves the paw's contact mode and the lean holds the paw where it
     stands (compressed by the weight, as the simulator's paw under a slowly varying load): a
-    long lean then costs a few knots instead of hundreds of 2 ms steps. Holding the paw is
+    long lean then costs a few knots instead of hundreds of 2 ms steps (with the rigid paw the
+    lean is only a second grid). Holding the paw is
     the simulator's paw while the load stays near the standing one: the lean's paw force stays
     within `lean_load_fraction` of the weight per paw of its standing value (normal and
     tangential), so the held paw is off the compliant one by at most that share of the static

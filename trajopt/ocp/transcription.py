@@ -267,7 +267,7 @@ class JumpTranscription:
         extras = {}
         if spec.lean_knots:  # two grids: lean steps, then push steps
             lean, push = opti.variable(), opti.variable()
-            self._bounds(*spec.lean_duration_s[:1], lean, spec.lean_duration_s[1])
+            self._bounds(spec.lean_duration_s[0], lean, spec.lean_duration_s[1])
             self._bounds(MIN_PUSH_S, push, spec.duration_s[1])
             duration = lean + push
             self._bounds(spec.duration_s[0], duration, spec.duration_s[1])
