@@ -16,9 +16,9 @@ load) and 80 push knots resolving the paw's contact mode. The free-angle jump st
 30 deg optimum (a feasible point of it: its optimum is at least as long). Free in pitch the
 lean's load band is a quarter of the weight (`forward_jump`'s default), reached by continuation
 from half (`library.continuation`; the row's time includes both solves): at half, the tracked
-replay's paw unloads during the drop into the countermovement and the robot hops mid-stance. Replays: open loop the lean over
-the paw is unstable (the body falls off the reference within the second); feedforward + PD
-and feedforward + TVLQR (`trajopt.sim.lqr`) track it.
+replay's paw unloads during the drop into the countermovement and the robot hops mid-stance.
+Replays: open loop the lean over the paw is unstable (the body falls off the reference within
+the second); feedforward + PD and feedforward + TVLQR (`trajopt.sim.lqr`) track it.
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free

@@ -94,7 +94,8 @@ def forward_jump(
     countermovement: ~1 s): `lean_knots` of the `knots` stance knots are this lean (up to 1 s,
     25 ms steps; the paw held under a near-standing load, `Stance.lean_load_fraction`), the
     rest the push, whose step resolves the compliant paw (<= 2.2 ms: 80 push knots allow
-    0.18 s; the pushes take ~0.09 s). `lean_knots=0`: one uniform grid, the whole stance within knots x 2.2 ms.
+    0.18 s; the pushes take ~0.09 s). `lean_knots=0`: one uniform grid, the whole stance
+    within knots x 2.2 ms. (`Stance` checks the lean's knots, durations and band.)
     `lean_load_fraction`: the lean's load band (a share of the weight,
     `Stance.lean_load_fraction`); None: half on the gantry, a quarter free in pitch (at half,
     a tracked replay's paw unloads in the drop and the robot hops mid-stance; `continuation`
@@ -102,10 +103,6 @@ def forward_jump(
     """
     if lean_load_fraction is None:
         lean_load_fraction = LEAN_BAND_GANTRY if gantry else LEAN_BAND_FREE_PITCH
-    if not 0 <= lean_knots <= knots - 4:
-        raise ValueError(
-            f"lean_knots must be in [0, knots - 4] = [0, {knots - 4}], got {lean_knots}"
-        )
     stance = (
         Stance(knots=knots, lean_knots=lean_knots, duration_s=(0.05, 1.2),
                lean_duration_s=(0.02, 1.0), lean_load_fraction=lean_load_fraction)
