@@ -230,3 +230,24 @@ def test_transcribed_flight_is_not_resampled():
     assert not traj.series["flight_interpolated"].any()
     assert len(traj) == 20 + 15 + 15 + 2  # the touchdown knot twice (v- then v+)
     assert np.all(np.isfinite(traj.series["tau"]))
+
+
+@pytest.mark.parametrize("below_m", [1e-9, 1e-4])
+def test_an_apex_on_the_ground_lands_there_within_the_nlp_tolerance(below_m):
+    """A take-off state at rest whose paw sits `below_m` under the ground: within the NLP's
+    tolerance on the apex clearance (1e-6 m) the flight lands at the apex (no samples after it);
+    deeper, the apex posture does not clear and the error says so."""
+    problem = vertical_jump(gravity="earth", knots=30)
+    tr = JumpTranscription(problem)
+    fns, q = tr.fns, np.array(tr.q_nominal_rel, dtype=float)
+    z = fns.base_idx["base_z"]
+    (paw,) = _frame_z(fns, q, [fns.paw_frames[0]])
+    q[z] += fns.paw_radius_m - paw - below_m  # lowest paw point below_m under the ground
+    v = np.zeros(fns.model.nv)
+    if below_m > 1e-6:
+        with pytest.raises(RuntimeError, match="below the ground at the apex"):
+            ballistic_flight(fns, q, v, q)
+        return
+    fl = ballistic_flight(fns, q, v, q)
+    assert fl.apex_s == 0.0 and fl.touchdown_s == 0.0
+    assert fl.q.shape == (0, fns.model.nq) and fl.v.shape == (0, fns.model.nv)

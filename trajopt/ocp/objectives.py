@@ -28,6 +28,9 @@ FLIGHT_RATE_HZ = 200.0  # sampling rate of the interpolated closed-form flight
 # Min-jerk blend of the legs to the apex posture (at most the time to apex): about as fast as
 # the simulator's PD hold (kp 85, kd 2) brings the motors to rest after lift-off (~0.04 s).
 FLIGHT_BLEND_S = 0.05
+# An apex paw clearance this far below zero is still the NLP's clearance >= 0 within IPOPT's
+# constraint tolerance (1e-8 scaled): the paws touch down at the apex.
+APEX_CLEARANCE_TOL_M = 1e-6
 
 
 def _frame(model: pin.Model, data: pin.Data, q: np.ndarray, name: str) -> np.ndarray:
@@ -184,13 +187,16 @@ def ballistic_flight(
     step = 1.0 / rate_hz
     horizon = t_apex + math.sqrt(2.0 * (float(c0[2]) + vc0[2] ** 2 / (2 * g) + 1.0) / g) + 1.0
     lo = t_apex
-    if clearance(lo) <= 0.0:
-        raise RuntimeError(
-            f"the interpolated flight has a paw at or below the ground at the apex "
-            f"(clearance {clearance(lo):.3g} m): the closed form's apex posture does not clear"
-        )
     touchdown = None
-    while lo < horizon:
+    at_apex = clearance(lo)
+    if at_apex <= -APEX_CLEARANCE_TOL_M:
+        raise RuntimeError(
+            f"the interpolated flight has a paw below the ground at the apex "
+            f"(clearance {at_apex:.3g} m): the closed form's apex posture does not clear"
+        )
+    if at_apex <= 0.0:  # the NLP's apex clearance >= 0 is active: touchdown at the apex
+        touchdown = lo
+    while touchdown is None and lo < horizon:
         hi = lo + step
         if clearance(hi) <= 0.0:
             touchdown = brentq(clearance, lo, hi, xtol=1e-12, rtol=1e-12)
@@ -203,7 +209,8 @@ def ballistic_flight(
     t = np.sort(np.concatenate([grid, [t_apex, touchdown]]))
     t = t[t > 0.0]
     states = [state(x) for x in t]
-    q, v = np.array([s[0] for s in states]), np.array([s[1] for s in states])
+    q = np.array([s[0] for s in states]).reshape(t.size, model.nq)  # (0, nq): no descent
+    v = np.array([s[1] for s in states]).reshape(t.size, model.nv)
     lowest = []  # while the legs blend (after the apex the rigid posture only descends)
     for qk in q[t <= t_apex + 1e-12]:
         pin.framesForwardKinematics(model, data, qk)
