@@ -18,7 +18,9 @@ lean's load band is a quarter of the weight (`forward_jump`'s default), reached 
 from half (`library.continuation`; the row's time includes both solves): at half, the tracked
 replay's paw unloads during the drop into the countermovement and the robot hops mid-stance.
 Replays: open loop the lean over the paw is unstable (the body falls off the reference within
-the second); feedforward + PD and feedforward + TVLQR (`trajopt.sim.lqr`) track it.
+the second); feedforward + PD and feedforward + TVLQR (`trajopt.sim.lqr`) track it. Open loop
+from the OCP's state at the lean's end (`replay(..., start="push")`) the push alone is
+replayed without feedback: the check that the OCP's push is the simulator's.
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free
@@ -63,6 +65,8 @@ COLUMNS = [
     "sim_feedforward-pd_apex_m",
     "sim_feedforward-lqr_distance_m",
     "sim_feedforward-lqr_apex_m",
+    "sim_push_open-loop_distance_m",
+    "sim_push_open-loop_apex_m",
     "sim_rigid_paw_distance_m",
     "sim_rigid_paw_apex_m",
 ]
@@ -135,6 +139,7 @@ def main() -> int:
                         ("sim_open-loop", "open-loop", {}),
                         ("sim_feedforward-pd", "feedforward-pd", {}),
                         ("sim_feedforward-lqr", "feedforward-lqr", {}),
+                        ("sim_push_open-loop", "open-loop", {"start": "push"}),
                         ("sim_rigid_paw", "open-loop", {"loss": rigid}),
                     )
                     for key, mode, kwargs in replays:

@@ -77,6 +77,62 @@ def test_simulator_lands_where_the_ocp_does(gantry_earth):
     assert abs(sim["sim_distance_m"] - distance) < 0.02 * distance, (sim, distance)
 
 
+def test_push_start_is_the_ocp_state_at_the_lean_end(gantry_earth):
+    """The state at the lean's last knot: on the closures (1e-9 m), at the knot's
+    configuration (1e-6 m or rad), its velocity the scheme's continuous one there (the
+    step-weighted chords; projected onto the closures, within 2 % of the fastest coordinate),
+    and the paw where the lean held it (1e-6 m)."""
+    problem, result, tr = gantry_earth
+    from trajopt.model.closure import closure_residual, closure_terms
+    from trajopt.ocp.transcription import problem_robot
+    from trajopt.ocp.validate import push_start
+
+    robot = problem_robot(problem)
+    t0, q0, v0 = push_start(result, robot)
+    lean = problem.stance.lean_knots
+    traj = result.trajectory
+    assert t0 == pytest.approx(result.metrics["lean_duration_s"], abs=1e-12)
+    assert np.max(np.abs(closure_residual(robot, q0))) < 1e-9
+    assert np.max(np.abs(q0 - traj.q[lean])) < 1e-6
+    t = traj.t[: problem.stance.knots + 1]
+    chords = np.diff(traj.q[: problem.stance.knots + 1], axis=0) / np.diff(t)[:, None]
+    h0, h1 = t[lean] - t[lean - 1], t[lean + 1] - t[lean]
+    v_cont = (h1 * chords[lean - 1] + h0 * chords[lean]) / (h0 + h1)
+    speed = np.max(np.abs(v_cont))
+    assert speed > 0.5  # the lean ends in motion (into the countermovement)
+    assert np.max(np.abs(v0 - v_cont)) < 0.02 * speed
+    _, jac = closure_terms(robot, q0)
+    assert np.max(np.abs(jac @ v0)) < 1e-9
+    fid = robot.model.getFrameId(tr.fns.paw_frames[0])
+    data = robot.model.createData()
+    paws = []
+    for q in (q0, traj.q[0]):
+        pin.framesForwardKinematics(robot.model, data, q)
+        paws.append(data.oMf[fid].translation.copy())
+    assert np.max(np.abs(paws[0] - paws[1])) < 1e-6
+
+
+def test_open_loop_push_lands_where_the_ocp_does(gantry_earth):
+    """Open loop from the lean's end (the unstable lean left out), the simulator's push lands
+    within 2 % of the OCP's distance and apex: the push's dynamics are the simulator's."""
+    _, result, _ = gantry_earth
+    sim = replay(result, "open-loop", start="push")
+    assert sim["start"] == "push"
+    distance, apex = result.metrics["distance_m"], result.metrics["apex_body_height_m"]
+    assert abs(sim["sim_distance_m"] - distance) < 0.02 * distance, (sim, distance)
+    assert abs(sim["sim_apex_body_height_m"] - apex) < 0.02 * apex, (sim, apex)
+
+
+def test_push_start_needs_a_lean():
+    problem = forward_jump(gravity="earth", knots=20, lean_knots=0, gantry=True)
+    result = solve(problem.with_(paw_contact="rigid"))
+    assert result.success, result.status
+    with pytest.raises(ValueError, match="lean_knots > 0"):
+        replay(result, "open-loop", start="push")
+    with pytest.raises(ValueError, match="start must be one of"):
+        replay(result, "open-loop", start="lean")
+
+
 def test_free_pitch_starts_level():
     problem = forward_jump(gravity="earth", knots=20, lean_knots=0, gantry=False)
     problem = problem.with_(paw_contact="rigid")

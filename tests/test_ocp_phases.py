@@ -163,3 +163,19 @@ def test_landing_replays_in_the_simulator(landing):
     assert abs(rep["sim_apex_body_height_m"] / result.metrics["apex_body_height_m"] - 1) < 0.03
     assert rep["sim_final_body_speed_m_s"] < 0.05
     assert abs(rep["sim_final_body_height_m"] - rep["ocp_rest_body_height_m"]) < 0.05
+
+
+def test_cli_forward_jump_reports_the_open_loop_push(tmp_path):
+    """`trajopt solve forward-jump` (gantry, Earth, 30 deg, a lean then the push): the JSON
+    adds the open-loop replay from the lean's end (`sim_push_*`), which lands within 2 % of the
+    OCP's distance, next to the open-loop replay from rest, which the unstable lean spoils."""
+    out = tmp_path / "fj"
+    proc = _cli("forward-jump", "--json", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["success"] is True and data["lean_duration_s"] > 0.1
+    distance = data["distance_m"]
+    assert abs(data["sim_push_distance_m"] / distance - 1) < 0.02
+    assert abs(data["sim_push_apex_relative_error"]) < 0.02
+    assert abs(data["sim_pd_distance_m"] / distance - 1) < 0.02
+    assert data["sim_distance_m"] < 0.9 * distance  # open loop from rest: the lean drifts

@@ -308,16 +308,18 @@ def run(args: argparse.Namespace) -> int:
     elif not args.no_sim:
         from trajopt.ocp.validate import replay
 
-        modes = [("open-loop", "sim"), ("feedforward-pd", "sim_pd")]
+        modes = [("open-loop", "sim", "rest"), ("feedforward-pd", "sim_pd", "rest")]
         if problem.robot.base == "planar" and not problem.lock_pitch:  # free pitch: TVLQR too
-            modes.append(("feedforward-lqr", "sim_lqr"))
-        for mode, prefix in modes:
-            rep = replay(result, mode)
+            modes.append(("feedforward-lqr", "sim_lqr", "rest"))
+        if problem.stance.lean_knots:  # open loop over the push alone (the lean is unstable)
+            modes.append(("open-loop", "sim_push", "push"))
+        for mode, prefix, start in modes:
+            rep = replay(result, mode, start=start)
             traj = rep.pop("trajectory")
-            if mode == "open-loop":
+            if prefix == "sim":
                 sim_traj = traj
             for k, v in rep.items():
-                if k == "mode":
+                if k in ("mode", "start"):
                     continue
                 name = k if prefix == "sim" else k.replace("sim_", f"{prefix}_", 1)
                 if k == "apex_relative_error":

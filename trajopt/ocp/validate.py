@@ -223,6 +223,7 @@ class OcpReplay:
         period_s: float = 0.002,
         lqr_weights=None,
         lqr_stance: str | None = None,
+        start_s: float = 0.0,
     ):
         if mode not in REPLAY_MODES:
             raise ValueError(f"mode must be one of {REPLAY_MODES}, got {mode!r}")
@@ -239,6 +240,7 @@ class OcpReplay:
         self.jump_time_s = 0.0
         self.result, self.lqr_weights, self.lqr_stance = result, lqr_weights, lqr_stance
         self.lqr = None
+        self.start_s = float(start_s)  # the OCP's time at the simulation's t = 0
 
     def reset(self, sim, q0, v0) -> None:
         acts = sim.robot.actuators
@@ -264,6 +266,7 @@ class OcpReplay:
         return mean_torque(self.breaks, self.values, t0, t1)[self._iv]
 
     def __call__(self, t, q, v, contact) -> np.ndarray:
+        t = t + self.start_s
         if t >= self.liftoff_s:
             tau = self.kp * (self.q_apex[self._iq] - q[self._iq]) - self.kd * v[self._iv]
             return np.clip(tau, -self.limit, self.limit)
@@ -283,6 +286,8 @@ class OcpReplay:
 
     def settings(self) -> dict:
         out = {"mode": self.mode, "kp": self.kp, "kd": self.kd, "liftoff_s": self.liftoff_s}
+        if self.start_s:
+            out["start_s"] = self.start_s
         if self.lqr is not None:
             out["lqr"] = self.lqr.settings()
         return out
@@ -370,25 +375,65 @@ def preloaded_start(result: OcpResult, robot, loss) -> np.ndarray:
     return q0
 
 
+def push_start(result: OcpResult, robot) -> tuple[float, np.ndarray, np.ndarray]:
+    """(time, q, v) of the OCP at the end of its stance's lean: the knot's configuration and
+    the scheme's continuous velocity there, projected onto the closures. The accelerations
+    are constant on the knots' cells (`_rattle_interpolant`), so at the knot between a lean
+    step h0 and a push step h1 the velocity is (h1 u0 + h0 u1) / (h0 + h1) of the adjacent
+    chords, not their mean (a push step is ~10x shorter). The lean holds the compliant paw at
+    its start, so the simulator's paw sticks where the OCP's does."""
+    from trajopt.model.closure import project_state
+
+    p, traj = result.problem, result.trajectory
+    if not p.stance.lean_knots:
+        raise ValueError("start='push' needs a stance with a lean (Stance.lean_knots > 0)")
+    if _scheme(result) != "rattle":
+        raise ValueError(f"start='push' needs the rattle scheme, got {_scheme(result)!r}")
+    k, n = p.stance.lean_knots, p.stance.knots
+    t, q = traj.t[: n + 1], traj.q[: n + 1]
+    u0, u1 = (q[k] - q[k - 1]) / (t[k] - t[k - 1]), (q[k + 1] - q[k]) / (t[k + 1] - t[k])
+    h0, h1 = t[k] - t[k - 1], t[k + 1] - t[k]
+    q_s, v_s = project_state(robot, q[k], (h1 * u0 + h0 * u1) / (h0 + h1))
+    return float(t[k]), q_s, v_s
+
+
+REPLAY_STARTS = ("rest", "push")
+
+
 def replay(
-    result: OcpResult, mode: str = "open-loop", robot=None, loss=None, landing_time_s: float = 0.05
+    result: OcpResult,
+    mode: str = "open-loop",
+    robot=None,
+    loss=None,
+    landing_time_s: float = 0.05,
+    start: str = "rest",
 ) -> dict:
-    """Simulate the OCP's torques; returns the simulator's jump metrics plus the deviations."""
+    """Simulate the OCP's torques; returns the simulator's jump metrics plus the deviations.
+
+    `start` "rest": from the OCP's initial (preloaded) configuration at rest; "push": from the
+    OCP's state at the end of the stance's lean (`push_start`), so that an open-loop replay
+    tests the push, where the jump is made, without the drift of the unstable lean before it.
+    Distances are measured from the OCP's starting body position either way."""
     from trajopt.ocp.transcription import problem_robot
     from trajopt.sim.simulator import SimOptions, Simulator
 
+    if start not in REPLAY_STARTS:
+        raise ValueError(f"start must be one of {REPLAY_STARTS}, got {start!r}")
     p = result.problem
     robot = robot if robot is not None else problem_robot(p)
     loss = loss if loss is not None else loss_model_for(p)
     sim = Simulator(robot, loss, p.gravity_m_s2, SimOptions(contact_substeps=4))
-    q0 = preloaded_start(result, robot, loss)
-    controller = OcpReplay(result, mode)
+    q0, v0, t0 = preloaded_start(result, robot, loss), None, 0.0
+    if start == "push":
+        t0, q0, v0 = push_start(result, robot)
+    controller = OcpReplay(result, mode, start_s=t0)
     g = p.gravity_m_s2
     vz = result.metrics["takeoff_com_velocity_m_s"][1]
-    duration = controller.liftoff_s + 2.2 * max(vz, 0.5) / g + 0.2
+    duration = controller.liftoff_s - t0 + 2.2 * max(vz, 0.5) / g + 0.2
     sim_traj = sim.run(
         controller,
         q0,
+        v0,
         duration_s=duration,
         stop_after_touchdown_s=landing_time_s,
         full_series=False,
@@ -396,6 +441,7 @@ def replay(
     m = dict(sim_traj.metrics)
     out = {
         "mode": mode,
+        "start": start,
         "sim_apex_body_height_m": m.get("apex_body_height_m"),
         "sim_paw_clearance_m": m.get("paw_clearance_m"),
         "sim_liftoff_time_s": m.get("liftoff_time_s"),
@@ -409,7 +455,11 @@ def replay(
         # the OCP's distance: body travel from the start of the stance to touchdown
         k = int(np.searchsorted(sim_traj.t, sim_traj.events["touchdown"]))
         body_x = sim_traj.series["body_position_m"][:, 0]
-        out["sim_distance_m"] = float(body_x[min(k, len(body_x) - 1)] - body_x[0])
+        x_start = body_x[0]
+        if start == "push":  # the OCP's distance counts from its starting body position
+            pin.framesForwardKinematics(sim.model, sim.data, result.trajectory.q[0])
+            x_start = float(sim.data.oMf[sim.model.getFrameId("body")].translation[0])
+        out["sim_distance_m"] = float(body_x[min(k, len(body_x) - 1)] - x_start)
     apex = result.metrics["apex_body_height_m"]
     if out["sim_apex_body_height_m"] is not None:
         out["apex_relative_error"] = (out["sim_apex_body_height_m"] - apex) / apex
