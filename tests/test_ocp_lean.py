@@ -118,6 +118,8 @@ def test_open_loop_push_lands_where_the_ocp_does(gantry_earth):
     _, result, _ = gantry_earth
     sim = replay(result, "open-loop", start="push")
     assert sim["start"] == "push"
+    # on the OCP's clock: the simulator's paw lets go within 5 ms of the OCP's lift-off
+    assert abs(sim["sim_liftoff_time_s"] - result.trajectory.events["liftoff"]) < 0.005
     distance, apex = result.metrics["distance_m"], result.metrics["apex_body_height_m"]
     assert abs(sim["sim_distance_m"] - distance) < 0.02 * distance, (sim, distance)
     assert abs(sim["sim_apex_body_height_m"] - apex) < 0.02 * apex, (sim, apex)

@@ -444,7 +444,10 @@ def replay(
         "start": start,
         "sim_apex_body_height_m": m.get("apex_body_height_m"),
         "sim_paw_clearance_m": m.get("paw_clearance_m"),
-        "sim_liftoff_time_s": m.get("liftoff_time_s"),
+        # on the OCP's clock (a replay from the push starts at the lean's end)
+        "sim_liftoff_time_s": (
+            None if m.get("liftoff_time_s") is None else t0 + float(m["liftoff_time_s"])
+        ),
         "sim_max_closure_residual_m": m.get("max_closure_residual_m"),
     }
     planar = robot.model.existJointName("base_x")
