@@ -100,6 +100,7 @@ def test_push_start_is_the_ocp_state_at_the_lean_end(gantry_earth):
     v_cont = (h1 * chords[lean - 1] + h0 * chords[lean]) / (h0 + h1)
     speed = np.max(np.abs(v_cont))
     assert speed > 0.5  # the lean ends in motion (into the countermovement)
+    assert np.max(np.abs(traj.v[lean] - v_cont)) < 1e-9 * speed  # the scheme's knot velocity
     assert np.max(np.abs(v0 - v_cont)) < 0.02 * speed
     _, jac = closure_terms(robot, q0)
     assert np.max(np.abs(jac @ v0)) < 1e-9

@@ -285,7 +285,13 @@ class JumpTranscription:
         q = opti.variable(f.nq, n + 1)
         chords = opti.variable(f.nv, n)
         v_end = opti.variable(f.nv)
-        knot_v = ca.horzcat(ca.DM.zeros(f.nv, 1), 0.5 * (chords[:, :-1] + chords[:, 1:]), v_end)
+        if "steps" in extras:  # Verlet's knot velocity between steps h0 and h1 (see _rattle)
+            h = extras["steps"]
+            w0 = ca.repmat(h[1:] / (h[:-1] + h[1:]), f.nv, 1)
+            inner = w0 * chords[:, :-1] + (1.0 - w0) * chords[:, 1:]
+        else:
+            inner = 0.5 * (chords[:, :-1] + chords[:, 1:])
+        knot_v = ca.horzcat(ca.DM.zeros(f.nv, 1), inner, v_end)
         tau = self.torque_limit * opti.variable(f.na, n + 1)
         lam = f.weight_n * opti.variable(f.nc, n + 1)
         force = f.weight_n * opti.variable(2 * f.n_paws, n + 1)
@@ -302,7 +308,9 @@ class JumpTranscription:
         Interior knot k: rnea(q_k, (u_k-1 + u_k)/2, (u_k - u_k-1)/h) = forces at q_k, with
         q_k+1 = q_k + h u_k and phi(q_k) = 0: the constraint forces act at the knot between
         two chords of the constraint manifold, their work is O(h^3) per step (second order,
-        not dissipative). Start: half step from rest, u_0 = (h/2) a(q_0); end: half step to
+        not dissipative). A lean's variable steps: h is (h_k-1 + h_k)/2 and the knot velocity
+        Verlet's u_k-1 + (h_k-1 / 2) a_k, the chords weighted h_k : h_k-1 (their plain mean
+        would be ~0.3 rad/s off at the knees where the lean's long step meets the push's). Start: half step from rest, u_0 = (h/2) a(q_0); end: half step to
         the take-off velocity v_end with J_c(q_N) v_end = 0 and J_paw(q_N) v_end = 0 (the
         RATTLE projection; the knot-N forces are its multipliers).
         """
@@ -321,7 +329,7 @@ class JumpTranscription:
         res0 = f.dynamics_residual(
             q[:, 0], zero, u[:, 0] / (0.5 * h_first), ph.tau[:, 0], ph.lam[:, 0], ph.force[:, 0]
         )
-        v_mid = 0.5 * (u[:, :-1] + u[:, 1:])
+        v_mid = ph.v[:, 1:-1]
         acc = (u[:, 1:] - u[:, :-1]) / h_knot
         res = f.dynamics_residual.map(n - 1)(
             q[:, 1:-1], v_mid, acc, ph.tau[:, 1:-1], ph.lam[:, 1:-1], ph.force[:, 1:-1]

@@ -376,12 +376,10 @@ def preloaded_start(result: OcpResult, robot, loss) -> np.ndarray:
 
 
 def push_start(result: OcpResult, robot) -> tuple[float, np.ndarray, np.ndarray]:
-    """(time, q, v) of the OCP at the end of its stance's lean: the knot's configuration and
-    the scheme's continuous velocity there, projected onto the closures. The accelerations
-    are constant on the knots' cells (`_rattle_interpolant`), so at the knot between a lean
-    step h0 and a push step h1 the velocity is (h1 u0 + h0 u1) / (h0 + h1) of the adjacent
-    chords, not their mean (a push step is ~10x shorter). The lean holds the compliant paw at
-    its start, so the simulator's paw sticks where the OCP's does."""
+    """(time, q, v) of the OCP at the end of its stance's lean: the knot's state projected
+    onto the closures (RATTLE's knot velocity there is Verlet's, the adjacent chords weighted
+    by the opposite steps: the scheme's continuous velocity, `_rattle_interpolant`). The lean
+    holds the compliant paw at its start, so the simulator's paw sticks where the OCP's does."""
     from trajopt.model.closure import project_state
 
     p, traj = result.problem, result.trajectory
@@ -389,12 +387,9 @@ def push_start(result: OcpResult, robot) -> tuple[float, np.ndarray, np.ndarray]
         raise ValueError("start='push' needs a stance with a lean (Stance.lean_knots > 0)")
     if _scheme(result) != "rattle":
         raise ValueError(f"start='push' needs the rattle scheme, got {_scheme(result)!r}")
-    k, n = p.stance.lean_knots, p.stance.knots
-    t, q = traj.t[: n + 1], traj.q[: n + 1]
-    u0, u1 = (q[k] - q[k - 1]) / (t[k] - t[k - 1]), (q[k + 1] - q[k]) / (t[k + 1] - t[k])
-    h0, h1 = t[k] - t[k - 1], t[k + 1] - t[k]
-    q_s, v_s = project_state(robot, q[k], (h1 * u0 + h0 * u1) / (h0 + h1))
-    return float(t[k]), q_s, v_s
+    k = p.stance.lean_knots
+    q_s, v_s = project_state(robot, traj.q[k], traj.v[k])
+    return float(traj.t[k]), q_s, v_s
 
 
 REPLAY_STARTS = ("rest", "push")
