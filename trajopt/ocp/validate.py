@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 import pinocchio as pin
+from scipy.interpolate import CubicHermiteSpline
 
 from trajopt.dynamics.forces import spring_energy_numeric
 from trajopt.ocp.solve import OcpResult
@@ -293,24 +294,16 @@ class OcpReplay:
         return out
 
 
-def _rattle_interpolant(t, q, v_end, grid):
-    """RATTLE's continuous state: the accelerations piecewise constant on the torque cells
-    [t_k - h/2, t_k + h/2] (as `torque_schedule`), so v is piecewise linear from rest through
-    the chords u_k = (q_k+1 - q_k) / h at the cell boundaries t_k + h/2 to the take-off
-    velocity, and q its exact integral from q_0 (within O(h^2 da) of the knots). The OCP's
-    torques produce this motion where the scheme's accelerations hold; interpolating the knot
-    values instead starts the impulsive first half step at the wrong speed."""
-    chords = np.diff(q, axis=0) / np.diff(t)[:, None]
-    tb = np.concatenate([[t[0]], 0.5 * (t[:-1] + t[1:]), [t[-1]]])
-    vb = np.vstack([np.zeros(q.shape[1]), chords, v_end])
-    qb = q[0] + np.vstack(
-        [np.zeros(q.shape[1]), np.cumsum(0.5 * np.diff(tb)[:, None] * (vb[:-1] + vb[1:]), axis=0)]
-    )
-    j = np.clip(np.searchsorted(tb, grid, side="right") - 1, 0, len(tb) - 2)
-    w = ((grid - tb[j]) / (tb[j + 1] - tb[j]))[:, None]
-    v_grid = (1.0 - w) * vb[j] + w * vb[j + 1]
-    q_grid = qb[j] + (grid - tb[j])[:, None] * 0.5 * (vb[j] + v_grid)
-    return q_grid, v_grid
+def _rattle_interpolant(t, q, v, grid):
+    """RATTLE's stance between its knots: the cubic Hermite through the knots' configurations
+    and velocities (at rest at the start, the take-off velocity at the end, Verlet's knot
+    velocity between; second order like the scheme). It passes through the knots exactly: the
+    scheme's other continuous model, accelerations constant on the torque cells
+    [t_k - h/2, t_k + h/2] with q their integral from q_0, drifts by h^2 / 8 x the change in
+    acceleration, 4e-3 rad by the end of a 25 ms-step lean (Stance.lean_knots), and a TVLQR
+    that tracks it lands up to 6 % off instead of 3.7 % (the forward jumps free in pitch)."""
+    spline = CubicHermiteSpline(t, q, v, axis=0)
+    return spline(grid), spline(grid, 1)
 
 
 def lqr_reference(result: OcpResult, sim, period_s: float = 0.002):
@@ -335,7 +328,7 @@ def lqr_reference(result: OcpResult, sim, period_s: float = 0.002):
     ix = robot.idx_q("base_x") if robot.model.existJointName("base_x") else None
     iz = robot.idx_q("base_z")
     if scheme == "rattle":
-        q_grid, v_grid = _rattle_interpolant(t, q_knots, v_knots[-1], grid)
+        q_grid, v_grid = _rattle_interpolant(t, q_knots, v_knots, grid)
     else:  # implicit Euler: q linear, v[k] on (t[k-1], t[k]] (its own interpolant)
         q_grid = np.array(
             [[np.interp(tk, t, q_knots[:, i]) for i in range(len(q_knots[0]))] for tk in grid]
@@ -378,7 +371,7 @@ def preloaded_start(result: OcpResult, robot, loss) -> np.ndarray:
 def push_start(result: OcpResult, robot) -> tuple[float, np.ndarray, np.ndarray]:
     """(time, q, v) of the OCP at the end of its stance's lean: the knot's state projected
     onto the closures (RATTLE's knot velocity there is Verlet's, the adjacent chords weighted
-    by the opposite steps: the scheme's continuous velocity, `_rattle_interpolant`). The lean
+    by the opposite steps). The lean
     holds the compliant paw at its start, so the simulator's paw sticks where the OCP's does."""
     from trajopt.model.closure import project_state
 
