@@ -2,7 +2,7 @@
 
 Facts checked on the Earth forward jump on the gantry (the library's default, 40 lean knots
 then 80 push knots): the knot times follow the two grids; the lean holds the paw where it
-stands (Pinocchio, 1e-9 m) under a load within the lean band of the standing one; the push
+stands (Pinocchio, 1e-8 m) under a load within the lean band of the standing one; the push
 obeys the simulator's compliant paw law (1e-6 N) with its step resolving the contact mode; the
 variable-step scheme still closes the energy balance (1 % of the motor work); the simulator
 (compliant paw, feedforward + PD) lands within 2 % of the OCP's distance.
@@ -52,7 +52,7 @@ def test_lean_holds_the_paw_under_a_near_standing_load(gantry_earth):
         pin.framesForwardKinematics(fns.model, fns.data, q)
         paw.append(fns.data.oMf[fid].translation.copy())
     paw = np.array(paw)
-    assert np.max(np.abs(paw - paw[0])) < 1e-9
+    assert np.max(np.abs(paw - paw[0])) < 1e-8  # IPOPT's 1e-6 on the hold scaled by ~1 mm
     force = traj.series["contact_force"][: spec.lean_knots + 1, 0][:, [0, 2]]
     band = spec.lean_load_fraction * fns.weight_n
     assert np.max(np.abs(force - force[0])) <= band * (1 + 1e-6)

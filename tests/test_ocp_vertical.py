@@ -198,3 +198,18 @@ def test_least_energy_jump_to_a_target_height(earth_870_rigid):
     assert cheap.success, cheap.status
     assert abs(cheap.metrics["apex_body_height_m"] - target) < 1e-4
     assert cheap.metrics["electrical_energy_j"] < 0.95 * best.metrics["electrical_energy_j"]
+
+
+def test_planar_compliant_start_has_independent_constraints():
+    """The planar compliant start (statics on the paw, the paw's compliant law at rest) states
+    the horizontal balance once: at the optimum IPOPT's multipliers stay bounded (< 1e4; the
+    duplicated f_x = 0 row drove two of them to 1e13-1e15) and the paw's static f_x is zero."""
+    problem = vertical_jump(gravity="earth", base="planar")
+    result = solve(problem)
+    assert result.success, result.status
+    lam = np.asarray(result.raw["lam_g"])
+    assert np.max(np.abs(lam)) < 1e4
+    tr = JumpTranscription(problem)
+    tr.set_warm_start(result.raw)
+    fx0 = np.atleast_1d(tr.opti.debug.value(tr.expr["initial_force"], tr.opti.initial()))[0::2]
+    assert np.max(np.abs(fx0)) < 1e-8 * tr.fns.weight_n

@@ -329,7 +329,9 @@ class JumpTranscription:
         res0 = f.dynamics_residual(
             q[:, 0], zero, u[:, 0] / (0.5 * h_first), ph.tau[:, 0], ph.lam[:, 0], ph.force[:, 0]
         )
-        v_mid = ph.v[:, 1:-1]
+        # Verlet's knot velocities (ph.v); on a uniform grid written as the chords' mean, as
+        # the committed uniform-grid results were solved with
+        v_mid = ph.v[:, 1:-1] if "steps" in ph.extras else 0.5 * (u[:, :-1] + u[:, 1:])
         acc = (u[:, 1:] - u[:, :-1]) / h_knot
         res = f.dynamics_residual.map(n - 1)(
             q[:, 1:-1], v_mid, acc, ph.tau[:, 1:-1], ph.lam[:, 1:-1], ph.force[:, 1:-1]
@@ -530,13 +532,20 @@ class JumpTranscription:
 
     def _compliant_initial_state(self, q0) -> None:
         """The static equilibrium's forces are the compliant paw's at rest: f_z = k delta_0
-        with delta_0 = r - paw_z(q_0) >= 0, f_x = 0 (the paw at its anchor)."""
+        with delta_0 = r - paw_z(q_0) >= 0, f_x = 0 (the paw at its anchor). With a base free
+        in x the statics already balance the paws' f_x to zero: one paw's f_x = 0 would repeat
+        that row (linearly dependent constraints; their multipliers grew to 1e13 and IPOPT
+        regularised every iteration), so the last paw's is left to the statics."""
         f, c = self.fns, self.paw
         delta0 = f.paw_radius_m - f.paw_position(q0)[2::3]
         self.opti.subject_to(delta0 / self.static_penetration_m >= 0)
         force = self.expr["initial_force"]
         self.opti.subject_to((force[1::2] - c.stiffness_n_per_m * delta0) / f.weight_n == 0)
-        self.opti.subject_to(force[0::2] / f.weight_n == 0)
+        tangential = force[0::2]
+        if "base_x" in f.base_idx:
+            tangential = tangential[: f.n_paws - 1]
+        if tangential.numel():
+            self.opti.subject_to(tangential / f.weight_n == 0)
         self.expr["initial_penetration"] = delta0
 
     def _static(self, q, name: str):
