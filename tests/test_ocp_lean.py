@@ -170,3 +170,11 @@ def test_continuation_reaches_the_free_pitch_band_and_the_free_angle():
     assert got == [(30.0, 0.5), (30.0, 0.25), (None, 0.25)]
     assert len(continuation(forward_jump(gravity="mars"))) == 1
     assert len(continuation(vertical_jump(gravity="mars"))) == 1
+
+
+def test_lean_bound_is_an_option():
+    problem = forward_jump(gravity="earth", lean_max_s=2.0)
+    assert problem.stance.lean_duration_s == (0.02, 2.0)
+    assert problem.stance.duration_s[1] == pytest.approx(2.2)
+    with pytest.raises(ValueError, match="lean_max_s must be > 0.02 s"):
+        forward_jump(lean_max_s=0.01)

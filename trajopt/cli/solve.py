@@ -104,6 +104,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "one uniform grid)",
     )
     parser.add_argument(
+        "--lean-max-s",
+        type=float,
+        default=None,
+        help="forward jumps: the lean's longest duration in s (default 1.0)",
+    )
+    parser.add_argument(
         "--losses",
         default="calibrated",
         choices=("calibrated", "urdf"),
@@ -194,6 +200,8 @@ def problem_options(args: argparse.Namespace) -> dict:
         opts["knots"] = args.knots
     if args.lean_knots is not None:
         opts["lean_knots"] = args.lean_knots
+    if args.lean_max_s is not None:
+        opts["lean_max_s"] = args.lean_max_s
     return opts
 
 

@@ -21,6 +21,7 @@ from trajopt.ocp.problem import JumpLimits, JumpProblem
 
 SHORT_NAMES = ("vertical-jump", "forward-jump", "jump-and-land")
 PAPER_TAKEOFF_ANGLE_DEG = 30.0  # paper: forward jumps at 30 deg from vertical
+LEAN_MIN_S, LEAN_MAX_S = 0.02, 1.0  # forward jumps' lean durations (the push: <= 0.2 s more)
 LEAN_BAND_GANTRY = 0.5  # forward jumps' lean load band (share of the weight), on the gantry
 LEAN_BAND_FREE_PITCH = 0.25  # and free in pitch (see forward_jump)
 
@@ -84,6 +85,7 @@ def forward_jump(
     gantry: bool = True,
     lean_knots: int = 40,
     lean_load_fraction: float | None = None,
+    lean_max_s: float = LEAN_MAX_S,
 ) -> JumpProblem:
     """Longest forward jump (planar rig), at a take-off angle from vertical or a free one.
 
@@ -99,13 +101,19 @@ def forward_jump(
     `lean_load_fraction`: the lean's load band (a share of the weight,
     `Stance.lean_load_fraction`); None: half on the gantry, a quarter free in pitch (at half,
     a tracked replay's paw unloads in the drop and the robot hops mid-stance; `continuation`
-    reaches a quarter from half).
+    reaches a quarter from half). `lean_max_s`: the lean's longest duration (the optima sit
+    at it, but the distance is flat in it: `trajopt solve forward-jump --lean-max-s 2`
+    gives 2.6290 m with a 1.98 s lean, 2.6286 m at the default 1 s).
     """
     if lean_load_fraction is None:
         lean_load_fraction = LEAN_BAND_GANTRY if gantry else LEAN_BAND_FREE_PITCH
+    if lean_knots and not lean_max_s > LEAN_MIN_S:
+        raise ValueError(
+            f"lean_max_s must be > {LEAN_MIN_S} s (the shortest lean), got {lean_max_s}"
+        )
     stance = (
-        Stance(knots=knots, lean_knots=lean_knots, duration_s=(0.05, 1.2),
-               lean_duration_s=(0.02, 1.0), lean_load_fraction=lean_load_fraction)
+        Stance(knots=knots, lean_knots=lean_knots, duration_s=(0.05, lean_max_s + 0.2),
+               lean_duration_s=(LEAN_MIN_S, lean_max_s), lean_load_fraction=lean_load_fraction)
         if lean_knots
         else Stance(knots=knots)
     )  # fmt: skip
