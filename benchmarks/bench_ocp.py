@@ -1,8 +1,10 @@
 """Solver time of the jump OCPs on this machine: iterations, time per iteration, and the share
 spent evaluating functions (CasADi, SX expanded) versus in IPOPT and MUMPS.
 
-Targets (2-core machine): rail vertical jump < 1 s, planar forward jump < 5 s, jump-and-land
-< 10 s of solver time. Prints a table; `--repeat N` takes the median of N solves.
+Targets (2-core machine): rail vertical jump < 1 s, planar forward jump < 5 s (on the gantry;
+free in pitch too, where `trajopt solve` runs a two-solve continuation: iterations and time
+are their sums), jump-and-land < 10 s of solver time. Prints a table; `--repeat N` takes the
+median of N solves.
 
     python benchmarks/bench_ocp.py [--repeat 3]
 """
@@ -13,15 +15,25 @@ import argparse
 import statistics
 import time
 
-from trajopt.ocp.library import forward_jump, jump_and_land, vertical_jump
-from trajopt.ocp.solve import solve
+from trajopt.ocp.library import continuation, forward_jump, jump_and_land, vertical_jump
+from trajopt.ocp.solve import solve, solve_continuation
 
 CASES = [
     ("vertical jump, rail, Earth", lambda: vertical_jump(gravity="earth"), 1.0),
     ("vertical jump, rail, Mars", lambda: vertical_jump(gravity="mars"), 1.0),
     ("forward jump 30 deg, planar, Mars", lambda: forward_jump(gravity="mars"), 5.0),
+    # free in pitch: the lean band reached by continuation (two solves, as trajopt solve does)
+    (
+        "forward jump 30 deg, free pitch, Mars",
+        lambda: continuation(forward_jump(gravity="mars", gantry=False)),
+        5.0,
+    ),
     ("jump and land, rail, Earth", lambda: jump_and_land(gravity="earth"), 10.0),
 ]
+
+
+def _solve(problem):
+    return solve_continuation(problem) if isinstance(problem, tuple) else solve(problem)
 
 
 def main() -> int:
@@ -29,7 +41,7 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=1)
     args = parser.parse_args()
     header = (
-        f"{'problem':36s} {'status':18s} {'iter':>5s} {'solve s':>8s} {'ms/iter':>8s} "
+        f"{'problem':38s} {'status':18s} {'iter':>5s} {'solve s':>8s} {'ms/iter':>8s} "
         f"{'f-eval %':>8s} {'ipopt+mumps %':>13s} {'build s':>8s} {'target s':>8s}"
     )
     print(header)
@@ -39,16 +51,17 @@ def main() -> int:
         runs = []
         for _ in range(max(1, args.repeat)):
             t0 = time.perf_counter()
-            result = solve(make())
+            result = _solve(make())
             runs.append((result, time.perf_counter() - t0))
         result = sorted(runs, key=lambda r: r[0].solve_time_s)[len(runs) // 2][0]
         solve_s = statistics.median(r.solve_time_s for r, _ in runs)
-        st = result.stats
+        st = result.stats  # a continuation: its last solve's share
         share = st["t_wall_function_evaluation_s"] / st["t_wall_total_s"]
-        it = max(1, result.iterations)
+        stages = result.metrics.get("continuation") or [{"iterations": result.iterations}]
+        it = max(1, sum(s["iterations"] for s in stages))
         ok &= result.success and solve_s < target
         print(
-            f"{name:36s} {result.status:18s} {result.iterations:5d} {solve_s:8.3f} "
+            f"{name:38s} {result.status:18s} {it:5d} {solve_s:8.3f} "
             f"{1000 * solve_s / it:8.2f} {100 * share:8.1f} {100 * (1 - share):13.1f} "
             f"{result.build_time_s:8.2f} {target:8.1f}"
         )
