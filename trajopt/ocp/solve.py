@@ -38,9 +38,9 @@ SCHEMES = {
     ),
     "rattle": (
         "rattle (stance): q piecewise linear between knots (chord velocities), v at knots the "
-        "mean of the adjacent chords (weighted by the opposite steps where the step changes), tau[k] acting on [t[k] - h/2, t[k] + h/2] within the "
-        "stance; the static holding torque is metrics initial_holding_torque_nm; later phases "
-        "implicit-euler"
+        "mean of the adjacent chords (weighted by the opposite steps where the step changes), "
+        "tau[k] acting on [t[k] - h/2, t[k] + h/2] within the stance; the static holding "
+        "torque is metrics initial_holding_torque_nm; later phases implicit-euler"
     ),
 }
 

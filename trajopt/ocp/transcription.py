@@ -310,9 +310,10 @@ class JumpTranscription:
         two chords of the constraint manifold, their work is O(h^3) per step (second order,
         not dissipative). A lean's variable steps: h is (h_k-1 + h_k)/2 and the knot velocity
         Verlet's u_k-1 + (h_k-1 / 2) a_k, the chords weighted h_k : h_k-1 (their plain mean
-        would be ~0.3 rad/s off at the knees where the lean's long step meets the push's). Start: half step from rest, u_0 = (h/2) a(q_0); end: half step to
-        the take-off velocity v_end with J_c(q_N) v_end = 0 and J_paw(q_N) v_end = 0 (the
-        RATTLE projection; the knot-N forces are its multipliers).
+        would be ~0.3 rad/s off at the knees where the lean's long step meets the push's).
+        Start: half step from rest, u_0 = (h/2) a(q_0); end: half step to the take-off
+        velocity v_end with J_c(q_N) v_end = 0 and J_paw(q_N) v_end = 0 (the RATTLE
+        projection; the knot-N forces are its multipliers).
         """
         f, opti = self.fns, self.opti
         n = ph.knots

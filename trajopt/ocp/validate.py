@@ -300,8 +300,8 @@ def _rattle_interpolant(t, q, v, grid):
     velocity between; second order like the scheme). It passes through the knots exactly: the
     scheme's other continuous model, accelerations constant on the torque cells
     [t_k - h/2, t_k + h/2] with q their integral from q_0, drifts by h^2 / 8 x the change in
-    acceleration, 4e-3 rad by the end of a 25 ms-step lean (Stance.lean_knots), and a TVLQR
-    that tracks it lands up to 6 % off instead of 3.7 % (the forward jumps free in pitch)."""
+    acceleration, 4e-3 rad by the end of a 25 ms-step lean (Stance.lean_knots); on the
+    free-pitch forward optima a TVLQR that tracked it landed up to 6.1 % off, 3.7 % with this."""
     spline = CubicHermiteSpline(t, q, v, axis=0)
     return spline(grid), spline(grid, 1)
 
@@ -371,8 +371,8 @@ def preloaded_start(result: OcpResult, robot, loss) -> np.ndarray:
 def push_start(result: OcpResult, robot) -> tuple[float, np.ndarray, np.ndarray]:
     """(time, q, v) of the OCP at the end of its stance's lean: the knot's state projected
     onto the closures (RATTLE's knot velocity there is Verlet's, the adjacent chords weighted
-    by the opposite steps). The lean
-    holds the compliant paw at its start, so the simulator's paw sticks where the OCP's does."""
+    by the opposite steps). The lean holds the compliant paw at its start, so the simulator's
+    paw sticks where the OCP's does."""
     from trajopt.model.closure import project_state
 
     p, traj = result.problem, result.trajectory
