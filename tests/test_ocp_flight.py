@@ -2,7 +2,9 @@
 
 Facts asserted (tolerances could fail): the sampled COM follows the ballistic parabola from the
 take-off state (1e-9 m, 1e-9 m/s); the highest sampled body point is the stated apex (1 mm) on
-the rail and the gantry, where the closed form is exact; the loop closures hold at every sample
+the rail and the gantry, where the closed form is exact, and free in pitch the stated apex
+and distance are the pitching flight's (its refined peak, 1e-5 m; its touchdown, 1e-12 m),
+about 1 cm and up to 1 % off the level closed form's; the loop closures hold at every sample
 (1e-9 m); the paws stay above the ground until the touchdown sample, where the lowest paw point
 is on it (1e-9 m), at the instant the ballistic formula gives; the saved velocities are the
 derivative of the saved configurations (midpoint differences at 5 kHz); the metrics do not
@@ -97,8 +99,10 @@ def test_sampled_apex_is_the_stated_apex(solved):
     if name in EXACT_APEX:
         assert body.max() == pytest.approx(stated, abs=1e-3)
         assert body[k_apex] == pytest.approx(stated, abs=1e-9)
-    else:  # pitched at the apex: the closed form's offset is the unpitched one (~1 cm here)
-        assert abs(body[k_apex] - stated) < 0.01
+    else:  # pitching: the stated apex is the sampled flight's refined maximum, the level
+        # closed form's (the NLP's) about 1 cm off it
+        assert body.max() <= stated + 1e-12 and body.max() == pytest.approx(stated, abs=1e-5)
+        assert 1e-4 < abs(result.metrics["unpitched_apex_body_height_m"] - stated) < 0.02
     assert body[:k0].max() < body.max() - 0.1  # the flight rises well above the stance
 
 
@@ -170,8 +174,9 @@ def test_flight_is_marked_and_metrics_unchanged(solved, tmp_path):
     # metrics: the closed form from the take-off state, independent of the samples
     q_to, v_to, _, _ = _takeoff(problem, result, fns)
     again = flight_metrics(fns, problem, traj.q[0], q_to, v_to, np.asarray(traj.metadata["q_apex"]))
-    for key, value in again.items():
-        assert result.metrics[key] == pytest.approx(value, abs=1e-12)
+    for key, value in again.items():  # a pitching body's keeps the level closed form apart
+        stored = result.metrics.get(f"unpitched_{key}", result.metrics[key])
+        assert stored == pytest.approx(value, abs=1e-12)
     speeds = traj.v[: n + 1][:, [a.idx_v for a in fns.actuators]]
     assert result.metrics["peak_motor_speed_rad_s"] == pytest.approx(np.max(np.abs(speeds)), abs=0)
     back = Trajectory.load(result.save(tmp_path / "jump"))
@@ -251,3 +256,23 @@ def test_an_apex_on_the_ground_lands_there_within_the_nlp_tolerance(below_m):
     fl = ballistic_flight(fns, q, v, q)
     assert fl.apex_s == 0.0 and fl.touchdown_s == 0.0
     assert fl.q.shape == (0, fns.model.nq) and fl.v.shape == (0, fns.model.nv)
+
+
+def test_a_pitching_flight_lands_where_its_samples_do(solved):
+    """Free in pitch: the distance is the body's travel to the sampled touchdown (its last
+    sample, 1e-12 m) and the apex paw clearance the lowest paw point when the body peaks."""
+    name, problem, result, fns = solved
+    if name != "pitch":
+        pytest.skip("the level closed form is exact without pitch")
+    traj, _ = _flight(result)
+    pin.framesForwardKinematics(fns.model, fns.data, traj.q[-1])
+    x_td = float(fns.data.oMf[fns.model.getFrameId("body")].translation[0])
+    pin.framesForwardKinematics(fns.model, fns.data, traj.q[0])
+    x0 = float(fns.data.oMf[fns.model.getFrameId("body")].translation[0])
+    assert result.metrics["distance_m"] == pytest.approx(x_td - x0, abs=1e-12)
+    assert abs(result.metrics["unpitched_distance_m"] - result.metrics["distance_m"]) > 1e-4
+    assert result.metrics["apogee_m"] == result.metrics["apex_body_height_m"]
+    body = np.array([_frame_z(fns, q, ["body"])[0] for q in traj.q])
+    k = int(np.argmax(body))
+    lowest = min(_frame_z(fns, traj.q[k], fns.paw_frames)) - fns.paw_radius_m
+    assert result.metrics["paw_clearance_m"] == pytest.approx(lowest, abs=2e-3)

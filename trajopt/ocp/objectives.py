@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize_scalar
 
 from trajopt.model.closure import passive_joints, project_closure, project_velocity
 
@@ -110,6 +110,10 @@ class FlightSamples:
     rate_hz: float
     min_paw_clearance_m: float  # lowest paw-sphere point over the samples up to the apex
     rule: str
+    body_apex_m: float = math.nan  # the body's highest point over the flight (refined)
+    body_apex_s: float = math.nan  # when it is reached, from lift-off
+    body_apex_paw_clearance_m: float = math.nan  # lowest paw-sphere point then
+    touchdown_body_x_m: float = math.nan  # the body's x at touchdown (planar bases)
 
 
 def _min_jerk(s: float) -> tuple[float, float]:
@@ -215,6 +219,33 @@ def ballistic_flight(
     for qk in q[t <= t_apex + 1e-12]:
         pin.framesForwardKinematics(model, data, qk)
         lowest.append(min(float(data.oMf[f].translation[2]) for f in paw_ids) - r)
+    body_id = model.getFrameId("body")
+
+    def body_at(tau: float) -> np.ndarray:
+        pin.framesForwardKinematics(model, data, state(tau)[0])
+        return data.oMf[body_id].translation.copy()
+
+    # the body's apex: a pitching body's highest point is not at the COM's apex; refined
+    # between the samples around the highest one
+    if t.size:
+        z = []
+        for qk in q:
+            pin.framesForwardKinematics(model, data, qk)
+            z.append(float(data.oMf[body_id].translation[2]))
+        k = int(np.argmax(z))
+        lo_s = float(t[k - 1]) if k > 0 else 0.0
+        hi_s = float(t[min(k + 1, t.size - 1)])
+        best = minimize_scalar(
+            lambda x: -body_at(x)[2], bounds=(lo_s, hi_s), method="bounded",
+            options={"xatol": 1e-9},
+        )  # fmt: skip
+        apex_s = float(best.x) if -best.fun >= z[k] else float(t[k])
+    else:
+        apex_s = 0.0
+    body_apex = float(body_at(apex_s)[2])
+    pin.framesForwardKinematics(model, data, state(apex_s)[0])
+    apex_clearance = min(float(data.oMf[f].translation[2]) for f in paw_ids) - r
+    touchdown_x = float(body_at(touchdown)[0])
     rule = (
         f"flight interpolated from the closed form: COM ballistic from the take-off state; "
         f"actuated leg joints min-jerk from lift-off to the apex posture over {t_blend:.4g} s, "
@@ -232,4 +263,23 @@ def ballistic_flight(
         rate_hz=rate_hz,
         min_paw_clearance_m=float(min(lowest)) if lowest else math.nan,
         rule=rule,
+        body_apex_m=body_apex,
+        body_apex_s=apex_s,
+        body_apex_paw_clearance_m=apex_clearance,
+        touchdown_body_x_m=touchdown_x,
     )
+
+
+def pitched_flight_metrics(fns, q0: np.ndarray, flight: FlightSamples) -> dict:
+    """A body free in pitch: the jump's metrics from the sampled flight, which turns the body
+    at L / I(q_apex) (`flight_metrics` keeps the apex posture level: the NLP's objective, about
+    1 cm off the pitched apex and up to 1 % off the pitched distance). Keys as flight_metrics'
+    apex_body_height_m, paw_clearance_m and, planar, distance_m and apogee_m."""
+    out = {
+        "apex_body_height_m": flight.body_apex_m,
+        "paw_clearance_m": flight.body_apex_paw_clearance_m,
+    }
+    if "base_x" in fns.base_idx:
+        body_x0 = float(_frame(fns.model, fns.data, q0, "body")[0])
+        out.update(distance_m=flight.touchdown_body_x_m - body_x0, apogee_m=flight.body_apex_m)
+    return out

@@ -9,8 +9,10 @@ and `success = False`; :meth:`OcpResult.save` refuses to save it as a result.
 A closed-form flight (`Flight(knots=0)`) is appended to the trajectory as samples from lift-off
 to touchdown (:func:`trajopt.ocp.objectives.ballistic_flight`: COM exactly ballistic, the legs'
 path an interpolation), marked by the phase `flight`, the series `flight_interpolated` and the
-metadata `flight_interpolated` / `flight_interpolation` (the rule); the metrics stay those of
-the closed form, and the flight samples carry no torques (NaN: not planned).
+metadata `flight_interpolated` / `flight_interpolation` (the rule); the metrics are those of
+the closed form, except that a body free in pitch has its apex, paw clearance and distance
+from the sampled, pitching flight (the level closed form's kept as `unpitched_*`); the flight
+samples carry no torques (NaN: not planned).
 """
 
 from __future__ import annotations
@@ -330,7 +332,7 @@ def _jsonable_problem(problem: JumpProblem) -> dict:
 
 def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, build_time):
     """Trajectory, metrics (recomputed with Pinocchio) and raw values from an Opti solution."""
-    from trajopt.ocp.objectives import ballistic_flight, flight_metrics
+    from trajopt.ocp.objectives import ballistic_flight, flight_metrics, pitched_flight_metrics
 
     value = sol.value
     p, robot, f = tr.solved_design(value)
@@ -440,8 +442,12 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
         events["rest"] = phases[2][2]
     interpolated = np.zeros(t.size, dtype=bool)
     flight_info = None
-    if p.flight.closed_form:  # metrics above are the closed form's; this only samples it
+    if p.flight.closed_form:  # metrics above are the closed form's; this samples it
         fl = ballistic_flight(f, q_to, v_to, q_apex)
+        if "base_pitch" in f.base_idx:  # a pitching body: its apex and distance as sampled
+            for key, pitched in pitched_flight_metrics(f, q[0], fl).items():
+                metrics[f"unpitched_{key}"] = metrics[key]
+                metrics[key] = pitched
         t_lo = phases[0][2]
         n_fl = fl.t.size
         t, q, v = np.concatenate([t, t_lo + fl.t]), np.vstack([q, fl.q]), np.vstack([v, fl.v])
