@@ -272,8 +272,9 @@ def ballistic_flight(
 
 def pitched_flight_metrics(fns, q0: np.ndarray, flight: FlightSamples) -> dict:
     """A body free in pitch: the jump's metrics from the sampled flight, which turns the body
-    at L / I(q_apex) (`flight_metrics` keeps the apex posture level: the NLP's objective, about
-    1 cm off the pitched apex and up to 1 % off the pitched distance). Keys as flight_metrics'
+    at L / I(q_apex) (`flight_metrics` keeps the apex posture level: the NLP's objective, up
+    to 11 mm above the pitched apex and 1.2 % short of the pitched distance on the forward
+    jumps). Keys as flight_metrics'
     apex_body_height_m, paw_clearance_m and, planar, distance_m and apogee_m."""
     out = {
         "apex_body_height_m": flight.body_apex_m,
