@@ -31,7 +31,9 @@ def test_forward_jump_at_30_deg():
     assert result.success, result.status
     m = result.metrics
     assert abs(m["takeoff_angle_deg"] - 30.0) < 1e-6
-    assert abs(m["distance_m"] - m["nlp_distance"]) < 1e-6
+    # the NLP's distance is the level closed form's; the pitching flight's lands within 2 %
+    assert abs(m["unpitched_distance_m"] - m["nlp_distance"]) < 1e-6
+    assert abs(m["distance_m"] / m["unpitched_distance_m"] - 1.0) < 0.02
     assert abs(math.radians(m["pitch_touchdown_deg"]) - m["nlp_pitch_touchdown"]) < 1e-6
     assert abs(m["pitch_touchdown_deg"]) <= problem.limits.max_landing_pitch_deg + 1e-6
     # ballistic check: distance ~ v_x * flight time, flight > 2 v_z / g (lands below take-off)
