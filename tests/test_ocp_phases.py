@@ -181,3 +181,4 @@ def test_cli_forward_jump_reports_the_open_loop_push(tmp_path):
     assert abs(data["sim_push_apex_relative_error"]) < 0.02
     assert abs(data["sim_pd_distance_m"] / distance - 1) < 0.02
     assert data["sim_distance_m"] < 0.9 * distance  # open loop from rest: the lean drifts
+    assert not any(k.startswith("unpitched_") for k in data)  # the gantry does not pitch

@@ -268,6 +268,8 @@ def run(args: argparse.Namespace) -> int:
     if problem.stance.lean_knots:
         keys += ("lean_duration_s",)
     out.update({k: result.metrics.get(k) for k in keys})
+    # a body free in pitch: the level closed form's values (the NLP's objective) beside them
+    out.update({k: v for k, v in result.metrics.items() if k.startswith("unpitched_")})
     if len(result.metrics.get("continuation", ())) > 1:
         out["continuation"] = result.metrics["continuation"]
     out["stance_step_bound_active"] = result.metrics.get("stance_step_bound_active", False)
