@@ -178,3 +178,17 @@ def test_lean_bound_is_an_option():
     assert problem.stance.duration_s[1] == pytest.approx(2.2)
     with pytest.raises(ValueError, match="lean_max_s must be > 0.02 s"):
         forward_jump(lean_max_s=0.01)
+
+
+def test_tvlqr_reference_passes_through_the_knots(gantry_earth):
+    """The TVLQR reference between RATTLE's knots passes through their configurations and
+    velocities (1e-12), across the lean's 25 ms steps: integrating cell-constant accelerations
+    from the start instead drifted 4e-3 rad by the lean's end."""
+    from trajopt.ocp.validate import _rattle_interpolant
+
+    problem, result, _ = gantry_earth
+    n = problem.stance.knots
+    t, q, v = (result.trajectory.t[: n + 1], result.trajectory.q[: n + 1],
+               result.trajectory.v[: n + 1])  # fmt: skip
+    q_i, v_i = _rattle_interpolant(t, q, v, t)
+    assert np.max(np.abs(q_i - q)) < 1e-12 and np.max(np.abs(v_i - v)) < 1e-12
