@@ -212,6 +212,7 @@ def fixed_design_warm_start(raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]
 
 LANDING_MUMPS_PIVTOL = 1e-4  # see solve()
 LANDING_ACCEPTABLE_ITER = 5  # (IPOPT's default: 15)
+LEAN_MUMPS_PIVOT_ORDER = 2  # AMF, for stances with a lean (see solve())
 
 
 def ipopt_options(max_iter: int = 2000, verbose: bool = False) -> dict:
@@ -254,6 +255,11 @@ def solve(
         # after LANDING_ACCEPTABLE_ITER consecutive acceptable iterates (acceptable_tol 1e-6).
         options["mumps_pivtol"] = LANDING_MUMPS_PIVTOL
         options["acceptable_iter"] = LANDING_ACCEPTABLE_ITER
+    if problem.stance.lean_knots:
+        # A lean's KKT matrices: MUMPS's automatic ordering (METIS or SCOTCH here) factorises
+        # the free-pitch ones in ~49 ms, AMF in ~30 ms; the forward study takes 57 s instead
+        # of 86 s, at the same optima (python problems/forward_jump.py)
+        options["mumps_pivot_order"] = LEAN_MUMPS_PIVOT_ORDER
     if warm_start is not None:  # start close to the solution: small barrier, no bound push
         options.update(
             warm_start_init_point="yes",
