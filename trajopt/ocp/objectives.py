@@ -184,9 +184,16 @@ def ballistic_flight(
             v[i] += vc_ball[ax] - vc[ax]
         return q, v
 
+    body_id = model.getFrameId("body")
+
+    def heights(qk: np.ndarray) -> tuple[np.ndarray, float]:
+        """(body position, lowest paw-sphere point above the ground) at qk."""
+        pin.framesForwardKinematics(model, data, qk)
+        lowest = min(float(data.oMf[f].translation[2]) for f in paw_ids) - r
+        return data.oMf[body_id].translation.copy(), lowest
+
     def clearance(tau: float) -> float:
-        pin.framesForwardKinematics(model, data, state(tau)[0])
-        return min(float(data.oMf[f].translation[2]) for f in paw_ids) - r
+        return heights(state(tau)[0])[1]
 
     step = 1.0 / rate_hz
     horizon = t_apex + math.sqrt(2.0 * (float(c0[2]) + vc0[2] ** 2 / (2 * g) + 1.0) / g) + 1.0
@@ -215,37 +222,26 @@ def ballistic_flight(
     states = [state(x) for x in t]
     q = np.array([s[0] for s in states]).reshape(t.size, model.nq)  # (0, nq): no descent
     v = np.array([s[1] for s in states]).reshape(t.size, model.nv)
-    lowest = []  # while the legs blend (after the apex the rigid posture only descends)
-    for qk in q[t <= t_apex + 1e-12]:
-        pin.framesForwardKinematics(model, data, qk)
-        lowest.append(min(float(data.oMf[f].translation[2]) for f in paw_ids) - r)
-    body_id = model.getFrameId("body")
-
-    def body_at(tau: float) -> np.ndarray:
-        pin.framesForwardKinematics(model, data, state(tau)[0])
-        return data.oMf[body_id].translation.copy()
-
+    sampled = [heights(qk) for qk in q]
+    # the paws while the legs blend (after the apex the rigid posture only descends)
+    lowest = [low for (_, low), tk in zip(sampled, t, strict=True) if tk <= t_apex + 1e-12]
     # the body's apex: a pitching body's highest point is not at the COM's apex; refined
     # between the samples around the highest one
     if t.size:
-        z = []
-        for qk in q:
-            pin.framesForwardKinematics(model, data, qk)
-            z.append(float(data.oMf[body_id].translation[2]))
+        z = [float(body[2]) for body, _ in sampled]
         k = int(np.argmax(z))
         lo_s = float(t[k - 1]) if k > 0 else 0.0
         hi_s = float(t[min(k + 1, t.size - 1)])
         best = minimize_scalar(
-            lambda x: -body_at(x)[2], bounds=(lo_s, hi_s), method="bounded",
+            lambda x: -heights(state(x)[0])[0][2], bounds=(lo_s, hi_s), method="bounded",
             options={"xatol": 1e-9},
         )  # fmt: skip
         apex_s = float(best.x) if -best.fun >= z[k] else float(t[k])
     else:
         apex_s = 0.0
-    body_apex = float(body_at(apex_s)[2])
-    pin.framesForwardKinematics(model, data, state(apex_s)[0])
-    apex_clearance = min(float(data.oMf[f].translation[2]) for f in paw_ids) - r
-    touchdown_x = float(body_at(touchdown)[0])
+    apex_body, apex_clearance = heights(state(apex_s)[0])
+    body_apex = float(apex_body[2])
+    touchdown_x = float(heights(state(touchdown)[0])[0][0])
     rule = (
         f"flight interpolated from the closed form: COM ballistic from the take-off state; "
         f"actuated leg joints min-jerk from lift-off to the apex posture over {t_blend:.4g} s, "
