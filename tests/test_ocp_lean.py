@@ -192,3 +192,10 @@ def test_tvlqr_reference_passes_through_the_knots(gantry_earth):
                result.trajectory.v[: n + 1])  # fmt: skip
     q_i, v_i = _rattle_interpolant(t, q, v, t)
     assert np.max(np.abs(q_i - q)) < 1e-12 and np.max(np.abs(v_i - v)) < 1e-12
+
+
+def test_a_lean_needs_the_rattle_stance():
+    """The implicit-Euler stance has one grid: a lean there is refused, not ignored."""
+    problem = forward_jump(gravity="earth").with_(paw_contact="rigid")
+    with pytest.raises(ValueError, match="lean_knots > 0 .* scheme='rattle'"):
+        problem.with_(scheme="implicit-euler")

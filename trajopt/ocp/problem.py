@@ -176,6 +176,11 @@ class JumpProblem:
                 "paw_contact='compliant' is transcribed with scheme='rattle' (the implicit-Euler "
                 "stance is validated with the rigid paw): pass paw_contact='rigid'"
             )
+        if self.phases and getattr(self.phases[0], "lean_knots", 0) and self.scheme != "rattle":
+            raise ValueError(
+                "Stance.lean_knots > 0 (two time grids) is transcribed with scheme='rattle' only; "
+                "pass lean_knots=0 for the implicit-Euler stance"
+            )
         if self.lock_pitch and self.robot.base != "planar":
             raise ValueError("lock_pitch needs a planar robot (base='planar')")
         if self.design_variables is not None:

@@ -378,8 +378,6 @@ def push_start(result: OcpResult, robot) -> tuple[float, np.ndarray, np.ndarray]
     p, traj = result.problem, result.trajectory
     if not p.stance.lean_knots:
         raise ValueError("start='push' needs a stance with a lean (Stance.lean_knots > 0)")
-    if _scheme(result) != "rattle":
-        raise ValueError(f"start='push' needs the rattle scheme, got {_scheme(result)!r}")
     k = p.stance.lean_knots
     q_s, v_s = project_state(robot, traj.q[k], traj.v[k])
     return float(traj.t[k]), q_s, v_s
