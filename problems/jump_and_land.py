@@ -7,9 +7,12 @@ ends at rest, statically held, with the torques within the limit and the AK70-10
 objective is the body apex (nominal posture at the apex) or, with --objective energy and
 --target-height, the least electrical energy. The push stands on the rigid paw, as the
 landing's impulse map and stance do (`jump_and_land(paw_contact=...)`; with the compliant paw
-IPOPT reports this problem infeasible on Mars); 30 stance knots (at 50 the KKT systems of this problem are so ill-conditioned that
-MUMPS reallocates its memory and an iteration takes ~0.3 s instead of ~10 ms: 278 iterations
-in 42 s on Earth).
+IPOPT reports this problem infeasible on Mars); 30 stance knots (at 50 the KKT systems of
+this problem are so ill-conditioned that MUMPS reallocates its memory and an iteration takes
+~0.3 s instead of ~10 ms: 278 iterations in 42 s on Earth). Replayed with feedforward + PD,
+the landing's clock restarted at the simulator's touchdown, on the OCP's own near-rigid paw;
+then the rest posture held on the OCP's static rest torque. The apex replayed on the
+simulator's compliant paw is listed for comparison (its softer push loses height).
 
     python problems/jump_and_land.py            # -> results/ocp/jump_and_land.json
     trajopt solve jump-and-land --gravity mars
@@ -47,6 +50,7 @@ COLUMNS = [
     "sim_final_body_height_m",
     "sim_final_body_speed_m_s",
     "sim_peak_torque_nm",
+    "sim_compliant_paw_apex_m",
 ]
 
 
@@ -64,7 +68,7 @@ def write_table(rows, path):
 
 def main() -> int:
     from trajopt.ocp.solve import solve
-    from trajopt.ocp.validate import replay_landing
+    from trajopt.ocp.validate import loss_model_for, replay_landing
 
     rows = []
     for gravity in ("earth", "mars"):
@@ -81,9 +85,11 @@ def main() -> int:
             "events": traj.events,
         }
         if result.success:
-            rep = replay_landing(result)
+            rep = replay_landing(result)  # on the OCP's own (near-rigid) paw
             rep.pop("trajectory")
             row.update(rep)
+            compliant = replay_landing(result, loss=loss_model_for(result.problem))
+            row["sim_compliant_paw_apex_m"] = compliant["sim_apex_body_height_m"]
             result.save(ROOT / "results" / "ocp" / f"jump_and_land_{gravity}")
         rows.append(row)
         print(json.dumps(row), flush=True)

@@ -156,15 +156,54 @@ def test_cli_codesign_moves_the_design_and_saves_the_optimal_robot(tmp_path):
 
 
 def test_landing_replays_in_the_simulator(landing):
-    """Feedforward + PD with an event-triggered landing: same apex (3 %: the compliant paw),
-    comes to rest."""
+    """Feedforward + PD with an event-triggered landing on the OCP's (near-rigid) paw: the
+    same apex within 2 %, and it comes to rest at the OCP's rest height."""
     from trajopt.ocp.validate import replay_landing
 
     _, result = landing
     rep = replay_landing(result)
-    assert abs(rep["sim_apex_body_height_m"] / result.metrics["apex_body_height_m"] - 1) < 0.03
-    assert rep["sim_final_body_speed_m_s"] < 0.05
-    assert abs(rep["sim_final_body_height_m"] - rep["ocp_rest_body_height_m"]) < 0.05
+    assert abs(rep["sim_apex_body_height_m"] / result.metrics["apex_body_height_m"] - 1) < 0.02
+    assert rep["sim_final_body_speed_m_s"] < 0.01
+    assert abs(rep["sim_final_body_height_m"] - rep["ocp_rest_body_height_m"]) < 2e-3
+
+
+def test_landing_rest_is_held_by_the_static_torque_not_the_last_knots(landing):
+    """The rest is a static equilibrium of its own (`rest_holding_torque_nm`): the paw carries
+    the weight there, while the landing's last interval still decelerates the body (its
+    normal force is several weights). The simulator, started at rest at the OCP's rest
+    posture on that torque, stays there (holding the last knot's torque it rose 38 mm)."""
+    from trajopt.ocp.transcription import problem_robot
+    from trajopt.ocp.validate import loss_model_for, near_rigid_paw
+    from trajopt.sim.simulator import SimOptions, Simulator
+
+    problem, result = landing
+    m, traj = result.metrics, result.trajectory
+    assert m["rest_contact_force_n"][1] == pytest.approx(
+        result.metrics["initial_normal_force_n"], rel=1e-6
+    )  # both carry the weight
+    robot = problem_robot(problem)
+    loss = near_rigid_paw(loss_model_for(problem))
+    sim = Simulator(robot, loss, problem.gravity_m_s2, SimOptions(contact_substeps=4))
+    iq = [a.idx_q for a in robot.actuators]
+    iv = [a.idx_v for a in robot.actuators]
+    q_rest = traj.q[-1].copy()
+    tau_rest = np.asarray(m["rest_holding_torque_nm"])
+    q0 = q_rest.copy()
+    q0[robot.idx_q("base_z")] -= m["rest_contact_force_n"][1] / loss.contact.stiffness_n_per_m
+
+    class Hold:
+        def reset(self, sim, q, v):
+            pass
+
+        def __call__(self, t, q, v, contact):
+            return tau_rest + 85.0 * (q_rest[iq] - q[iq]) - 2.0 * v[iv]
+
+        def settings(self):
+            return {}
+
+    held = sim.run(Hold(), q0, duration_s=0.3, full_series=False)
+    assert np.max(np.abs(held.q[:, iq] - q_rest[iq])) < 5e-3
+    assert abs(held.q[-1, robot.idx_q("base_z")] - q0[robot.idx_q("base_z")]) < 1e-3
 
 
 def test_cli_forward_jump_reports_the_open_loop_push(tmp_path):

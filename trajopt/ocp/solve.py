@@ -405,6 +405,14 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
     metrics.update(
         initial_holding_torque_nm=np.atleast_1d(value(tr.expr["initial_tau"])).tolist(),
         initial_normal_force_n=float(np.sum(np.atleast_1d(value(tr.expr["initial_force"]))[1::2])),
+        **(
+            {
+                "rest_holding_torque_nm": np.atleast_1d(value(tr.expr["rest_tau"])).tolist(),
+                "rest_contact_force_n": np.atleast_1d(value(tr.expr["rest_force"])).tolist(),
+            }
+            if "rest_tau" in tr.expr
+            else {}
+        ),
         paw_contact=p.paw_contact,
         stance_max_step_s=tr.phases[0].extras.get("max_step_s"),
         # the compliant paw's step bound caps the stance at knots x max step: where the

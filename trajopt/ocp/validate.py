@@ -481,7 +481,7 @@ class OcpLandingReplay:
     """Jump-and-land in the simulator: feedforward + PD along the OCP's stance and flight,
     then, from the touchdown the contact sensor reports, along the OCP's landing (its clock
     restarted at the real touchdown, as an event-triggered controller would), then PD hold
-    of the rest posture with the OCP's static holding torque."""
+    of the rest posture on the OCP's static holding torque (`rest_holding_torque_nm`)."""
 
     def __init__(
         self, result: OcpResult, kp: float = 85.0, kd: float = 2.0, period_s: float = 0.002
@@ -503,6 +503,10 @@ class OcpLandingReplay:
         )
         self.liftoff_s = float(traj.t[ns])
         self.touchdown_ocp_s = float(traj.t[ns + nf])
+        self.rest_ocp_s = float(traj.t[-1])
+        # the static rest's own torque: the landing's last knot's is the last interval's
+        # deceleration (the body still moving at the knot before), not the holding torque
+        self.rest_tau = np.asarray(result.metrics["rest_holding_torque_nm"], dtype=float)
         self.kp, self.kd, self.period_s = kp, kd, period_s
         self.limit = p.limits.torque_limit_nm
         self.jump_time_s = 0.0
@@ -532,14 +536,25 @@ class OcpLandingReplay:
         if self.touchdown_sim_s is None:
             return self._track(self.flight, t, q, v)
         shifted = t - self.touchdown_sim_s + self.touchdown_ocp_s
+        if shifted >= self.rest_ocp_s:
+            return self._hold(self.landing.q[-1], q, v)
         return self._track(self.landing, shifted, q, v)
+
+    def _hold(self, q_rest, q, v) -> np.ndarray:
+        """PD hold of the rest posture on top of the OCP's static holding torque."""
+        tau = self.rest_tau + self.kp * (q_rest[self._iq] - q[self._iq]) - self.kd * v[self._iv]
+        return np.clip(tau, -self.limit, self.limit)
 
     def settings(self) -> dict:
         return {"kp": self.kp, "kd": self.kd, "touchdown_ocp_s": self.touchdown_ocp_s}
 
 
 def replay_landing(result: OcpResult, loss=None, settle_s: float = 0.5) -> dict:
-    """Simulate a jump-and-land solution (feedforward + PD, event-triggered landing)."""
+    """Simulate a jump-and-land solution (feedforward + PD, event-triggered landing).
+
+    `loss` None: the OCP's own paw, the near-rigid one for a rigid-paw push (the default of
+    `jump_and_land`; its landing is rigid either way), the simulator's compliant paw otherwise.
+    """
     from trajopt.ocp.transcription import problem_robot
     from trajopt.sim.simulator import SimOptions, Simulator
 
@@ -547,7 +562,9 @@ def replay_landing(result: OcpResult, loss=None, settle_s: float = 0.5) -> dict:
     if p.landing is None:
         raise ValueError("replay_landing needs a jump-and-land result (a Landing phase)")
     robot = problem_robot(p)
-    loss = loss if loss is not None else loss_model_for(p)
+    if loss is None:
+        loss = loss_model_for(p)
+        loss = near_rigid_paw(loss) if p.paw_contact == "rigid" else loss
     sim = Simulator(robot, loss, p.gravity_m_s2, SimOptions(contact_substeps=4))
     q0 = preloaded_start(result, robot, loss)
     ctrl = OcpLandingReplay(result)
