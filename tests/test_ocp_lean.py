@@ -199,3 +199,16 @@ def test_a_lean_needs_the_rattle_stance():
     problem = forward_jump(gravity="earth").with_(paw_contact="rigid")
     with pytest.raises(ValueError, match="lean_knots > 0 .* scheme='rattle'"):
         problem.with_(scheme="implicit-euler")
+
+
+def test_tvlqr_holds_the_lean_and_lands_where_the_ocp_does(gantry_earth):
+    """Feedforward + TVLQR with the lean's weights (`replay_lqr_weights`: torque fraction
+    3e-2) lands within 2 % in distance and apex (the minimum-effort 1e-3 landed +3.4 % /
+    -3.3 % off: the lean drifted)."""
+    from trajopt.ocp.validate import LQR_TORQUE_FRACTION_LEAN, replay_lqr_weights
+
+    problem, result, _ = gantry_earth
+    assert replay_lqr_weights(problem).torque_fraction == LQR_TORQUE_FRACTION_LEAN
+    rep = replay(result, "feedforward-lqr")
+    assert abs(rep["sim_distance_m"] / result.metrics["distance_m"] - 1) < 0.02
+    assert abs(rep["apex_relative_error"]) < 0.02

@@ -29,16 +29,25 @@ from trajopt.ocp.transcription import JumpTranscription
 REPLAY_MODES = ("open-loop", "feedforward-pd", "feedforward-lqr")
 
 
-def replay_lqr_weights():
-    """The TVLQR weights of the "feedforward-lqr" replay: a minimum-effort regulator (torque
-    weight 1 / (1e-3 x limit)^2, Bryson weights on the state otherwise). The free-pitch
-    forward jump swings and leans at the OCP's normal-force margin (half the weight): a
-    stiffer feedback (torque_fraction 0.01-0.1) unloads the paw within 50 ms and the replay
-    hops (measured on the Mars rigid-paw jump of problems/lqr_replay.py, on the near-rigid or
-    the compliant paw); this one stabilises the unstable lean and keeps the paw loaded."""
+LQR_TORQUE_FRACTION = 1e-3  # a swing at the normal-force margin: a minimum-effort regulator
+LQR_TORQUE_FRACTION_LEAN = 3e-2  # a stance with a lean (its load band keeps the paw loaded)
+
+
+def replay_lqr_weights(problem=None):
+    """The TVLQR weights of the "feedforward-lqr" replay of `problem`: Bryson weights on the
+    state, the torque weight 1 / (fraction x limit)^2. The fraction is the paw's load margin:
+    - 1e-3 (a minimum-effort regulator) for one uniform stance grid: the free-pitch forward
+      jump then swings at the OCP's normal-force margin, and a stiffer feedback (0.01-0.1)
+      unloads the paw within 50 ms and the replay hops (the Mars rigid-paw jumps of
+      problems/lqr_replay.py: -99.8 % at 3e-2);
+    - 3e-2 for a stance with a lean (`Stance.lean_knots`), whose load band holds the paw
+      near the weight: the firmer hold of the unstable lean lands all eight forward jumps of
+      problems/forward_jump.py within 1.7 % (distance and apex); at 1e-3 the lean drifted
+      0.01 rad in pitch and they landed up to 4.1 % off."""
     from trajopt.sim.lqr import LqrWeights
 
-    return LqrWeights(torque_fraction=1e-3)
+    lean = problem is not None and bool(problem.stance.lean_knots)
+    return LqrWeights(torque_fraction=LQR_TORQUE_FRACTION_LEAN if lean else LQR_TORQUE_FRACTION)
 
 
 def _energy(fns, q, v, smoothing_m):
@@ -251,7 +260,7 @@ class OcpReplay:
             from trajopt.sim.lqr import TvlqrController
 
             ref = lqr_reference(self.result, sim, self.period_s)
-            weights = self.lqr_weights or replay_lqr_weights()
+            weights = self.lqr_weights or replay_lqr_weights(self.result.problem)
             # the OCP's own stance model: a rigid paw pinned, a compliant one the simulator's law
             stance = self.lqr_stance or (
                 "pinned" if self.result.problem.paw_contact == "rigid" else "compliant"
