@@ -57,8 +57,7 @@ def main() -> int:
         solve_s = statistics.median(r.solve_time_s for r, _ in runs)
         st = result.stats  # a continuation: its last solve's share
         share = st["t_wall_function_evaluation_s"] / st["t_wall_total_s"]
-        stages = result.metrics.get("continuation") or [{"iterations": result.iterations}]
-        it = max(1, sum(s["iterations"] for s in stages))
+        it = max(1, result.iterations)  # a continuation: summed over its solves
         ok &= result.success and solve_s < target
         print(
             f"{name:38s} {result.status:18s} {it:5d} {solve_s:8.3f} "

@@ -184,6 +184,20 @@ def test_warm_start_converges_fast(earth_870, tmp_path):
     assert abs(again.metrics["apex_body_height_m"] - result.metrics["apex_body_height_m"]) < 1e-5
 
 
+def test_continuation_reports_the_cost_of_all_its_solves():
+    """`solve_continuation`: the last stage's result, with the iterations and solver time
+    summed over the stages (a warm-started Mars jump after an Earth one)."""
+    from trajopt.ocp.solve import solve_continuation
+
+    earth = vertical_jump(gravity="earth", knots=40)
+    result = solve_continuation((earth, earth.with_(gravity="mars")))
+    stages = result.metrics["continuation"]
+    assert result.success and [s["status"] for s in stages] == ["Solve_Succeeded"] * 2
+    assert result.problem.gravity_m_s2 == pytest.approx(3.71, abs=0.01)
+    assert result.iterations == sum(s["iterations"] for s in stages) > stages[-1]["iterations"]
+    assert result.solve_time_s == pytest.approx(sum(s["time_s"] for s in stages), rel=1e-12)
+
+
 def test_least_energy_jump_to_a_target_height(earth_870_rigid):
     """Reaching 90 % of the best apex costs less electrical energy than the best jump, and the
     height constraint is active (spending more would only raise the jump). Rigid paw: with the

@@ -290,12 +290,14 @@ def solve_continuation(
     stages: tuple[JumpProblem, ...], max_iter: int = 2000, verbose: bool = False
 ) -> OcpResult:
     """Solve `stages` in turn, each from the previous stage's solution (a failed stage hands
-    on nothing: the next starts cold); returns the last stage's result, its `solve_time_s` the
-    sum over the stages and metrics `continuation` the stages' status, iterations and time."""
-    start, record, total = None, [], 0.0
+    on nothing: the next starts cold); returns the last stage's result, its `solve_time_s` and
+    `iterations` the sums over the stages (the cost of the answer) and metrics `continuation`
+    the stages' status, iterations and time."""
+    start, record, total, iterations = None, [], 0.0, 0
     for stage in stages:
         result = solve(stage, warm_start=start, max_iter=max_iter, verbose=verbose)
         total += result.solve_time_s
+        iterations += result.iterations
         record.append(
             {
                 "status": result.status,
@@ -304,7 +306,7 @@ def solve_continuation(
             }
         )
         start = result.raw if result.success else None
-    result.solve_time_s = total
+    result.solve_time_s, result.iterations = total, iterations
     result.metrics["continuation"] = record
     result.trajectory.metrics["continuation"] = record
     return result
