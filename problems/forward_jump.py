@@ -20,7 +20,10 @@ replay's paw unloads during the drop into the countermovement and the robot hops
 Replays: open loop the lean over the paw is unstable (the body falls off the reference within
 the second); feedforward + PD and feedforward + TVLQR (`trajopt.sim.lqr`) track it. Open loop
 from the OCP's state at the lean's end (`replay(..., start="push")`) the push alone is
-replayed without feedback: the check that the OCP's push is the simulator's.
+replayed without feedback: the check that the OCP's push is the simulator's. Free in pitch
+the table also lists the body's pitch at touchdown, the OCP's (its closed-form flight turns
+the body at L / I from lift-off, the legs switched to the apex posture at once) against the
+simulator's (the legs driven there by PD, which turns the body further: up to ~20 deg more).
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free
@@ -69,6 +72,9 @@ COLUMNS = [
     "sim_push_open-loop_apex_m",
     "sim_rigid_paw_distance_m",
     "sim_rigid_paw_apex_m",
+    "pitch_touchdown_deg",
+    "sim_push_open-loop_pitch_touchdown_deg",
+    "sim_feedforward-lqr_pitch_touchdown_deg",
 ]
 
 
@@ -150,6 +156,8 @@ def main() -> int:
                             continue
                         row[f"{key}_apex_m"] = rep["sim_apex_body_height_m"]
                         row[f"{key}_distance_m"] = rep.get("sim_distance_m")
+                        if "sim_pitch_touchdown_deg" in rep:
+                            row[f"{key}_pitch_touchdown_deg"] = rep["sim_pitch_touchdown_deg"]
                     tag = "free" if angle is None else f"{angle:g}deg"
                     body = "gantry" if gantry else "pitch"
                     result.save(ROOT / "results" / "ocp" / f"forward_{body}_{gravity}_{tag}")

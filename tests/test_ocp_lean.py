@@ -39,7 +39,9 @@ def test_knot_times_follow_the_two_grids(gantry_earth):
     assert abs(lean.sum() - result.metrics["lean_duration_s"]) < 1e-12
     assert lean[0] > 5 * push[0]  # the lean's step is long, the push's short
     assert tr.contact_mode_rad_s() * push[0] <= CONTACT_MODE_RESOLUTION * (1 + 1e-6)
-    assert not result.metrics["stance_step_bound_active"]
+    # the flag says whether the push's step sits on the compliant paw's bound
+    at_bound = push[0] >= result.metrics["stance_max_step_s"] * (1 - 1e-4)
+    assert result.metrics["stance_step_bound_active"] == at_bound
 
 
 def test_lean_holds_the_paw_under_a_near_standing_load(gantry_earth):

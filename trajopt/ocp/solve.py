@@ -213,6 +213,7 @@ def fixed_design_warm_start(raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]
 LANDING_MUMPS_PIVTOL = 1e-4  # see solve()
 LANDING_ACCEPTABLE_ITER = 5  # (IPOPT's default: 15)
 LEAN_MUMPS_PIVOT_ORDER = 2  # AMF, for stances with a lean (see solve())
+LEAN_BARRIER_TOL_FACTOR = 0.3  # cold solves of stances with a lean (see solve())
 
 
 def ipopt_options(max_iter: int = 2000, verbose: bool = False) -> dict:
@@ -260,6 +261,15 @@ def solve(
         # the free-pitch ones in ~49 ms, AMF in ~30 ms; the forward study takes 57 s instead
         # of 86 s, at the same optima (python problems/forward_jump.py)
         options["mumps_pivot_order"] = LEAN_MUMPS_PIVOT_ORDER
+        if warm_start is None:
+            # From the closed-form guess IPOPT first settles on a small hop at mu ~ 0.1-0.02,
+            # whose barrier problems it accepts at IPOPT's default 10 x mu; mu then falls to
+            # ~1e-6 and the jump grows in ~500 short steps near the bounds (Mars free pitch,
+            # 30 deg). Solving each barrier problem to 0.3 x mu follows the central path
+            # while mu is large: 275 iterations instead of 696 there, the forward study's
+            # solves 1750 iterations instead of 2202, each optimum as long or longer but two
+            # (-0.01 %, -0.004 %) (python problems/forward_jump.py)
+            options["barrier_tol_factor"] = LEAN_BARRIER_TOL_FACTOR
     if warm_start is not None:  # start close to the solution: small barrier, no bound push
         options.update(
             warm_start_init_point="yes",

@@ -458,6 +458,9 @@ def replay(
             pin.framesForwardKinematics(sim.model, sim.data, result.trajectory.q[0])
             x_start = float(sim.data.oMf[sim.model.getFrameId("body")].translation[0])
         out["sim_distance_m"] = float(body_x[min(k, len(body_x) - 1)] - x_start)
+        if robot.model.existJointName("base_pitch"):  # against the OCP's pitch_touchdown_deg
+            q_td = sim_traj.q[min(k, len(sim_traj.q) - 1)]
+            out["sim_pitch_touchdown_deg"] = math.degrees(q_td[robot.idx_q("base_pitch")])
     apex = result.metrics["apex_body_height_m"]
     if out["sim_apex_body_height_m"] is not None:
         out["apex_relative_error"] = (out["sim_apex_body_height_m"] - apex) / apex
