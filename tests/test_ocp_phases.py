@@ -134,6 +134,17 @@ def test_cli_bad_input_exits_2_with_one_line(args, needle):
     assert len(lines) == 1 and needle in lines[0], proc.stderr
 
 
+def test_cli_failed_compliant_solve_names_the_step_bound():
+    """30 stance knots cap the compliant paw's push at 66 ms (the optimum pushes for ~90 ms):
+    IPOPT fails, exit 1, and the message names the cap and the flags that lift it."""
+    proc = _cli("vertical-jump", "--knots", "30", "--losses", "urdf", "--json")
+    assert proc.returncode == 1
+    data = json.loads(proc.stdout)
+    assert data["success"] is False and data["result_file"] is None
+    assert "caps the push at 30 knots x 2.21 ms = 66 ms" in data["message"], data["message"]
+    assert "--knots" in data["message"] and "--rigid-paw" in data["message"]
+
+
 def test_cli_codesign_moves_the_design_and_saves_the_optimal_robot(tmp_path):
     out = tmp_path / "cd"
     proc = _cli("vertical-jump", "--gravity", "mars", "--spring", "800", "--codesign",

@@ -290,6 +290,15 @@ def run(args: argparse.Namespace) -> int:
             f"IPOPT did not converge ({result.status} after {result.iterations} iterations); "
             "nothing saved"
         )
+        h_max = result.metrics.get("stance_max_step_s")
+        if h_max is not None:  # a compliant paw: its step bound caps the push (a cause seen)
+            n = problem.stance.push_knots
+            where = ", where it stopped" if out["stance_step_bound_active"] else ""
+            out["message"] += (
+                f"; the compliant paw's step bound caps the push at {n} knots x "
+                f"{h_max * 1e3:.2f} ms = {n * h_max * 1e3:.0f} ms{where}: if the push needs "
+                "longer, raise --knots (or --rigid-paw)"
+            )
         _print(out, args.json)
         return 1
     from trajopt.ocp.transcription import JumpTranscription
