@@ -6,10 +6,11 @@ plastic impulse map with the loop closures active (the paw stops), then a landin
 ends at rest, statically held, with the torques within the limit and the AK70-10 envelope. The
 objective is the body apex (nominal posture at the apex) or, with --objective energy and
 --target-height, the least electrical energy. The push stands on the rigid paw, as the
-landing's impulse map and stance do (`jump_and_land(paw_contact=...)`; with the compliant paw
-IPOPT reports this problem infeasible on Mars); 30 stance knots (at 50 the KKT systems of
-this problem are so ill-conditioned that MUMPS reallocates its memory and an iteration takes
-~0.3 s instead of ~10 ms: 278 iterations in 42 s on Earth). Replayed with feedforward + PD,
+landing's impulse map and stance do (`jump_and_land(paw_contact=...)`; with the compliant
+paw a cold start on Mars stops at a false point of infeasibility: see `jump_and_land`); 30
+stance knots (at 50 the KKT systems of this problem are so ill-conditioned that MUMPS
+reallocates its memory and an iteration takes ~0.3 s instead of ~10 ms: 278 iterations in
+42 s on Earth). Replayed with feedforward + PD,
 the landing's clock restarted at the simulator's touchdown, on the OCP's own near-rigid paw;
 then the rest posture held on the OCP's static rest torque. The apex replayed on the
 simulator's compliant paw is listed for comparison (its softer push loses height).

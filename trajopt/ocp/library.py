@@ -149,8 +149,11 @@ def jump_and_land(
     """Jump on the rail, fly, touch down (impulse map) and come to rest within the limits.
 
     `paw_contact` of the push: rigid by default (the landing's impulse map and stance are rigid
-    anyway); with the compliant paw this problem solves on Earth (50 stance knots) but IPOPT
-    reports Infeasible_Problem_Detected on Mars at 30 and 50 knots (open)."""
+    anyway); with the compliant paw this problem solves on Earth (50 stance knots), but on Mars
+    a cold start ends Infeasible_Problem_Detected at 30-80 knots: IPOPT stops at a weak push
+    whose paw cannot let go within one step (the normal-force floor before the lift-off knot
+    against the paw law's release), a false infeasibility. Started from a compliant push and
+    a real landing it solves (open: no start of that kind in the library yet)."""
     return JumpProblem(
         name="jump_and_land",
         robot=leg_rig("rail", spring_n_per_m),
