@@ -135,12 +135,14 @@ def test_cli_bad_input_exits_2_with_one_line(args, needle):
 
 
 def test_cli_failed_compliant_solve_names_the_step_bound():
-    """30 stance knots cap the compliant paw's push at 66 ms (the optimum pushes for ~90 ms):
-    IPOPT fails, exit 1, and the message names the cap and the flags that lift it."""
-    proc = _cli("vertical-jump", "--knots", "30", "--losses", "urdf", "--json")
+    """A failed compliant-paw solve (here stopped after 3 iterations): exit 1, nothing saved,
+    and the message names the step bound's cap on the push (30 knots: 66 ms, the optimum
+    pushes for ~90 ms) and the flags that lift it."""
+    proc = _cli("vertical-jump", "--knots", "30", "--max-iter", "3", "--json")
     assert proc.returncode == 1
     data = json.loads(proc.stdout)
     assert data["success"] is False and data["result_file"] is None
+    assert data["status"] == "Maximum_Iterations_Exceeded"
     assert "caps the push at 30 knots x 2.21 ms = 66 ms" in data["message"], data["message"]
     assert "--knots" in data["message"] and "--rigid-paw" in data["message"]
 
