@@ -10,10 +10,10 @@ landing's impulse map and stance do (`jump_and_land(paw_contact=...)`; with the 
 paw a cold start on Mars stops at a false point of infeasibility: see `jump_and_land`); 30
 stance knots (at 50 the KKT systems of this problem are so ill-conditioned that MUMPS
 reallocates its memory and an iteration takes ~0.3 s instead of ~10 ms: 278 iterations in
-42 s on Earth). Replayed with feedforward + PD,
-the landing's clock restarted at the simulator's touchdown, on the OCP's own near-rigid paw;
-then the rest posture held on the OCP's static rest torque. The apex replayed on the
-simulator's compliant paw is listed for comparison (its softer push loses height).
+42 s on Earth). Replayed with feedforward + PD, the landing's clock restarted at the
+simulator's touchdown, on the OCP's own near-rigid paw; then the rest posture held on the
+OCP's static rest torque. The apex replayed on the simulator's compliant paw is listed for
+comparison (its softer push loses height).
 
     python problems/jump_and_land.py            # -> results/ocp/jump_and_land.json
     trajopt solve jump-and-land --gravity mars

@@ -41,9 +41,9 @@ def replay_lqr_weights(problem=None):
       unloads the paw within 50 ms and the replay hops (the Mars rigid-paw jumps of
       problems/lqr_replay.py: -99.8 % at 3e-2);
     - 3e-2 for a stance with a lean (`Stance.lean_knots`), whose load band holds the paw
-      near the weight: the firmer hold of the unstable lean lands all eight forward jumps of
-      problems/forward_jump.py within 1.7 % (distance and apex); at 1e-3 the lean drifted
-      0.01 rad in pitch and they landed up to 4.1 % off."""
+      near the weight: the firmer hold of the unstable lean landed the eight forward jumps of
+      problems/forward_jump.py within 1.7 % (distance and apex, on the optima of its commit);
+      at 1e-3 the lean drifted 0.01 rad in pitch and they landed up to 4.1 % off."""
     from trajopt.sim.lqr import LqrWeights
 
     lean = problem is not None and bool(problem.stance.lean_knots)
