@@ -147,6 +147,29 @@ def test_cli_failed_compliant_solve_names_the_step_bound():
     assert "--knots" in data["message"] and "--rigid-paw" in data["message"]
 
 
+def test_landing_pitch_warning_names_the_replays_beyond_the_bound():
+    from trajopt.cli.solve import landing_pitch_warning
+
+    out = {
+        "distance_m": 2.47,
+        "pitch_touchdown_deg": 20.0,
+        "sim_distance_m": -0.02,  # open loop from rest: fell off the lean
+        "sim_pitch_touchdown_deg": -237.4,
+        "sim_pd_distance_m": 2.49,
+        "sim_pd_pitch_touchdown_deg": 12.0,
+        "sim_push_distance_m": 2.51,
+        "sim_push_pitch_touchdown_deg": 39.6,
+        "sim_lqr_distance_m": 2.53,
+        "sim_lqr_pitch_touchdown_deg": -20.5,
+    }
+    msg = landing_pitch_warning(out, 20.0)
+    assert "sim_push 39.6 deg" in msg and "sim_lqr -20.5 deg" in msg and "OCP 20.0 deg" in msg
+    assert "sim_pd" not in msg and "-237" not in msg
+    assert landing_pitch_warning({**out, "sim_push_pitch_touchdown_deg": 19.9,
+                                  "sim_lqr_pitch_touchdown_deg": 0.0}, 20.0) is None  # fmt: skip
+    assert landing_pitch_warning({"apex_body_height_m": 1.0}, 20.0) is None  # a gantry, a rail
+
+
 def test_cli_codesign_moves_the_design_and_saves_the_optimal_robot(tmp_path):
     out = tmp_path / "cd"
     proc = _cli("vertical-jump", "--gravity", "mars", "--spring", "800", "--codesign",

@@ -345,6 +345,9 @@ def run(args: argparse.Namespace) -> int:
                     name = f"{prefix}_apex_relative_error"
                 result.trajectory.metrics[name] = v
                 out[name] = v
+        warning = landing_pitch_warning(out, problem.limits.max_landing_pitch_deg)
+        if warning:
+            print(f"warning: {warning}", file=sys.stderr)
         if problem.paw_contact == "rigid":
             # The rigid-paw OCP's own contact model (a near-rigid paw): its transcription check.
             from trajopt.ocp.validate import loss_model_for, near_rigid_paw
@@ -374,6 +377,33 @@ def run(args: argparse.Namespace) -> int:
 
 def _gname(gravity: str) -> str:
     return str(gravity).strip().lower().replace(".", "p")
+
+
+def landing_pitch_warning(out: dict, bound_deg: float) -> str | None:
+    """A body free in pitch: the replays that made the OCP's jump (distance within 10 %; the
+    open loop from rest falls off the unstable lean) but land beyond its touchdown-pitch bound.
+
+    The OCP's closed-form flight turns the body at L / I from lift-off, the legs at the apex
+    posture at once; in the simulator PD brings them there and the shape change turns the
+    body further, so its touchdown pitch can exceed the bound the OCP met."""
+    distance = out.get("distance_m")
+    over = {}
+    for k, v in out.items():
+        if not (k.startswith("sim") and k.endswith("_pitch_touchdown_deg")):
+            continue
+        replay = k.removesuffix("_pitch_touchdown_deg")
+        landed = out.get(f"{replay}_distance_m")
+        jumped = distance and landed is not None and abs(landed / distance - 1) <= 0.1
+        if jumped and abs(v) > bound_deg:
+            over[replay] = v
+    if not over:
+        return None
+    listed = ", ".join(f"{k} {v:.1f} deg" for k, v in over.items())
+    return (
+        f"in the simulator the body lands pitched beyond the {bound_deg:g} deg bound ({listed}; "
+        f"OCP {out.get('pitch_touchdown_deg', float('nan')):.1f} deg): the OCP's closed-form "
+        "flight does not model the legs' reconfiguration after lift-off"
+    )
 
 
 def _print(out: dict, as_json: bool) -> None:
