@@ -515,7 +515,6 @@ class OcpLandingReplay:
         )
         self.liftoff_s = float(traj.t[ns])
         self.touchdown_ocp_s = float(traj.t[ns + nf])
-        self.rest_ocp_s = float(traj.t[-1])
         # the static rest's own torque: the landing's last knot's is the last interval's
         # deceleration (the body still moving at the knot before), not the holding torque
         self.rest_tau = np.asarray(result.metrics["rest_holding_torque_nm"], dtype=float)
@@ -548,7 +547,7 @@ class OcpLandingReplay:
         if self.touchdown_sim_s is None:
             return self._track(self.flight, t, q, v)
         shifted = t - self.touchdown_sim_s + self.touchdown_ocp_s
-        if shifted >= self.rest_ocp_s:
+        if shifted >= self.landing.t[-1]:  # at rest
             return self._hold(self.landing.q[-1], q, v)
         return self._track(self.landing, shifted, q, v)
 
