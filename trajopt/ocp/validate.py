@@ -451,16 +451,15 @@ def replay(
         out["sim_distance_m"] = None
     if planar and "touchdown" in sim_traj.events and "body_position_m" in sim_traj.series:
         # the OCP's distance: body travel from the start of the stance to touchdown
-        k = int(np.searchsorted(sim_traj.t, sim_traj.events["touchdown"]))
         body_x = sim_traj.series["body_position_m"][:, 0]
+        k = min(int(np.searchsorted(sim_traj.t, sim_traj.events["touchdown"])), len(body_x) - 1)
         x_start = body_x[0]
         if start == "push":  # the OCP's distance counts from its starting body position
             pin.framesForwardKinematics(sim.model, sim.data, result.trajectory.q[0])
             x_start = float(sim.data.oMf[sim.model.getFrameId("body")].translation[0])
-        out["sim_distance_m"] = float(body_x[min(k, len(body_x) - 1)] - x_start)
+        out["sim_distance_m"] = float(body_x[k] - x_start)
         if robot.model.existJointName("base_pitch"):  # against the OCP's pitch_touchdown_deg
-            q_td = sim_traj.q[min(k, len(sim_traj.q) - 1)]
-            out["sim_pitch_touchdown_deg"] = math.degrees(q_td[robot.idx_q("base_pitch")])
+            out["sim_pitch_touchdown_deg"] = math.degrees(sim_traj.q[k, robot.idx_q("base_pitch")])
     apex = result.metrics["apex_body_height_m"]
     if out["sim_apex_body_height_m"] is not None:
         out["apex_relative_error"] = (out["sim_apex_body_height_m"] - apex) / apex
@@ -530,8 +529,11 @@ class OcpLandingReplay:
         self.touchdown_sim_s = None
 
     def _track(self, seg: _Segment, t: float, q, v) -> np.ndarray:
-        ff = seg.torque(t, t + self.period_s)[self._iv]
         q_ref, v_ref = seg.reference(t + 0.5 * self.period_s)
+        return self._pd(seg.torque(t, t + self.period_s)[self._iv], q_ref, v_ref, q, v)
+
+    def _pd(self, ff, q_ref, v_ref, q, v) -> np.ndarray:
+        """Feedforward plus PD on the motors toward (q_ref, v_ref), clipped to the limit."""
         tau = (
             ff
             + self.kp * (q_ref[self._iq] - q[self._iq])
@@ -547,14 +549,9 @@ class OcpLandingReplay:
         if self.touchdown_sim_s is None:
             return self._track(self.flight, t, q, v)
         shifted = t - self.touchdown_sim_s + self.touchdown_ocp_s
-        if shifted >= self.landing.t[-1]:  # at rest
-            return self._hold(self.landing.q[-1], q, v)
+        if shifted >= self.landing.t[-1]:  # at rest: the rest posture on the static torque
+            return self._pd(self.rest_tau, self.landing.q[-1], np.zeros_like(v), q, v)
         return self._track(self.landing, shifted, q, v)
-
-    def _hold(self, q_rest, q, v) -> np.ndarray:
-        """PD hold of the rest posture on top of the OCP's static holding torque."""
-        tau = self.rest_tau + self.kp * (q_rest[self._iq] - q[self._iq]) - self.kd * v[self._iv]
-        return np.clip(tau, -self.limit, self.limit)
 
     def settings(self) -> dict:
         return {"kp": self.kp, "kd": self.kd, "touchdown_ocp_s": self.touchdown_ocp_s}
