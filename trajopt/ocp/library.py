@@ -101,9 +101,9 @@ def forward_jump(
     `lean_load_fraction`: the lean's load band (a share of the weight,
     `Stance.lean_load_fraction`); None: half on the gantry, a quarter free in pitch (at half,
     a tracked replay's paw unloads in the drop and the robot hops mid-stance; `continuation`
-    reaches a quarter from half). `lean_max_s`: the lean's longest duration (the optima sit
-    at it, but the distance is flat in it: `trajopt solve forward-jump --lean-max-s 2`
-    gives 2.6290 m with a 1.98 s lean, 2.6286 m at the default 1 s).
+    reaches a quarter from half). `lean_max_s`: the lean's longest duration (the distance is
+    flat in it: `trajopt solve forward-jump --lean-max-s 2` gives 2.6311 m with a 1.90 s
+    lean, 2.6310 m with a 0.99 s one at the default 1 s).
     """
     if lean_load_fraction is None:
         lean_load_fraction = LEAN_BAND_GANTRY if gantry else LEAN_BAND_FREE_PITCH
