@@ -21,6 +21,7 @@ import pytest
 from trajopt.ocp.library import forward_jump, jump_and_land
 from trajopt.ocp.solve import solve
 from trajopt.ocp.transcription import JumpTranscription
+from trajopt.trajectory import Trajectory
 
 
 def test_forward_jump_at_30_deg():
@@ -257,3 +258,24 @@ def test_cli_forward_jump_reports_the_open_loop_push(tmp_path):
     assert abs(data["sim_pd_distance_m"] / distance - 1) < 0.02
     assert data["sim_distance_m"] < 0.9 * distance  # open loop from rest: the lean drifts
     assert not any(k.startswith("unpitched_") for k in data)  # the gantry does not pitch
+
+
+def test_cli_transcribed_flight_reports_the_closed_form_beside_it(tmp_path):
+    """`trajopt solve forward-jump --free-pitch --flight-knots N`: the flight transcribed to
+    touchdown (solved from the closed-form optimum, two stages), its touchdown pitch within the
+    20 deg bound, next to what the closed form says from the same take-off (more pitched), and
+    the saved trajectory carries the flight's knots."""
+    out = tmp_path / "fjt"
+    proc = _cli(
+        "forward-jump", "--free-pitch", "--flight-knots", "16", "--knots", "20",
+        "--lean-knots", "0", "--rigid-paw", "--json", "--out", str(out),
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["success"] is True
+    assert [s["status"] for s in data["continuation"]] == ["Solve_Succeeded"] * 2
+    assert abs(data["pitch_touchdown_deg"]) <= 20.0 + 1e-6
+    assert abs(data["closed_form_pitch_touchdown_deg"]) > 25.0
+    assert data["distance_m"] == pytest.approx(data["closed_form_distance_m"], rel=0.03)
+    traj = Trajectory.load(data["result_file"])
+    assert int(np.sum(traj.series["phase_index"] == 1)) == 16  # the flight's new knots

@@ -104,6 +104,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "one uniform grid)",
     )
     parser.add_argument(
+        "--flight-knots",
+        type=int,
+        default=None,
+        help="forward jumps: knots of a transcribed flight to touchdown (default 0: the "
+        "closed-form flight; with --free-pitch the legs then steer the body's pitch)",
+    )
+    parser.add_argument(
         "--lean-max-s",
         type=float,
         default=None,
@@ -202,6 +209,8 @@ def problem_options(args: argparse.Namespace) -> dict:
         opts["lean_knots"] = args.lean_knots
     if args.lean_max_s is not None:
         opts["lean_max_s"] = args.lean_max_s
+    if args.flight_knots is not None:
+        opts["flight_knots"] = args.flight_knots
     return opts
 
 
@@ -270,6 +279,8 @@ def run(args: argparse.Namespace) -> int:
     out.update({k: result.metrics.get(k) for k in keys})
     # a body free in pitch: the level closed form's values (the NLP's objective) beside them
     out.update({k: v for k, v in result.metrics.items() if k.startswith("unpitched_")})
+    # a transcribed flight: what the closed form would say from the same take-off, beside it
+    out.update({k: v for k, v in result.metrics.items() if k.startswith("closed_form_")})
     if len(result.metrics.get("continuation", ())) > 1:
         out["continuation"] = result.metrics["continuation"]
     out["stance_step_bound_active"] = result.metrics.get("stance_step_bound_active", False)

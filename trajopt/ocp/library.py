@@ -86,6 +86,7 @@ def forward_jump(
     lean_knots: int = 40,
     lean_load_fraction: float | None = None,
     lean_max_s: float = LEAN_MAX_S,
+    flight_knots: int = 0,
 ) -> JumpProblem:
     """Longest forward jump (planar rig), at a take-off angle from vertical or a free one.
 
@@ -104,6 +105,10 @@ def forward_jump(
     reaches a quarter from half). `lean_max_s`: the lean's longest duration (the distance is
     flat in it: `trajopt solve forward-jump --lean-max-s 2` gives 2.6311 m with a 1.90 s
     lean, 2.6310 m with a 0.99 s one at the default 1 s).
+    `flight_knots` 0: the closed-form flight (the legs in the apex posture from lift-off, the
+    body turning at L / I); > 0: a transcribed flight to touchdown (RATTLE, the legs moving
+    under their torque limits, the body turning with them: the free-pitch landing pitch the
+    simulator sees), solved from the closed-form optimum (`continuation`).
     """
     if lean_load_fraction is None:
         lean_load_fraction = LEAN_BAND_GANTRY if gantry else LEAN_BAND_FREE_PITCH
@@ -120,7 +125,7 @@ def forward_jump(
     return JumpProblem(
         name="forward_jump",
         robot=leg_rig("planar", spring_n_per_m),
-        phases=(stance, Flight()),
+        phases=(stance, Flight(knots=flight_knots, duration_s=(0.05, 4.0))),
         gravity=gravity,
         limits=JumpLimits(torque_limit_nm=torque_limit_nm, squat_deg=squat_deg),
         objective=objective,
@@ -176,7 +181,12 @@ def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     (solved from a cold start when there is only it). A lean band tighter than the gantry's
     is first solved at the gantry's (a cold start at a quarter of the weight hits the iteration
     limit on the Mars forward jump free in pitch); a free take-off angle first at the paper's
-    30 deg (a feasible point of the free-angle problem: its optimum is at least as long)."""
+    30 deg (a feasible point of the free-angle problem: its optimum is at least as long); a
+    transcribed flight that ends the jump from the closed-form flight's optimum
+    (`JumpTranscription.set_flight_seed`)."""
+    if not problem.flight.closed_form and problem.landing is None:
+        closed = replace(problem.flight, knots=0)
+        return (*continuation(problem.with_(phases=(problem.stance, closed))), problem)
     stages = [problem]
     if problem.takeoff_angle_deg is None and problem.objective == "distance":
         stages.insert(0, problem.with_(takeoff_angle_deg=PAPER_TAKEOFF_ANGLE_DEG))
@@ -202,6 +212,7 @@ OPTION_FLAGS = {  # keyword -> the `trajopt solve` flag that sets it (for error 
     "target_distance_m": "--target-distance",
     "knots": "--knots",
     "lean_knots": "--lean-knots",
+    "flight_knots": "--flight-knots",
 }
 
 

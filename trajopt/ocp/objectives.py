@@ -280,3 +280,49 @@ def pitched_flight_metrics(fns, q0: np.ndarray, flight: FlightSamples) -> dict:
         body_x0 = float(_frame(fns.model, fns.data, q0, "body")[0])
         out.update(distance_m=flight.touchdown_body_x_m - body_x0, apogee_m=flight.body_apex_m)
     return out
+
+
+def transcribed_flight_metrics(
+    fns, q0: np.ndarray, t: np.ndarray, q: np.ndarray, v: np.ndarray, samples: int = 2000
+) -> dict:
+    """A transcribed (RATTLE) flight's metrics, knots `t`, `q`, `v` from lift-off to
+    touchdown (the last knot): the body's apex on the scheme's interpolant between knots
+    (the cubic Hermite through the knots' configurations and velocities, second order like
+    the scheme), refined around the highest of `samples` points; the paw clearance then (the
+    lowest paw-sphere point); planar, the distance (the body's travel from `q0` to the
+    touchdown knot), the flight time and the body pitch at touchdown. Keys as flight_metrics'."""
+    from scipy.interpolate import CubicHermiteSpline
+
+    model, data = fns.model, fns.data
+    spline = CubicHermiteSpline(t, q, v, axis=0)
+    body_id = model.getFrameId("body")
+    paw_ids = [model.getFrameId(name) for name in fns.paw_frames]
+
+    def body(x: float) -> np.ndarray:
+        pin.framesForwardKinematics(model, data, spline(x))
+        return data.oMf[body_id].translation.copy()
+
+    grid = np.linspace(t[0], t[-1], samples + 1)
+    z = np.array([body(x)[2] for x in grid])
+    k = int(np.argmax(z))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, samples)]
+    best = minimize_scalar(lambda x: -body(x)[2], bounds=(lo, hi), method="bounded",
+                           options={"xatol": 1e-9})  # fmt: skip
+    apex_s = float(best.x) if -best.fun >= z[k] else float(grid[k])
+    apex = body(apex_s)
+    lowest = min(float(data.oMf[i].translation[2]) for i in paw_ids) - fns.paw_radius_m
+    out = {
+        "apex_body_height_m": float(apex[2]),
+        "paw_clearance_m": lowest,
+        "body_apex_time_s": apex_s - float(t[0]),
+    }
+    if "base_x" in fns.base_idx:
+        x0 = float(_frame(model, data, q0, "body")[0])
+        out.update(
+            distance_m=float(_frame(model, data, q[-1], "body")[0]) - x0,
+            apogee_m=float(apex[2]),
+            flight_time_s=float(t[-1] - t[0]),
+        )
+        if "base_pitch" in fns.base_idx:
+            out["pitch_touchdown_deg"] = math.degrees(float(q[-1, fns.base_idx["base_pitch"]]))
+    return out

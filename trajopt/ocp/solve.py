@@ -234,12 +234,22 @@ def solve(
     max_iter: int = 2000,
     verbose: bool = False,
     check: bool = True,
+    flight_seed: OcpResult | None = None,
 ) -> OcpResult:
-    """Transcribe, check statics, solve with IPOPT (MUMPS) and extract the result."""
+    """Transcribe, check statics, solve with IPOPT (MUMPS) and extract the result.
+
+    `warm_start`: raw values of a solution of the same NLP; `flight_seed`: a solution of the
+    same problem with the closed-form flight, the start of its transcribed flight
+    (`JumpTranscription.set_flight_seed`)."""
     t0 = time.perf_counter()
     tr = JumpTranscription(problem)
     statics = check_statics(tr) if check else None
-    if warm_start is not None:
+    if warm_start is not None and flight_seed is not None:
+        raise ValueError("pass warm_start or flight_seed, not both")
+    if flight_seed is not None:
+        tr.set_initial_guess()
+        tr.set_flight_seed(flight_seed)
+    elif warm_start is not None:
         try:
             tr.set_warm_start(warm_start)
         except RuntimeError as exc:
@@ -303,9 +313,19 @@ def solve_continuation(
     on nothing: the next starts cold); returns the last stage's result, its `solve_time_s` and
     `iterations` the sums over the stages (the cost of the answer) and metrics `continuation`
     the stages' status, iterations and time."""
-    start, record, total, iterations = None, [], 0.0, 0
+    start, record, total, iterations, previous = None, [], 0.0, 0, None
     for stage in stages:
-        result = solve(stage, warm_start=start, max_iter=max_iter, verbose=verbose)
+        seeds_flight = (
+            previous is not None
+            and previous.success
+            and previous.problem.flight.closed_form
+            and not stage.flight.closed_form
+        )
+        if seeds_flight:  # the same problem, its flight transcribed: seeded by the closed form
+            result = solve(stage, max_iter=max_iter, verbose=verbose, flight_seed=previous)
+        else:
+            result = solve(stage, warm_start=start, max_iter=max_iter, verbose=verbose)
+        previous = result
         total += result.solve_time_s
         iterations += result.iterations
         record.append(
@@ -350,7 +370,12 @@ def _jsonable_problem(problem: JumpProblem) -> dict:
 
 def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, build_time):
     """Trajectory, metrics (recomputed with Pinocchio) and raw values from an Opti solution."""
-    from trajopt.ocp.objectives import ballistic_flight, flight_metrics, pitched_flight_metrics
+    from trajopt.ocp.objectives import (
+        ballistic_flight,
+        flight_metrics,
+        pitched_flight_metrics,
+        transcribed_flight_metrics,
+    )
 
     value = sol.value
     p, robot, f = tr.solved_design(value)
@@ -497,6 +522,14 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
             "min_paw_clearance_to_apex_m": fl.min_paw_clearance_m,
             "unplanned_series": "tau and closure_force are NaN, contact_force zero",
         }
+    elif p.landing is None:  # a transcribed flight to touchdown: its own apex and distance
+        fl = transcribed_flight_metrics(f, q[0], t[n_s:], q[n_s:], v[n_s:])
+        for key, val in fl.items():
+            if key in metrics:  # what the closed form would say, for comparison
+                metrics[f"closed_form_{key}"] = metrics[key]
+            metrics[key] = val
+        events["apex"] = float(t[n_s]) + fl["body_apex_time_s"]
+        events["touchdown"] = phases[1][2]
     series["flight_interpolated"] = interpolated
     timing = _timing(stats)
     traj = Trajectory(

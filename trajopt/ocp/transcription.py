@@ -19,7 +19,8 @@ instead of damping it. Measured: the energy residue (motor work - losses - energ
 ~0.1 % of the motor work at 40 knots, and a near-rigid-contact simulation reproduces the apex
 within 0.2 %.
 
-Implicit Euler (`scheme="implicit-euler"`, and always for transcribed flight and landing):
+Implicit Euler (`scheme="implicit-euler"`, and always for the flight and landing of a
+jump-and-land, whose impulse map takes the knot velocity before it):
 
     q_k+1 = q_k + h v_k+1,  rnea(q_k+1, v_k+1, (v_k+1 - v_k) / h) = forces at q_k+1.
 
@@ -38,6 +39,19 @@ move to that posture while the body rises without the paw touching the ground (t
 can follow the body's rise), which the apex paw-clearance constraint >= 0 makes possible.
 Forward jumps end at touchdown, when the body returns to its nominal standing height; the body
 pitch then is bounded (constant angular momentum about the COM, rigid apex posture).
+
+Flight transcribed to touchdown (`Flight(knots=M)` ending the jump): RATTLE from the take-off
+knot and velocity (shared with the stance) to a last knot where the paw is on the ground. The
+closed form turns a body free in pitch at L / I(q_apex) from lift-off, as if the legs reached
+the apex posture at once; in the simulator the legs get there from their take-off speed and
+the shape change turns the body further (16-40 deg at touchdown where the closed form says
+6.5-20). Transcribed, the legs move under their torque limits and the body turns with them;
+the distance and the pitch bound are the touchdown knot's. The legs' rows are RATTLE's; the
+base's are replaced by the momentum, conserved exactly (`_flight_momentum`: the COM on the
+parabola at the knots, the angular momentum at the chord midpoints): RNEA's base rows at
+Verlet's knot velocities are not a discrete conservation law, and legs alternating knot to
+knot (a mode the knot velocities do not see) propelled a 30-knot Earth jump to 25 m. Implicit
+Euler would drop the ballistic COM by g h T / 2 (8 cm over a 0.7 s flight at 30 knots).
 
 Landing: a plastic impulse map at touchdown with the closures active,
 M (v+ - v-) = J_c^T Lam + J_paw^T Pi, J_c v+ = 0, J_paw v+ = 0, Pi_z >= 0, |Pi_x| <= mu Pi_z,
@@ -104,6 +118,7 @@ COPPER_FACTOR = 1.5  # 3-phase PMSM, amplitude-invariant dq currents: P_cu = 1.5
 CONTACT_MODE_RESOLUTION = 0.5
 MIN_PUSH_S = 0.01  # shortest push after a lean (s): keeps its steps away from zero
 LEAN_GUESS_S, PUSH_GUESS_S = 0.5, 0.1  # initial guess of a stance with a lean
+NOMINAL_HOLD_SHARE = 0.5  # a transcribed flight's share of knots, at its end, held nominal
 
 
 @dataclass
@@ -262,8 +277,7 @@ class JumpTranscription:
     def _rattle_stance(self, spec) -> PhaseVariables:
         """Stance variables for the RATTLE scheme: knots q_k, chord velocities u_k between
         knots, the take-off velocity v_end; forces and torques at every knot (N + 1)."""
-        f, opti = self.fns, self.opti
-        n = spec.knots
+        opti = self.opti
         extras = {}
         if spec.lean_knots:  # two grids: lean steps, then push steps
             lean, push = opti.variable(), opti.variable()
@@ -282,24 +296,46 @@ class JumpTranscription:
         else:
             duration = opti.variable()
             self._bounds(spec.duration_s[0], duration, spec.duration_s[1])
-        q = opti.variable(f.nq, n + 1)
+        ph = self._rattle_variables(spec, "stance", duration, extras.get("steps"))
+        ph.extras.update(extras)
+        return ph
+
+    def _rattle_flight(self, spec, q0, v0) -> PhaseVariables:
+        """Flight variables for the RATTLE scheme, from the stance's take-off knot q0 and
+        velocity v0 (shared, not repeated) to touchdown: the new knots, chords, the touchdown
+        velocity; torques and closure forces at every knot."""
+        duration = self.opti.variable()
+        self._bounds(spec.duration_s[0], duration, spec.duration_s[1])
+        return self._rattle_variables(spec, "flight", duration, None, q0, v0)
+
+    def _rattle_variables(self, spec, kind, duration, steps, q0=None, v0=None) -> PhaseVariables:
+        """Knots (q0 shared with the previous phase if given), chords, end velocity, and the
+        knot torques, closure forces and (stance) paw forces of a RATTLE phase."""
+        f, opti = self.fns, self.opti
+        n = spec.knots
+        q_new = opti.variable(f.nq, n + (q0 is None))
+        q = q_new if q0 is None else ca.horzcat(q0, q_new)
         chords = opti.variable(f.nv, n)
         v_end = opti.variable(f.nv)
-        if "steps" in extras:  # Verlet's knot velocity between steps h0 and h1 (see _rattle)
-            h = extras["steps"]
-            w0 = ca.repmat(h[1:] / (h[:-1] + h[1:]), f.nv, 1)
+        if steps is not None:  # Verlet's knot velocity between steps h0 and h1 (see _rattle)
+            w0 = ca.repmat(steps[1:] / (steps[:-1] + steps[1:]), f.nv, 1)
             inner = w0 * chords[:, :-1] + (1.0 - w0) * chords[:, 1:]
         else:
             inner = 0.5 * (chords[:, :-1] + chords[:, 1:])
-        knot_v = ca.horzcat(ca.DM.zeros(f.nv, 1), inner, v_end)
+        start = ca.DM.zeros(f.nv, 1) if v0 is None else v0  # a stance starts at rest
+        knot_v = ca.horzcat(start, inner, v_end)
         tau = self.torque_limit * opti.variable(f.na, n + 1)
         lam = f.weight_n * opti.variable(f.nc, n + 1)
-        force = f.weight_n * opti.variable(2 * f.n_paws, n + 1)
-        ph = PhaseVariables(spec.name, "stance", n, duration, q, knot_v, tau, lam, force)
+        force = f.weight_n * opti.variable(2 * f.n_paws, n + 1) if kind == "stance" else None
+        ph = PhaseVariables(spec.name, kind, n, duration, q, knot_v, tau, lam, force)
         ph.extras.update(
-            first_new_knot=0, q_new=q, v_new=None, chords=chords, v_end=v_end, scheme="rattle"
+            first_new_knot=0 if q0 is None else 1,
+            q_new=q_new,
+            v_new=None,
+            chords=chords,
+            v_end=v_end,
+            scheme="rattle",
         )
-        ph.extras.update(extras)
         return ph
 
     def _rattle_dynamics(self, ph: PhaseVariables) -> None:
@@ -311,12 +347,14 @@ class JumpTranscription:
         not dissipative). A lean's variable steps: h is (h_k-1 + h_k)/2 and the knot velocity
         Verlet's u_k-1 + (h_k-1 / 2) a_k, the chords weighted h_k : h_k-1 (their plain mean
         would be ~0.3 rad/s off at the knees where the lean's long step meets the push's).
-        Start: half step from rest, u_0 = (h/2) a(q_0); end: half step to the take-off
-        velocity v_end with J_c(q_N) v_end = 0 and J_paw(q_N) v_end = 0 (the RATTLE
-        projection; the knot-N forces are its multipliers).
+        Start: half step from rest, u_0 = (h/2) a(q_0) (a flight: from the take-off
+        velocity, u_0 = v_0 + (h/2) a(q_0)); end: half step to the take-off (touchdown)
+        velocity v_end with J_c(q_N) v_end = 0 and, for a stance, J_paw(q_N) v_end = 0 (the
+        RATTLE projection; the knot-N forces are its multipliers).
         """
         f, opti = self.fns, self.opti
         n = ph.knots
+        stance = ph.kind == "stance"
         q, u, v_end = ph.q, ph.extras["chords"], ph.extras["v_end"]
         if "steps" in ph.extras:  # a lean: variable steps, knot balance over (h_k-1 + h_k) / 2
             h = ph.steps
@@ -326,16 +364,17 @@ class JumpTranscription:
         else:
             h = h_first = h_last = h_knot = ph.step
             opti.subject_to(q[:, 1:] == q[:, :-1] + h * u)
-        zero = ca.DM.zeros(f.nv, 1)
+        v0 = ca.DM.zeros(f.nv, 1) if stance else ph.v[:, 0]
+        force = ph.force if stance else ca.DM.zeros(2 * f.n_paws, n + 1)  # a flight: no paw
         res0 = f.dynamics_residual(
-            q[:, 0], zero, u[:, 0] / (0.5 * h_first), ph.tau[:, 0], ph.lam[:, 0], ph.force[:, 0]
+            q[:, 0], v0, (u[:, 0] - v0) / (0.5 * h_first), ph.tau[:, 0], ph.lam[:, 0], force[:, 0]
         )
         # Verlet's knot velocities (ph.v); on a uniform grid written as the chords' mean, as
         # the committed uniform-grid results were solved with
         v_mid = ph.v[:, 1:-1] if "steps" in ph.extras else 0.5 * (u[:, :-1] + u[:, 1:])
         acc = (u[:, 1:] - u[:, :-1]) / h_knot
         res = f.dynamics_residual.map(n - 1)(
-            q[:, 1:-1], v_mid, acc, ph.tau[:, 1:-1], ph.lam[:, 1:-1], ph.force[:, 1:-1]
+            q[:, 1:-1], v_mid, acc, ph.tau[:, 1:-1], ph.lam[:, 1:-1], force[:, 1:-1]
         )
         res_n = f.dynamics_residual(
             q[:, -1],
@@ -343,22 +382,60 @@ class JumpTranscription:
             (v_end - u[:, -1]) / (0.5 * h_last),
             ph.tau[:, -1],
             ph.lam[:, -1],
-            ph.force[:, -1],
+            force[:, -1],
         )
+        if not stance:  # a flight: the base's rows are the momentum's, kept exactly
+            legs = [i for i in range(f.nv) if i not in f.base_idx.values()]
+            res0, res, res_n = res0[legs], res[legs, :], res_n[legs]
+            self._flight_momentum(ph)
         opti.subject_to(ca.vertcat(res0, ca.vec(res), res_n) / f.weight_n == 0)
-        lean = self.problem.stance.lean_knots
+        lean = self.problem.stance.lean_knots if stance else 0
         if lean:  # the lean is slow: its steps resolve its motion (Stance.lean_max_accel)
             a_max = self.problem.stance.lean_max_accel
             self._bounds(-1.0, ca.horzcat(u[:, 0] / (0.5 * h_first), acc[:, :lean]) / a_max, 1.0)
-        if self.paw is None:  # rigid paw: the contact is a constraint of the projection too
+        if stance and self.paw is None:  # rigid paw: a constraint of the projection too
             jp = f.paw_jacobian(q[:, -1])
             jp_xz = ca.vertcat(*[jp[r, :] for i in range(f.n_paws) for r in (3 * i, 3 * i + 2)])
             opti.subject_to(ca.mtimes(jp_xz, v_end) == 0)
+        k0 = ph.extras["first_new_knot"]  # a shared first knot is the previous phase's
         if f.nc:
-            opti.subject_to(ca.vec(f.closure.map(n + 1)(q)) == 0)
+            opti.subject_to(ca.vec(f.closure.map(n + 1 - k0)(q[:, k0:])) == 0)
             opti.subject_to(ca.mtimes(f.closure_jacobian(q[:, -1]), v_end) == 0)
-        self._posture_limits(q)
+        self._posture_limits(q[:, k0:])
         self._torque_limits(ph.tau, ph.v)
+
+    def _flight_momentum(self, ph: PhaseVariables) -> None:
+        """A flight's momentum conserved exactly, in place of the base rows of its knot
+        balances: the COM on the ballistic parabola from the take-off state at every knot
+        (and its velocity at touchdown), and the angular momentum about the COM constant at
+        every chord's midpoint (L(q_k+1/2, u_k)) and at touchdown. RNEA's base rows at Verlet's
+        knot velocities do not conserve momentum: legs alternating knot to knot (a mode the
+        knot velocities do not see) propelled a 30-knot Earth jump to 25 m."""
+        f, opti, g = self.fns, self.opti, self.g
+        n, h = ph.knots, ph.step
+        q, u, v_end = ph.q, ph.extras["chords"], ph.extras["v_end"]
+        q0, v0 = q[:, 0], ph.v[:, 0]
+        c0, vc0 = f.com(q0), f.com_velocity(q0, v0)
+        tk = h * ca.DM(np.arange(1, n + 1)).T
+        com = f.com.map(n)(q[:, 1:])
+        vc_end = f.com_velocity(q[:, -1], v_end)
+        ballistic = {0: (c0[0] + vc0[0] * tk, vc0[0]),
+                     2: (c0[2] + vc0[2] * tk - 0.5 * g * tk**2, vc0[2] - g * ph.duration)}  # fmt: skip
+        axes = [ax for name, ax in (("base_x", 0), ("base_z", 2)) if name in f.base_idx]
+        for ax in axes:
+            position, velocity = ballistic[ax]
+            opti.subject_to(com[ax, :] - position == 0)
+            opti.subject_to(vc_end[ax] - velocity == 0)
+        if "base_pitch" in f.base_idx:
+            spin = np.zeros(f.nv)
+            spin[f.base_idx["base_pitch"]] = 1.0  # scaled by the nominal inertia: in rad/s
+            scale = float(self.numeric_fns.angular_momentum_about_com(self.q_nominal_rel, spin))
+            momentum = f.angular_momentum_about_com
+            l0 = momentum(q0, v0)
+            mid = 0.5 * (q[:, :-1] + q[:, 1:])
+            chords = ca.horzcat(*[momentum(mid[:, k], u[:, k]) for k in range(n)])
+            opti.subject_to((chords - l0) / scale == 0)
+            opti.subject_to((momentum(q[:, -1], v_end) - l0) / scale == 0)
 
     @property
     def torque_limit(self) -> float:
@@ -605,17 +682,26 @@ class JumpTranscription:
         if "base_pitch" in f.base_idx and p.level_start:  # standing with the body level
             opti.subject_to(stance.q[f.base_idx["base_pitch"], 0] == 0)
         q_to, v_to = stance.q[:, -1], stance.v[:, -1]
-        self._flight_closed_form(q_to, v_to)
-        if isinstance(p.flight, Flight) and not p.flight.closed_form:
-            flight = self._phase(p.flight, "flight", q_to, v_to)
-            self.phases.append(flight)
-            self._dynamics(flight)
+        # a transcribed flight that ends the jump is RATTLE's, up to the touchdown
+        rattle_flight = not p.flight.closed_form and p.landing is None
+        self._flight_closed_form(q_to, v_to, touchdown=not rattle_flight)
+        if not p.flight.closed_form:
+            if rattle_flight:
+                flight = self._rattle_flight(p.flight, q_to, v_to)
+                self.phases.append(flight)
+                self._rattle_dynamics(flight)
+            else:
+                flight = self._phase(p.flight, "flight", q_to, v_to)
+                self.phases.append(flight)
+                self._dynamics(flight)
             paws = f.paw_position.map(flight.knots + 1)(flight.q)
             for i in range(f.n_paws):
                 opti.subject_to(paws[3 * i + 2, 1:-1] >= f.paw_radius_m)
                 opti.subject_to(paws[3 * i + 2, -1] == f.paw_radius_m)
             if isinstance(p.landing, Landing):
                 self._landing(flight)
+            else:
+                self._flight_touchdown(flight)
         self._objective()
 
     def _apex_posture(self):
@@ -648,8 +734,11 @@ class JumpTranscription:
         self.expr["q_apex_free" if not nominal else "q_apex_nominal"] = q_a
         return q_a
 
-    def _flight_closed_form(self, q_to, v_to) -> None:
-        """Apex (and, planar, touchdown) metrics from the ballistic COM after lift-off."""
+    def _flight_closed_form(self, q_to, v_to, touchdown: bool = True) -> None:
+        """Apex (and, planar, touchdown) metrics from the ballistic COM after lift-off.
+
+        `touchdown` False: a transcribed flight ends the jump (`_flight_touchdown`); the
+        closed form then gives the apex only, and the paws' clearance is the flight knots'."""
         p, f, g = self.problem, self.fns, self.g
         q_a = self._apex_posture()
         c, vc = f.com(q_to), f.com_velocity(q_to, v_to)
@@ -659,7 +748,8 @@ class JumpTranscription:
         paw_below_body = f.body_position(q_a)[2] - f.paw_position(q_a)[2]
         body_apex = com_apex - com_above_body
         paw_clearance = body_apex - paw_below_body - f.paw_radius_m
-        self.opti.subject_to(paw_clearance >= 0.0)
+        if touchdown:
+            self.opti.subject_to(paw_clearance >= 0.0)
         self.expr.update(
             com_takeoff=c,
             com_velocity_takeoff=vc,
@@ -669,6 +759,9 @@ class JumpTranscription:
             takeoff_speed=ca.norm_2(ca.vertcat(vc[0], vc[2])),
         )
         if "base_x" not in f.base_idx:
+            return
+        if not touchdown:
+            self._takeoff_angle(vc)
             return
         # Touchdown: the body back at its nominal standing height, legs in the apex posture.
         stand_height = f.paw_radius_m + paw_below_body
@@ -689,14 +782,53 @@ class JumpTranscription:
             self._bounds(-lim, pitch_td, lim)
         else:  # gantry: the body stays level
             pitch_td = ca.MX(0.0)
-        if p.takeoff_angle_deg is not None:
-            a = math.radians(p.takeoff_angle_deg)
-            self.opti.subject_to(vc[0] * math.cos(a) - vc[2] * math.sin(a) == 0)
+        self._takeoff_angle(vc)
         self.expr.update(
             distance=distance,
             flight_time=t_flight,
             pitch_touchdown=pitch_td,
             apogee=body_apex,
+        )
+
+    def _takeoff_angle(self, vc) -> None:
+        """The COM's take-off direction at `takeoff_angle_deg` from vertical (None: free)."""
+        if self.problem.takeoff_angle_deg is not None:
+            a = math.radians(self.problem.takeoff_angle_deg)
+            self.opti.subject_to(vc[0] * math.cos(a) - vc[2] * math.sin(a) == 0)
+
+    def _flight_touchdown(self, flight: PhaseVariables) -> None:
+        """A transcribed flight's end: touchdown at its last knot (the paw on the ground, set
+        by the caller). Planar: the distance is the body's travel from the start of the
+        stance to it and the body pitch there is bounded, both at the knot (the legs move
+        under their torques in flight, and the body turns with them). With the nominal flight
+        posture the legs hold it, at rest, over the flight's last `NOMINAL_HOLD_SHARE` of
+        knots (about the descent, as the paper's controller holds it: the legs get there, and
+        steer the body's pitch, on the way up); free, they move and land in any posture within
+        the limits."""
+        p, f = self.problem, self.fns
+        q_td = flight.q[:, -1]
+        if p.flight_posture == "nominal":
+            q_nom = self.q_nominal_rel
+            first = flight.knots - int(round(NOMINAL_HOLD_SHARE * flight.knots))
+            motors = [i for pair in f.motor_idx for i in pair]
+            for i in motors:
+                self.opti.subject_to(flight.q[i, first:] == q_nom[i])
+                self.opti.subject_to(flight.extras["v_end"][i] == 0)
+        if "base_x" not in f.base_idx:
+            return
+        q0 = self.phases[0].q[:, 0]
+        distance = f.body_position(q_td)[0] - f.body_position(q0)[0]
+        if "base_pitch" in f.base_idx:
+            pitch_td = f.body_pitch(q_td)
+            lim = math.radians(p.limits.max_landing_pitch_deg)
+            self._bounds(-lim, pitch_td, lim)
+        else:
+            pitch_td = ca.MX(0.0)
+        self.expr.update(
+            distance=distance,
+            flight_time=flight.duration,
+            pitch_touchdown=pitch_td,
+            apogee=self.expr["apex_body_height"],
         )
 
     def _pitch_inertia(self, q_a):
@@ -860,10 +992,42 @@ class JumpTranscription:
         del q0
 
     def _set_knots(self, ph: PhaseVariables, q: np.ndarray, v: np.ndarray | None) -> None:
+        """Initial knots q (and velocities v, v[:, k+1] the chord from knot k to k+1)."""
         k0 = ph.extras["first_new_knot"]
         self.opti.set_initial(ph.extras["q_new"], q[:, k0:])
-        if v is not None:
+        if v is None:
+            return
+        if ph.extras.get("scheme") == "rattle":
+            self.opti.set_initial(ph.extras["chords"], v[:, 1:])
+            self.opti.set_initial(ph.extras["v_end"], v[:, -1])
+        else:
             self.opti.set_initial(ph.extras["v_new"], v[:, k0:])
+
+    def set_flight_seed(self, closed) -> None:
+        """Initial guess from an `OcpResult` of this problem with the closed-form flight
+        (`Flight()`): its values for all its variables, which this NLP creates first and in
+        the same order, and the transcribed flight's knots sampled from its interpolated
+        closed-form flight (the legs blend to the apex posture, the body turns at L / I)."""
+        flight = self.phases[1]
+        if self.problem.landing is not None or flight.kind != "flight":
+            raise ValueError("a flight seed needs a transcribed flight that ends the jump")
+        x_closed = np.asarray(closed.raw["x"], dtype=float).ravel()
+        if not closed.problem.flight.closed_form or x_closed.size >= self.opti.nx:
+            raise ValueError(
+                "the seed must be a solution of the same problem with the closed-form flight"
+            )
+        x = np.asarray(self.opti.debug.value(self.opti.x, self.opti.initial())).ravel()
+        x[: x_closed.size] = x_closed
+        self.opti.set_initial(self.opti.x, x)
+        traj, n_s = closed.trajectory, closed.problem.stance.knots
+        t0, t1 = float(traj.t[n_s]), float(traj.events["touchdown"])
+        grid = np.linspace(t0, t1, flight.knots + 1)
+        t, q = traj.t[n_s:], traj.q[n_s:]
+        qf = np.array([[np.interp(tk, t, q[:, i]) for i in range(q.shape[1])] for tk in grid]).T
+        vf = np.zeros_like(qf)
+        vf[:, 1:] = np.diff(qf, axis=1) / ((t1 - t0) / flight.knots)
+        self.opti.set_initial(flight.duration, t1 - t0)
+        self._set_knots(flight, qf, vf)
 
     def set_warm_start(self, values: dict[str, np.ndarray]) -> None:
         """Initial guess from a previous solution's raw variable values (same problem shape)."""

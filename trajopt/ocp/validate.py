@@ -10,8 +10,8 @@
 * `replay`: the optimal torques in the forward simulator (`trajopt.sim`, RK4 at 500 Hz
   control, compliant paw contact, starting compressed by the OCP's initial normal force),
   open loop or feedforward + PD; in flight the legs are held
-  at the OCP's apex posture by PD, as the paper's controller holds nominal. The simulated apex
-  is compared with the OCP's.
+  at the OCP's apex posture by PD, as the paper's controller holds nominal (a transcribed
+  flight: they track it, its torques plus PD). The simulated apex is compared with the OCP's.
 """
 
 from __future__ import annotations
@@ -213,6 +213,12 @@ def near_rigid_paw(loss, stiffness_n_per_m: float = 1e6):
     )
 
 
+def feedforward_pd(ff, q_ref, v_ref, q, v, iq, iv, kp: float, kd: float, limit: float):
+    """Motor torques: feedforward plus PD toward (q_ref, v_ref), clipped to the limit."""
+    tau = ff + kp * (q_ref[iq] - q[iq]) + kd * (v_ref[iv] - v[iv])
+    return np.clip(tau, -limit, limit)
+
+
 class OcpReplay:
     """Simulator controller: the OCP's torques during the stance, then PD to the apex posture.
 
@@ -221,7 +227,10 @@ class OcpReplay:
     of the OCP's motor angles and speeds; "feedforward-lqr": the same torques plus TVLQR
     feedback (`trajopt.sim.lqr`) on the full state in the closures' tangent space, linearised
     on the simulator it runs in (`reset`) along `lqr_reference`. After the OCP's lift-off time
-    the legs are held at the apex posture (kp, kd as the paper's controller).
+    the legs are held at the apex posture (kp, kd as the paper's controller); with a
+    transcribed flight (`Flight(knots > 0)`) they follow it instead, its torques plus PD on
+    its motor angles and speeds (every mode: the flight's torques are the OCP's too), then
+    hold its touchdown posture.
     """
 
     def __init__(
@@ -251,6 +260,10 @@ class OcpReplay:
         self.result, self.lqr_weights, self.lqr_stance = result, lqr_weights, lqr_stance
         self.lqr = None
         self.start_s = float(start_s)  # the OCP's time at the simulation's t = 0
+        k = transcribed_flight(result)
+        self.flight = None
+        if k is not None:
+            self.flight = _Segment(traj.t[k], traj.q[k], traj.v[k], traj.series["tau"][k], "rattle")
 
     def reset(self, sim, q0, v0) -> None:
         acts = sim.robot.actuators
@@ -277,11 +290,17 @@ class OcpReplay:
 
     def __call__(self, t, q, v, contact) -> np.ndarray:
         t = t + self.start_s
+        if self.mode == "feedforward-lqr" and t < self.liftoff_s:
+            return self.lqr(t, q, v, contact)
+        if t >= self.liftoff_s and self.flight is not None:
+            fl = self.flight
+            q_ref, v_ref = fl.reference(t + 0.5 * self.period_s)
+            ff = fl.torque(t, t + self.period_s)[self._iv] if t < fl.t[-1] else 0.0
+            return feedforward_pd(ff, q_ref, v_ref, q, v, self._iq, self._iv, self.kp, self.kd,
+                                  self.limit)  # fmt: skip
         if t >= self.liftoff_s:
             tau = self.kp * (self.q_apex[self._iq] - q[self._iq]) - self.kd * v[self._iv]
             return np.clip(tau, -self.limit, self.limit)
-        if self.mode == "feedforward-lqr":
-            return self.lqr(t, q, v, contact)
         tau = self._ff(t)
         if self.mode == "feedforward-pd":
             tm = t + 0.5 * self.period_s
@@ -313,6 +332,15 @@ def _rattle_interpolant(t, q, v, grid):
     free-pitch forward optima a TVLQR that tracked it landed up to 6.1 % off, 3.7 % with this."""
     spline = CubicHermiteSpline(t, q, v, axis=0)
     return spline(grid), spline(grid, 1)
+
+
+def transcribed_flight(result: OcpResult) -> slice | None:
+    """The trajectory rows of a transcribed (RATTLE) flight that ends the jump, or None."""
+    p = result.problem
+    if p.flight.closed_form or p.landing is not None:
+        return None
+    n = p.stance.knots
+    return slice(n, n + p.flight.knots + 1)
 
 
 def lqr_reference(result: OcpResult, sim, period_s: float = 0.002):
@@ -470,12 +498,15 @@ def replay(
 
 
 class _Segment:
-    """One phase of an OCP trajectory with the scheme's interpolant: q piecewise linear, v and
-    tau piecewise constant, the value at knot k acting on (t[k-1], t[k]]."""
+    """One phase of an OCP trajectory with the scheme's interpolant: implicit Euler, q
+    piecewise linear, v and tau piecewise constant, the value at knot k acting on
+    (t[k-1], t[k]]; RATTLE, the cubic Hermite through the knots (`_rattle_interpolant`) and
+    tau[k] on the knot's cell. At rest (zero velocity) after its end."""
 
     def __init__(self, t, q, v, tau, scheme: str = "implicit-euler"):
         self.t, self.q, self.v = t, q, v
         self.breaks, self.values = torque_schedule(t, tau, scheme)
+        self.spline = CubicHermiteSpline(t, q, v, axis=0) if scheme == "rattle" else None
 
     def torque(self, t0: float, t1: float) -> np.ndarray:
         """Mean torque over [t0, t1] (clamped to the segment)."""
@@ -483,6 +514,9 @@ class _Segment:
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         tc = min(max(t, self.t[0]), self.t[-1])
+        if self.spline is not None:
+            v = self.spline(tc, 1) if t <= self.t[-1] else np.zeros(self.v.shape[1])
+            return self.spline(tc), v
         q = np.array([np.interp(tc, self.t, self.q[:, i]) for i in range(self.q.shape[1])])
         k = min(max(int(np.searchsorted(self.t, tc)), 1), len(self.t) - 1)
         return q, self.v[k] if t <= self.t[-1] else np.zeros(self.v.shape[1])
@@ -533,13 +567,9 @@ class OcpLandingReplay:
         return self._pd(seg.torque(t, t + self.period_s)[self._iv], q_ref, v_ref, q, v)
 
     def _pd(self, ff, q_ref, v_ref, q, v) -> np.ndarray:
-        """Feedforward plus PD on the motors toward (q_ref, v_ref), clipped to the limit."""
-        tau = (
-            ff
-            + self.kp * (q_ref[self._iq] - q[self._iq])
-            + self.kd * (v_ref[self._iv] - v[self._iv])
+        return feedforward_pd(
+            ff, q_ref, v_ref, q, v, self._iq, self._iv, self.kp, self.kd, self.limit
         )
-        return np.clip(tau, -self.limit, self.limit)
 
     def __call__(self, t, q, v, contact) -> np.ndarray:
         if t < self.liftoff_s:

@@ -1,0 +1,136 @@
+"""The transcribed (RATTLE) flight of a forward jump free in pitch, against physics it was not
+built from.
+
+Facts asserted (tolerances could fail): Pinocchio's COM at every flight knot is on the
+ballistic parabola from the take-off state (1e-7 m) and its centroidal angular momentum at the
+touchdown knot is the take-off's (1e-6 relative): momentum is conserved, which RNEA's base rows
+at Verlet's knot velocities did not do (legs alternating knot to knot propelled a jump to
+25 m); the distance is within 3 % of what the closed form gives from the same take-off; the
+loop closures hold at the knots and the paws stay above the ground until the last knot, where
+the paw is on it; the nominal posture is held over the flight's second half; a simulator
+started at the OCP's take-off state and tracking its flight lands within 1 % of its distance
+and 3 deg of its touchdown pitch, where the closed form's pitch is more than 15 deg off;
+seeding a transcribed flight from anything but the closed-form solution of the same problem
+raises.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from trajopt.model.closure import closure_residual, project_state
+from trajopt.ocp.library import continuation, forward_jump
+from trajopt.ocp.solve import solve, solve_continuation
+from trajopt.ocp.transcription import NOMINAL_HOLD_SHARE, JumpTranscription, problem_robot
+from trajopt.ocp.validate import OcpReplay, loss_model_for
+from trajopt.sim.simulator import SimOptions, Simulator
+
+FLIGHT_KNOTS = 20
+
+
+def _problem(**kw):
+    return forward_jump(
+        gravity="earth", knots=20, lean_knots=0, gantry=False, flight_knots=FLIGHT_KNOTS, **kw
+    ).with_(paw_contact="rigid")
+
+
+@pytest.fixture(scope="module")
+def solved():
+    problem = _problem()
+    result = solve_continuation(continuation(problem))
+    assert result.success, result.status
+    assert [s["status"] for s in result.metrics["continuation"]] == ["Solve_Succeeded"] * 2
+    return problem, result, JumpTranscription(problem).fns
+
+
+def _flight(problem, result):
+    n = problem.stance.knots
+    traj = result.trajectory
+    k = slice(n, n + problem.flight.knots + 1)
+    return traj.t[k], traj.q[k], traj.v[k]
+
+
+def test_flight_conserves_momentum(solved):
+    problem, result, fns = solved
+    t, q, v = _flight(problem, result)
+    model, data = fns.model, fns.data
+    c0 = pin.centerOfMass(model, data, q[0]).copy()
+    vc0 = pin.jacobianCenterOfMass(model, data, q[0]) @ v[0]
+    g = fns.gravity_m_s2
+    for tk, qk in zip(t - t[0], q, strict=True):
+        c = pin.centerOfMass(model, data, qk)
+        ballistic = c0 + vc0 * tk - np.array([0.0, 0.0, 0.5 * g * tk * tk])
+        np.testing.assert_allclose(c[[0, 2]], ballistic[[0, 2]], atol=1e-7)
+    pin.computeCentroidalMomentum(model, data, q[0], v[0])
+    l0 = float(data.hg.angular[1])
+    pin.computeCentroidalMomentum(model, data, q[-1], v[-1])
+    assert abs(l0) > 1e-3  # the body spins: the check is not trivial
+    assert float(data.hg.angular[1]) == pytest.approx(l0, rel=1e-6)
+    # the flight's distance is the ballistic COM's, not a discretisation's propulsion
+    m = result.metrics
+    assert m["distance_m"] == pytest.approx(m["closed_form_distance_m"], rel=0.03)
+
+
+def test_closures_ground_and_nominal_hold(solved):
+    problem, result, fns = solved
+    _, q, _ = _flight(problem, result)
+    assert max(float(np.max(np.abs(closure_residual(fns.robot, qk)))) for qk in q) < 1e-8
+    r = fns.paw_radius_m
+    paw_id = fns.model.getFrameId(fns.paw_frames[0])
+    paw_z = []
+    for qk in q:
+        pin.framesForwardKinematics(fns.model, fns.data, qk)
+        paw_z.append(float(fns.data.oMf[paw_id].translation[2]) - r)
+    assert min(paw_z[1:-1]) > 0.0 and paw_z[-1] == pytest.approx(0.0, abs=1e-8)
+    motors = [i for pair in fns.motor_idx for i in pair]
+    first = FLIGHT_KNOTS - round(NOMINAL_HOLD_SHARE * FLIGHT_KNOTS)
+    q_nom = np.asarray(result.trajectory.metadata["q_apex"])
+    np.testing.assert_allclose(q[first:, motors], np.tile(q_nom[motors], (len(q) - first, 1)),
+                               atol=1e-8)  # fmt: skip
+    assert np.max(np.abs(q[1:first, motors] - q_nom[motors])) > 0.05  # moving before it
+    assert abs(result.metrics["pitch_touchdown_deg"]) <= 20.0 + 1e-6
+
+
+def test_simulated_flight_lands_where_the_ocp_does(solved):
+    """The simulator from the OCP's take-off state (the paw 0.1 mm up), tracking the flight's
+    torques and motor angles: its touchdown is the OCP's; the closed form's pitch is not."""
+    problem, result, _ = solved
+    robot, loss = problem_robot(problem), loss_model_for(problem)
+    sim = Simulator(robot, loss, problem.gravity_m_s2, SimOptions(contact_substeps=4))
+    t, q, v = _flight(problem, result)
+    q0, v0 = project_state(robot, q[0], v[0])
+    q0 = q0.copy()
+    q0[robot.idx_q("base_z")] += 1e-4
+    ctrl = OcpReplay(result, "open-loop", start_s=float(t[0]))
+    traj = sim.run(ctrl, q0, v0, duration_s=float(t[-1] - t[0]) + 0.1, full_series=False)
+    paw = sim.paws[0]
+    k_td = None
+    for k, qk in enumerate(traj.q):  # the first contact (the run starts airborne)
+        pin.framesForwardKinematics(sim.model, sim.data, qk)
+        if sim.data.oMf[paw.frame_id].translation[2] <= robot.legs[0]["paw_radius_m"]:
+            k_td = k
+            break
+    assert k_td is not None and traj.t[k_td] == pytest.approx(t[-1] - t[0], abs=0.01)
+    body = sim.model.getFrameId("body")
+    pin.framesForwardKinematics(sim.model, sim.data, result.trajectory.q[0])
+    x0 = float(sim.data.oMf[body].translation[0])
+    pin.framesForwardKinematics(sim.model, sim.data, traj.q[k_td])
+    distance = float(sim.data.oMf[body].translation[0]) - x0
+    m = result.metrics
+    assert distance == pytest.approx(m["distance_m"], rel=0.01)
+    pitch = math.degrees(traj.q[k_td, robot.idx_q("base_pitch")])
+    assert pitch == pytest.approx(m["pitch_touchdown_deg"], abs=3.0)
+    assert abs(m["closed_form_pitch_touchdown_deg"] - pitch) > 15.0
+
+
+def test_flight_seed_must_be_the_closed_form_twin(solved):
+    problem, result, _ = solved
+    with pytest.raises(ValueError, match="closed-form flight"):
+        JumpTranscription(problem).set_flight_seed(result)  # a transcribed result
+    closed = solve(continuation(problem)[0])
+    with pytest.raises(ValueError, match="not both"):
+        solve(problem, warm_start=closed.raw, flight_seed=closed)
