@@ -24,6 +24,11 @@ replayed without feedback: the check that the OCP's push is the simulator's. Fre
 the table also lists the body's pitch at touchdown, the OCP's (its closed-form flight turns
 the body at L / I from lift-off, the legs switched to the apex posture at once) against the
 simulator's (the legs driven there by PD, which turns the body further: up to ~20 deg more).
+Each free-pitch optimum is then solved again with its flight transcribed to touchdown
+(`Flight(knots=30)`, seeded by it: "free pitch, flight transcribed"; its time and iterations
+include the closed-form solves): the legs move under their limits and steer the body's pitch,
+and the 20 deg bound is the touchdown knot's (`closed_form_pitch_touchdown_deg`: what the closed
+form would say from the same take-off).
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free
@@ -37,6 +42,7 @@ from pathlib import Path
 
 from trajopt.ocp import library
 from trajopt.ocp.library import forward_jump
+from trajopt.ocp.phases import Flight
 from trajopt.report import write_markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -73,6 +79,7 @@ COLUMNS = [
     "sim_rigid_paw_distance_m",
     "sim_rigid_paw_apex_m",
     "pitch_touchdown_deg",
+    "closed_form_pitch_touchdown_deg",
     "sim_push_open-loop_pitch_touchdown_deg",
     "sim_feedforward-lqr_pitch_touchdown_deg",
 ]
@@ -90,14 +97,77 @@ def write_table(rows, path):
     )
 
 
-def main() -> int:
-    from trajopt.ocp.library import continuation
-    from trajopt.ocp.solve import solve, solve_continuation
+FLIGHT_KNOTS = 30  # the transcribed flight's knots (free in pitch, see the module docstring)
+
+
+def evaluate(problem, result, body: str, tag: str) -> dict:
+    """The table's row of one optimum: its metrics, energy audit and simulator replays (the
+    result saved as results/ocp/forward_{tag})."""
     from trajopt.ocp.transcription import JumpTranscription
     from trajopt.ocp.validate import energy_audit, loss_model_for, near_rigid_paw, replay
     from trajopt.sim.simulator import SimulationError
 
+    row = {
+        "body": body,
+        "gravity": problem.gravity,
+        "takeoff_angle": "free" if problem.takeoff_angle_deg is None else problem.takeoff_angle_deg,
+        "status": result.status,
+        "success": result.success,
+        "iterations": result.iterations,
+        "solve_time_s": result.solve_time_s,
+        "lean_load_fraction": problem.stance.lean_load_fraction,
+    }
+    keys = (
+        "distance_m",
+        "apogee_m",
+        "paw_clearance_m",
+        "takeoff_angle_deg",
+        "pitch_touchdown_deg",
+        "closed_form_distance_m",
+        "closed_form_pitch_touchdown_deg",
+        "stance_duration_s",
+        "lean_duration_s",
+        "stance_step_bound_active",
+        "takeoff_speed_m_s",
+    )
+    row.update({k: result.metrics.get(k) for k in keys if k in result.metrics})
+    if not result.success:
+        return row
+    audit = energy_audit(result, JumpTranscription(problem).fns)
+    row["motor_work_j"] = audit["motor_work_j"]
+    row["energy_residue_j"] = audit["numerical_dissipation_j"]
+    rigid = near_rigid_paw(loss_model_for(problem))
+    replays = (
+        ("sim_open-loop", "open-loop", {}),
+        ("sim_feedforward-pd", "feedforward-pd", {}),
+        ("sim_feedforward-lqr", "feedforward-lqr", {}),
+        ("sim_push_open-loop", "open-loop", {"start": "push"}),
+        ("sim_rigid_paw", "open-loop", {"loss": rigid}),
+    )
+    for key, mode, kwargs in replays:
+        try:  # a replay that diverges is a finding for the table, not a crash
+            rep = replay(result, mode, **kwargs)
+        except SimulationError as exc:
+            row[f"{key}_apex_m"] = f"diverged ({exc})"
+            continue
+        row[f"{key}_apex_m"] = rep["sim_apex_body_height_m"]
+        row[f"{key}_distance_m"] = rep.get("sim_distance_m")
+        if "sim_pitch_touchdown_deg" in rep:
+            row[f"{key}_pitch_touchdown_deg"] = rep["sim_pitch_touchdown_deg"]
+    result.save(ROOT / "results" / "ocp" / f"forward_{tag}")
+    return row
+
+
+def main() -> int:
+    from trajopt.ocp.library import continuation
+    from trajopt.ocp.solve import solve, solve_continuation
+
     rows = []
+
+    def record(row):
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+
     for gantry in (True, False):
         for gravity in ("earth", "mars"):
             start = None  # the free angle starts from the 30 deg optimum
@@ -114,55 +184,20 @@ def main() -> int:
                 else:
                     result = solve(problem, warm_start=start)
                 start = result.raw if result.success else None
-                row = {
-                    "body": "gantry" if gantry else "free pitch",
-                    "gravity": gravity,
-                    "takeoff_angle": "free" if angle is None else angle,
-                    "status": result.status,
-                    "success": result.success,
-                    "iterations": result.iterations,
-                    "solve_time_s": result.solve_time_s,
-                    "lean_load_fraction": problem.stance.lean_load_fraction,
-                }
-                keys = (
-                    "distance_m",
-                    "apogee_m",
-                    "paw_clearance_m",
-                    "takeoff_angle_deg",
-                    "pitch_touchdown_deg",
-                    "stance_duration_s",
-                    "lean_duration_s",
-                    "stance_step_bound_active",
-                    "takeoff_speed_m_s",
-                )
-                row.update({k: result.metrics.get(k) for k in keys})
-                if result.success:
-                    audit = energy_audit(result, JumpTranscription(problem).fns)
-                    row["motor_work_j"] = audit["motor_work_j"]
-                    row["energy_residue_j"] = audit["numerical_dissipation_j"]
-                    rigid = near_rigid_paw(loss_model_for(problem))
-                    replays = (
-                        ("sim_open-loop", "open-loop", {}),
-                        ("sim_feedforward-pd", "feedforward-pd", {}),
-                        ("sim_feedforward-lqr", "feedforward-lqr", {}),
-                        ("sim_push_open-loop", "open-loop", {"start": "push"}),
-                        ("sim_rigid_paw", "open-loop", {"loss": rigid}),
-                    )
-                    for key, mode, kwargs in replays:
-                        try:  # a replay that diverges is a finding for the table, not a crash
-                            rep = replay(result, mode, **kwargs)
-                        except SimulationError as exc:
-                            row[f"{key}_apex_m"] = f"diverged ({exc})"
-                            continue
-                        row[f"{key}_apex_m"] = rep["sim_apex_body_height_m"]
-                        row[f"{key}_distance_m"] = rep.get("sim_distance_m")
-                        if "sim_pitch_touchdown_deg" in rep:
-                            row[f"{key}_pitch_touchdown_deg"] = rep["sim_pitch_touchdown_deg"]
-                    tag = "free" if angle is None else f"{angle:g}deg"
-                    body = "gantry" if gantry else "pitch"
-                    result.save(ROOT / "results" / "ocp" / f"forward_{body}_{gravity}_{tag}")
-                rows.append(row)
-                print(json.dumps(row), flush=True)
+                tag = "free" if angle is None else f"{angle:g}deg"
+                body = "gantry" if gantry else "pitch"
+                record(evaluate(problem, result, "gantry" if gantry else "free pitch",
+                                f"{body}_{gravity}_{tag}"))  # fmt: skip
+                if gantry or not result.success:
+                    continue
+                # the flight transcribed, from this closed-form optimum: the legs steer the
+                # body's pitch in flight and the landing bound holds on the robot's own flight
+                transcribed = problem.with_(phases=(problem.stance, Flight(knots=FLIGHT_KNOTS)))
+                flown = solve(transcribed, flight_seed=result)
+                flown.solve_time_s += result.solve_time_s
+                flown.iterations += result.iterations
+                record(evaluate(transcribed, flown, "free pitch, flight transcribed",
+                                f"pitch_flight_{gravity}_{tag}"))  # fmt: skip
     out = ROOT / "results" / "ocp" / "forward_jump.json"
     out.write_text(json.dumps(rows, indent=1) + "\n")
     write_table(rows, out.with_suffix(".md"))
