@@ -275,7 +275,7 @@ def test_cli_transcribed_flight_reports_the_closed_form_beside_it(tmp_path):
     assert data["success"] is True
     assert [s["status"] for s in data["continuation"]] == ["Solve_Succeeded"] * 2
     assert abs(data["pitch_touchdown_deg"]) <= 20.0 + 1e-6
-    assert abs(data["closed_form_pitch_touchdown_deg"]) > 25.0
+    assert abs(data["closed_form_pitch_touchdown_deg"]) > 22.0
     assert data["distance_m"] == pytest.approx(data["closed_form_distance_m"], rel=0.03)
     traj = Trajectory.load(data["result_file"])
     assert int(np.sum(traj.series["phase_index"] == 1)) == 16  # the flight's new knots

@@ -9,9 +9,12 @@ at Verlet's knot velocities did not do (legs alternating knot to knot propelled 
 loop closures hold at the knots and the paws stay above the ground until the last knot, where
 the paw is on it; the nominal posture is held over the flight's second half; a simulator
 started at the OCP's take-off state and tracking its flight lands within 1 % of its distance
-and 3 deg of its touchdown pitch, where the closed form's pitch is more than 15 deg off;
-seeding a transcribed flight from anything but the closed-form solution of the same problem
-raises.
+and 1 deg of its touchdown pitch, where the closed form's pitch is more than 3 deg off;
+re-planned from the OCP's own take-off the flight lands at its pitch and time (0.05 deg, 1 ms),
+and from a take-off spinning 0.1 rad/s slower the simulator tracking the re-planned flight
+lands within 1.5 deg of the planned pitch, where tracking the OCP's flight it lands more than
+4 deg off; seeding a transcribed flight from anything but the closed-form solution of the same
+problem raises.
 """
 
 from __future__ import annotations
@@ -24,12 +27,14 @@ import pytest
 
 from trajopt.model.closure import closure_residual, project_state
 from trajopt.ocp.library import continuation, forward_jump
+from trajopt.ocp.phases import Flight
+from trajopt.ocp.replan import replan_flight
 from trajopt.ocp.solve import solve, solve_continuation
 from trajopt.ocp.transcription import NOMINAL_HOLD_SHARE, JumpTranscription, problem_robot
 from trajopt.ocp.validate import OcpReplay, loss_model_for
 from trajopt.sim.simulator import SimOptions, Simulator
 
-FLIGHT_KNOTS = 20
+FLIGHT_KNOTS = 30
 
 
 def _problem(**kw):
@@ -87,7 +92,7 @@ def test_closures_ground_and_nominal_hold(solved):
         paw_z.append(float(fns.data.oMf[paw_id].translation[2]) - r)
     assert min(paw_z[1:-1]) > 0.0 and paw_z[-1] == pytest.approx(0.0, abs=1e-8)
     motors = [i for pair in fns.motor_idx for i in pair]
-    first = FLIGHT_KNOTS - round(NOMINAL_HOLD_SHARE * FLIGHT_KNOTS)
+    first = FLIGHT_KNOTS - round(NOMINAL_HOLD_SHARE * (FLIGHT_KNOTS - problem.flight.release_knots))
     q_nom = np.asarray(result.trajectory.metadata["q_apex"])
     np.testing.assert_allclose(q[first:, motors], np.tile(q_nom[motors], (len(q) - first, 1)),
                                atol=1e-8)  # fmt: skip
@@ -95,18 +100,19 @@ def test_closures_ground_and_nominal_hold(solved):
     assert abs(result.metrics["pitch_touchdown_deg"]) <= 20.0 + 1e-6
 
 
-def test_simulated_flight_lands_where_the_ocp_does(solved):
-    """The simulator from the OCP's take-off state (the paw 0.1 mm up), tracking the flight's
-    torques and motor angles: its touchdown is the OCP's; the closed form's pitch is not."""
-    problem, result, _ = solved
+def _fly(problem, result, q_takeoff, v_takeoff, replan: bool = False):
+    """The simulator from a take-off state (the paw 0.1 mm up) at the OCP's lift-off time,
+    tracking the OCP's flight (or, `replan`, the flight re-planned from that state): the
+    first contact's time from lift-off, the body's distance from the OCP's start, its pitch
+    (deg), and the controller."""
     robot, loss = problem_robot(problem), loss_model_for(problem)
     sim = Simulator(robot, loss, problem.gravity_m_s2, SimOptions(contact_substeps=4))
-    t, q, v = _flight(problem, result)
-    q0, v0 = project_state(robot, q[0], v[0])
+    t, _, _ = _flight(problem, result)
+    q0, v0 = project_state(robot, q_takeoff, v_takeoff)
     q0 = q0.copy()
     q0[robot.idx_q("base_z")] += 1e-4
-    ctrl = OcpReplay(result, "open-loop", start_s=float(t[0]))
-    traj = sim.run(ctrl, q0, v0, duration_s=float(t[-1] - t[0]) + 0.1, full_series=False)
+    ctrl = OcpReplay(result, "open-loop", start_s=float(t[0]), replan_flight=replan)
+    traj = sim.run(ctrl, q0, v0, duration_s=float(t[-1] - t[0]) + 0.2, full_series=False)
     paw = sim.paws[0]
     k_td = None
     for k, qk in enumerate(traj.q):  # the first contact (the run starts airborne)
@@ -114,17 +120,56 @@ def test_simulated_flight_lands_where_the_ocp_does(solved):
         if sim.data.oMf[paw.frame_id].translation[2] <= robot.legs[0]["paw_radius_m"]:
             k_td = k
             break
-    assert k_td is not None and traj.t[k_td] == pytest.approx(t[-1] - t[0], abs=0.01)
+    assert k_td is not None
     body = sim.model.getFrameId("body")
     pin.framesForwardKinematics(sim.model, sim.data, result.trajectory.q[0])
     x0 = float(sim.data.oMf[body].translation[0])
     pin.framesForwardKinematics(sim.model, sim.data, traj.q[k_td])
     distance = float(sim.data.oMf[body].translation[0]) - x0
+    pitch = math.degrees(traj.q[k_td, robot.idx_q("base_pitch")])
+    return float(traj.t[k_td]), distance, pitch, ctrl
+
+
+def test_simulated_flight_lands_where_the_ocp_does(solved):
+    """The simulator from the OCP's take-off state, tracking the flight's torques and motor
+    angles: its touchdown is the OCP's; the closed form's pitch is not."""
+    problem, result, _ = solved
+    t, q, v = _flight(problem, result)
+    t_td, distance, pitch, _ = _fly(problem, result, q[0], v[0])
+    assert t_td == pytest.approx(t[-1] - t[0], abs=0.01)
     m = result.metrics
     assert distance == pytest.approx(m["distance_m"], rel=0.01)
-    pitch = math.degrees(traj.q[k_td, robot.idx_q("base_pitch")])
-    assert pitch == pytest.approx(m["pitch_touchdown_deg"], abs=3.0)
-    assert abs(m["closed_form_pitch_touchdown_deg"] - pitch) > 15.0
+    assert pitch == pytest.approx(m["pitch_touchdown_deg"], abs=1.0)
+    assert abs(m["closed_form_pitch_touchdown_deg"] - pitch) > 3.0
+
+
+def test_replanned_flight_lands_at_the_planned_pitch(solved):
+    """From the OCP's own take-off the re-planned flight lands when and as pitched as the
+    OCP's (the same flight NLP, at least effort); from a take-off spinning 0.1 rad/s slower
+    (another angular momentum) the OCP's flight lands well off its pitch and the re-planned
+    one, tracked by the simulator, within 1.5 deg of it (4 deg or more: the OCP's, tracked)."""
+    problem, result, _ = solved
+    t, q, v = _flight(problem, result)
+    target = result.metrics["pitch_touchdown_deg"]
+    plan = replan_flight(result, q[0], v[0], float(t[0]))
+    assert plan.success, plan.status
+    assert plan.pitch_touchdown_deg == pytest.approx(target, abs=0.05)
+    assert plan.t[-1] == pytest.approx(t[-1], abs=1e-3)
+    spun = v[0].copy()
+    spun[problem_robot(problem).idx_v("base_pitch")] -= 0.1
+    _, _, tracked, _ = _fly(problem, result, q[0], spun)
+    _, _, replanned, ctrl = _fly(problem, result, q[0], spun, replan=True)
+    assert ctrl.replanned is not None and ctrl.replanned.success
+    assert abs(tracked - target) > 4.0
+    assert replanned == pytest.approx(target, abs=1.5)
+
+
+def test_replan_needs_a_transcribed_flight():
+    closed = solve(continuation(_problem())[0])
+    with pytest.raises(ValueError, match="transcribed flight"):
+        OcpReplay(closed, replan_flight=True)
+    with pytest.raises(ValueError, match="transcribed flight"):
+        replan_flight(closed, closed.trajectory.q[0], closed.trajectory.v[0], 0.0)
 
 
 def test_flight_seed_must_be_the_closed_form_twin(solved):
@@ -134,3 +179,30 @@ def test_flight_seed_must_be_the_closed_form_twin(solved):
     closed = solve(continuation(problem)[0])
     with pytest.raises(ValueError, match="not both"):
         solve(problem, warm_start=closed.raw, flight_seed=closed)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"knots": 10, "release_knots": 8}, "release_knots must be an integer in"),
+        ({"knots": 30, "release_knots": 5, "release_duration_s": (4.5, 5.0)}, "shortest release"),
+        ({"knots": 30, "max_velocity_step_rad_s": 0.0}, "max_velocity_step_rad_s"),
+        ({"knots": 0, "release_knots": 2}, "release_knots must be an integer in"),
+    ],
+)
+def test_bad_flights_are_rejected(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Flight(**kwargs)
+
+
+def test_transcribed_forward_flight_continues_from_the_closed_form():
+    """continuation: the closed-form twin's stages (its lean band, its angle), then the
+    transcribed flight; a jump-and-land's flight cannot take the release grid."""
+    from trajopt.ocp.library import jump_and_land
+
+    stages = continuation(forward_jump(gravity="mars", gantry=False, flight_knots=50))
+    assert [s.flight.knots for s in stages] == [0, 0, 50]
+    assert stages[-1].flight.release_knots == 10
+    jal = jump_and_land()
+    with pytest.raises(ValueError, match="release_knots"):
+        jal.with_(phases=(jal.stance, Flight(knots=30, release_knots=5), jal.landing))

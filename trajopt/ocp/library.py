@@ -24,6 +24,8 @@ PAPER_TAKEOFF_ANGLE_DEG = 30.0  # paper: forward jumps at 30 deg from vertical
 LEAN_MIN_S, LEAN_MAX_S = 0.02, 1.0  # forward jumps' lean durations (the push: <= 0.2 s more)
 LEAN_BAND_GANTRY = 0.5  # forward jumps' lean load band (share of the weight), on the gantry
 LEAN_BAND_FREE_PITCH = 0.25  # and free in pitch (see forward_jump)
+# A transcribed forward flight (see forward_jump): its release grid and velocity-step bound
+FLIGHT_RELEASE_KNOTS, FLIGHT_VELOCITY_STEP_RAD_S = 10, 10.0
 
 
 def leg_rig(base: str = "rail", spring_n_per_m: float = 435.0) -> OlympusParams:
@@ -108,7 +110,11 @@ def forward_jump(
     `flight_knots` 0: the closed-form flight (the legs in the apex posture from lift-off, the
     body turning at L / I); > 0: a transcribed flight to touchdown (RATTLE, the legs moving
     under their torque limits, the body turning with them: the free-pitch landing pitch the
-    simulator sees), solved from the closed-form optimum (`continuation`).
+    simulator sees), solved from the closed-form optimum (`continuation`). Its first
+    min(10, flight_knots // 2) knots are the release (`Flight.release_knots`, up to 0.2 s),
+    and a leg's velocity changes by at most 10 rad/s a step (`Flight.max_velocity_step_rad_s`):
+    at 50 knots a simulator tracking the flight from the OCP's take-off lands within 0.6 deg
+    of its pitch (Mars 30 deg: 0.5 deg; 30 knots: 3.0 deg; unbounded, 30 knots: 5.8 deg).
     """
     if lean_load_fraction is None:
         lean_load_fraction = LEAN_BAND_GANTRY if gantry else LEAN_BAND_FREE_PITCH
@@ -125,7 +131,7 @@ def forward_jump(
     return JumpProblem(
         name="forward_jump",
         robot=leg_rig("planar", spring_n_per_m),
-        phases=(stance, Flight(knots=flight_knots, duration_s=(0.05, 4.0))),
+        phases=(stance, _forward_flight(flight_knots)),
         gravity=gravity,
         limits=JumpLimits(torque_limit_nm=torque_limit_nm, squat_deg=squat_deg),
         objective=objective,
@@ -135,6 +141,18 @@ def forward_jump(
         target_distance_m=target_distance_m,
         lock_pitch=gantry,
         level_start=True,
+    )
+
+
+def _forward_flight(knots: int) -> Flight:
+    """A forward jump's flight: closed form (knots 0) or transcribed to touchdown."""
+    if not knots:
+        return Flight(duration_s=(0.05, 4.0))
+    return Flight(
+        knots=knots,
+        duration_s=(0.05, 4.0),
+        release_knots=min(FLIGHT_RELEASE_KNOTS, knots // 2),
+        max_velocity_step_rad_s=FLIGHT_VELOCITY_STEP_RAD_S,
     )
 
 
@@ -185,7 +203,7 @@ def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     transcribed flight that ends the jump from the closed-form flight's optimum
     (`JumpTranscription.set_flight_seed`)."""
     if not problem.flight.closed_form and problem.landing is None:
-        closed = replace(problem.flight, knots=0)
+        closed = Flight(duration_s=problem.flight.duration_s, name=problem.flight.name)
         return (*continuation(problem.with_(phases=(problem.stance, closed))), problem)
     stages = [problem]
     if problem.takeoff_angle_deg is None and problem.objective == "distance":

@@ -85,14 +85,47 @@ class Stance:
 class Flight:
     """No contact. `knots = 0`: closed-form ballistic flight to the apex (the COM is ballistic,
     the legs reach the apex posture); `knots > 0`: transcribed flight ending at touchdown
-    (a paw reaches the ground), needed before a `Landing`."""
+    (a paw reaches the ground), needed before a `Landing`.
+
+    A transcribed flight that ends the jump (RATTLE) can resolve the legs' motion:
+    `release_knots` > 0 gives its first steps their own grid (duration within
+    `release_duration_s`), where the legs leave their take-off speed (tens of rad/s, stopped
+    by the torque limit in a few tens of ms); `max_velocity_step_rad_s` bounds the change of
+    every leg coordinate's velocity from one step to the next, so that each grid resolves the
+    motion it carries. Unresolved, the optimiser swung the legs at the grid's own frequency
+    (chords of +-58 rad/s, the body pitching at +-20 rad/s) and a simulator tracking that
+    flight landed up to 15 deg off its pitch."""
 
     knots: int = 0
     duration_s: tuple[float, float] = (0.05, 4.0)
     name: str = "flight"
+    release_knots: int = 0
+    release_duration_s: tuple[float, float] = (0.02, 0.2)
+    max_velocity_step_rad_s: float | None = None
 
     def __post_init__(self) -> None:
         _check_common(self.name, self.knots if self.knots else 4, self.duration_s, 4)
+        if int(self.release_knots) != self.release_knots or not (
+            0 <= self.release_knots <= max(0, self.knots - 4)
+        ):
+            raise ValueError(
+                f"{self.name}: release_knots must be an integer in [0, knots - 4] = "
+                f"[0, {max(0, self.knots - 4)}], got {self.release_knots}"
+            )
+        if self.release_knots:
+            _check_common(f"{self.name} release", self.release_knots, self.release_duration_s, 1)
+            if self.release_duration_s[0] >= self.duration_s[1]:
+                raise ValueError(
+                    f"{self.name}: the shortest release {self.release_duration_s[0]} s must be "
+                    f"below the longest flight {self.duration_s[1]} s"
+                )
+        if self.max_velocity_step_rad_s is not None and not (
+            0.0 < self.max_velocity_step_rad_s < 1e3
+        ):
+            raise ValueError(
+                f"{self.name}: max_velocity_step_rad_s must be in (0, 1e3) rad/s or None, got "
+                f"{self.max_velocity_step_rad_s}"
+            )
 
     @property
     def closed_form(self) -> bool:

@@ -147,6 +147,14 @@ class JumpProblem:
             raise ValueError(f"phases must be Stance, Flight[, Landing]; got {kinds}")
         if isinstance(self.phases[-1], Landing) and self.phases[1].closed_form:
             raise ValueError("a Landing needs a transcribed Flight (Flight(knots=N) with N >= 4)")
+        flight = self.phases[1]
+        if isinstance(self.phases[-1], Landing) and (
+            flight.release_knots or flight.max_velocity_step_rad_s is not None
+        ):
+            raise ValueError(
+                "Flight.release_knots and max_velocity_step_rad_s shape a flight that ends the "
+                "jump (RATTLE); a jump-and-land's flight is implicit Euler: leave them unset"
+            )
         if self.objective == "distance" and self.robot.base != "planar":
             raise ValueError("objective 'distance' needs a planar robot (base='planar')")
         if self.takeoff_angle_deg is not None:

@@ -119,6 +119,7 @@ CONTACT_MODE_RESOLUTION = 0.5
 MIN_PUSH_S = 0.01  # shortest push after a lean (s): keeps its steps away from zero
 LEAN_GUESS_S, PUSH_GUESS_S = 0.5, 0.1  # initial guess of a stance with a lean
 NOMINAL_HOLD_SHARE = 0.5  # a transcribed flight's share of knots, at its end, held nominal
+RELEASE_GUESS_S = 0.1  # initial guess of a transcribed flight's release (Flight.release_knots)
 
 
 @dataclass
@@ -303,10 +304,30 @@ class JumpTranscription:
     def _rattle_flight(self, spec, q0, v0) -> PhaseVariables:
         """Flight variables for the RATTLE scheme, from the stance's take-off knot q0 and
         velocity v0 (shared, not repeated) to touchdown: the new knots, chords, the touchdown
-        velocity; torques and closure forces at every knot."""
-        duration = self.opti.variable()
+        velocity; torques and closure forces at every knot. With `Flight.release_knots` two
+        grids: the release's steps, then the rest's."""
+        opti = self.opti
+        extras = {}
+        if spec.release_knots:
+            release, rest = opti.variable(), opti.variable()
+            self._bounds(spec.release_duration_s[0], release, spec.release_duration_s[1])
+            self._bounds(0.0, rest, spec.duration_s[1])
+            duration = release + rest
+            n_rest = spec.knots - spec.release_knots
+            extras.update(
+                release_duration=release,
+                rest_duration=rest,
+                steps=ca.horzcat(
+                    ca.repmat(release / spec.release_knots, 1, spec.release_knots),
+                    ca.repmat(rest / n_rest, 1, n_rest),
+                ),
+            )
+        else:
+            duration = opti.variable()
         self._bounds(spec.duration_s[0], duration, spec.duration_s[1])
-        return self._rattle_variables(spec, "flight", duration, None, q0, v0)
+        ph = self._rattle_variables(spec, "flight", duration, extras.get("steps"), q0, v0)
+        ph.extras.update(extras)
+        return ph
 
     def _rattle_variables(self, spec, kind, duration, steps, q0=None, v0=None) -> PhaseVariables:
         """Knots (q0 shared with the previous phase if given), chords, end velocity, and the
@@ -388,6 +409,12 @@ class JumpTranscription:
             legs = [i for i in range(f.nv) if i not in f.base_idx.values()]
             res0, res, res_n = res0[legs], res[legs, :], res_n[legs]
             self._flight_momentum(ph)
+            dv = self.problem.flight.max_velocity_step_rad_s
+            if dv is not None:  # each step resolves the legs' motion (Flight)
+                change = ca.horzcat(
+                    2.0 * (u[:, 0] - ph.v[:, 0]), u[:, 1:] - u[:, :-1], 2.0 * (v_end - u[:, -1])
+                )
+                self._bounds(-1.0, change[legs, :] / dv, 1.0)
         opti.subject_to(ca.vertcat(res0, ca.vec(res), res_n) / f.weight_n == 0)
         lean = self.problem.stance.lean_knots if stance else 0
         if lean:  # the lean is slow: its steps resolve its motion (Stance.lean_max_accel)
@@ -412,11 +439,15 @@ class JumpTranscription:
         knot velocities do not conserve momentum: legs alternating knot to knot (a mode the
         knot velocities do not see) propelled a 30-knot Earth jump to 25 m."""
         f, opti, g = self.fns, self.opti, self.g
-        n, h = ph.knots, ph.step
+        n = ph.knots
         q, u, v_end = ph.q, ph.extras["chords"], ph.extras["v_end"]
         q0, v0 = q[:, 0], ph.v[:, 0]
         c0, vc0 = f.com(q0), f.com_velocity(q0, v0)
-        tk = h * ca.DM(np.arange(1, n + 1)).T
+        if "steps" in ph.extras:  # two grids: the knots' times are the steps' partial sums
+            h = ph.steps
+            tk = ca.horzcat(*[ca.sum2(h[:, : k + 1]) for k in range(n)])
+        else:
+            tk = ph.step * ca.DM(np.arange(1, n + 1)).T
         com = f.com.map(n)(q[:, 1:])
         vc_end = f.com_velocity(q[:, -1], v_end)
         ballistic = {0: (c0[0] + vc0[0] * tk, vc0[0]),
@@ -694,10 +725,7 @@ class JumpTranscription:
                 flight = self._phase(p.flight, "flight", q_to, v_to)
                 self.phases.append(flight)
                 self._dynamics(flight)
-            paws = f.paw_position.map(flight.knots + 1)(flight.q)
-            for i in range(f.n_paws):
-                opti.subject_to(paws[3 * i + 2, 1:-1] >= f.paw_radius_m)
-                opti.subject_to(paws[3 * i + 2, -1] == f.paw_radius_m)
+            self._flight_ground(flight)
             if isinstance(p.landing, Landing):
                 self._landing(flight)
             else:
@@ -790,26 +818,35 @@ class JumpTranscription:
             apogee=body_apex,
         )
 
+    def _flight_ground(self, flight: PhaseVariables) -> None:
+        """The paws above the ground at the flight's knots, on it at the last (touchdown)."""
+        f = self.fns
+        paws = f.paw_position.map(flight.knots + 1)(flight.q)
+        for i in range(f.n_paws):
+            self.opti.subject_to(paws[3 * i + 2, 1:-1] >= f.paw_radius_m)
+            self.opti.subject_to(paws[3 * i + 2, -1] == f.paw_radius_m)
+
     def _takeoff_angle(self, vc) -> None:
         """The COM's take-off direction at `takeoff_angle_deg` from vertical (None: free)."""
         if self.problem.takeoff_angle_deg is not None:
             a = math.radians(self.problem.takeoff_angle_deg)
             self.opti.subject_to(vc[0] * math.cos(a) - vc[2] * math.sin(a) == 0)
 
-    def _flight_touchdown(self, flight: PhaseVariables) -> None:
+    def _flight_touchdown(self, flight: PhaseVariables, pitch_bound: bool = True) -> None:
         """A transcribed flight's end: touchdown at its last knot (the paw on the ground, set
         by the caller). Planar: the distance is the body's travel from the start of the
         stance to it and the body pitch there is bounded, both at the knot (the legs move
         under their torques in flight, and the body turns with them). With the nominal flight
-        posture the legs hold it, at rest, over the flight's last `NOMINAL_HOLD_SHARE` of
-        knots (about the descent, as the paper's controller holds it: the legs get there, and
-        steer the body's pitch, on the way up); free, they move and land in any posture within
-        the limits."""
+        posture the legs hold it, at rest, over the last `NOMINAL_HOLD_SHARE` of the knots
+        after the release (about the descent, as the paper's controller holds it: the legs get
+        there, and steer the body's pitch, on the way up); free, they move and land in any
+        posture within the limits."""
         p, f = self.problem, self.fns
         q_td = flight.q[:, -1]
         if p.flight_posture == "nominal":
             q_nom = self.q_nominal_rel
-            first = flight.knots - int(round(NOMINAL_HOLD_SHARE * flight.knots))
+            after_release = flight.knots - p.flight.release_knots
+            first = flight.knots - int(round(NOMINAL_HOLD_SHARE * after_release))
             motors = [i for pair in f.motor_idx for i in pair]
             for i in motors:
                 self.opti.subject_to(flight.q[i, first:] == q_nom[i])
@@ -821,14 +858,15 @@ class JumpTranscription:
         if "base_pitch" in f.base_idx:
             pitch_td = f.body_pitch(q_td)
             lim = math.radians(p.limits.max_landing_pitch_deg)
-            self._bounds(-lim, pitch_td, lim)
+            if pitch_bound:
+                self._bounds(-lim, pitch_td, lim)
         else:
             pitch_td = ca.MX(0.0)
         self.expr.update(
             distance=distance,
             flight_time=flight.duration,
             pitch_touchdown=pitch_td,
-            apogee=self.expr["apex_body_height"],
+            apogee=self.expr.get("apex_body_height"),  # the closed form's (none: re-planning)
         )
 
     def _pitch_inertia(self, q_a):
@@ -976,7 +1014,7 @@ class JumpTranscription:
                 qf[iz, -1] = q_land[iz]
                 vf = np.zeros_like(qf)
                 vf[:, 1:] = np.diff(qf, axis=1) / (t_f / m)
-                opti.set_initial(ph.duration, t_f)
+                self.set_flight_duration(ph, tt)
                 self._set_knots(ph, qf, vf)
                 last_q = qf[:, -1]
             else:
@@ -1021,13 +1059,31 @@ class JumpTranscription:
         self.opti.set_initial(self.opti.x, x)
         traj, n_s = closed.trajectory, closed.problem.stance.knots
         t0, t1 = float(traj.t[n_s]), float(traj.events["touchdown"])
-        grid = np.linspace(t0, t1, flight.knots + 1)
+        spec = self.problem.flight
+        if spec.release_knots:  # the release's own steps, then the rest's
+            t_r = float(np.clip(RELEASE_GUESS_S, *spec.release_duration_s))
+            t_r = min(t_r, 0.5 * (t1 - t0))
+            grid = np.concatenate([
+                np.linspace(t0, t0 + t_r, spec.release_knots + 1),
+                np.linspace(t0 + t_r, t1, spec.knots - spec.release_knots + 1)[1:],
+            ])  # fmt: skip
+        else:
+            grid = np.linspace(t0, t1, flight.knots + 1)
         t, q = traj.t[n_s:], traj.q[n_s:]
         qf = np.array([[np.interp(tk, t, q[:, i]) for i in range(q.shape[1])] for tk in grid]).T
         vf = np.zeros_like(qf)
-        vf[:, 1:] = np.diff(qf, axis=1) / ((t1 - t0) / flight.knots)
-        self.opti.set_initial(flight.duration, t1 - t0)
+        vf[:, 1:] = np.diff(qf, axis=1) / np.diff(grid)
+        self.set_flight_duration(flight, grid - t0)
         self._set_knots(flight, qf, vf)
+
+    def set_flight_duration(self, flight: PhaseVariables, t: np.ndarray) -> None:
+        """Initial duration(s) of a transcribed flight whose knots are at times `t` (from 0)."""
+        if "release_duration" in flight.extras:
+            release = float(t[self.problem.flight.release_knots])
+            self.opti.set_initial(flight.extras["release_duration"], release)
+            self.opti.set_initial(flight.extras["rest_duration"], float(t[-1]) - release)
+        else:
+            self.opti.set_initial(flight.duration, float(t[-1]))
 
     def set_warm_start(self, values: dict[str, np.ndarray]) -> None:
         """Initial guess from a previous solution's raw variable values (same problem shape)."""

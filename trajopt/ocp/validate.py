@@ -243,6 +243,7 @@ class OcpReplay:
         lqr_weights=None,
         lqr_stance: str | None = None,
         start_s: float = 0.0,
+        replan_flight: bool = False,
     ):
         if mode not in REPLAY_MODES:
             raise ValueError(f"mode must be one of {REPLAY_MODES}, got {mode!r}")
@@ -264,11 +265,15 @@ class OcpReplay:
         self.flight = None
         if k is not None:
             self.flight = _Segment(traj.t[k], traj.q[k], traj.v[k], traj.series["tau"][k], "rattle")
+        if replan_flight and self.flight is None:
+            raise ValueError("replan_flight needs a result with a transcribed flight to touchdown")
+        self.replan_flight, self.replanned = replan_flight, None
 
     def reset(self, sim, q0, v0) -> None:
         acts = sim.robot.actuators
         self._iq = np.array([a.idx_q for a in acts], dtype=int)
         self._iv = np.array([a.idx_v for a in acts], dtype=int)
+        self._robot = sim.robot
         if self.mode == "feedforward-lqr" and self.lqr is None:  # gains once per replay
             from trajopt.sim.lqr import TvlqrController
 
@@ -293,6 +298,8 @@ class OcpReplay:
         if self.mode == "feedforward-lqr" and t < self.liftoff_s:
             return self.lqr(t, q, v, contact)
         if t >= self.liftoff_s and self.flight is not None:
+            if self.replan_flight and self.replanned is None and not np.any(contact):
+                self._replan(t, q, v)
             fl = self.flight
             q_ref, v_ref = fl.reference(t + 0.5 * self.period_s)
             ff = fl.torque(t, t + self.period_s)[self._iv] if t < fl.t[-1] else 0.0
@@ -312,6 +319,17 @@ class OcpReplay:
                 v_ref = self.v_ref[k, self._iv]
             tau = tau + self.kp * (q_ref - q[self._iq]) + self.kd * (v_ref - v[self._iv])
         return np.clip(tau, -self.limit, self.limit)
+
+    def _replan(self, t: float, q, v) -> None:
+        """The flight re-planned from the simulator's take-off state (`replan_flight`); a
+        failed re-plan is reported (`replanned.status`) and the OCP's flight tracked."""
+        from trajopt.model.closure import project_state
+        from trajopt.ocp.replan import replan_flight
+
+        q_s, v_s = project_state(self._robot, q, v)
+        self.replanned = plan = replan_flight(self.result, q_s, v_s, t)
+        if plan.success:
+            self.flight = _Segment(plan.t, plan.q, plan.v, plan.tau, "rattle")
 
     def settings(self) -> dict:
         out = {"mode": self.mode, "kp": self.kp, "kd": self.kd, "liftoff_s": self.liftoff_s}
@@ -430,6 +448,7 @@ def replay(
     loss=None,
     landing_time_s: float = 0.05,
     start: str = "rest",
+    replan_flight: bool = False,
 ) -> dict:
     """Simulate the OCP's torques; returns the simulator's jump metrics plus the deviations.
 
@@ -449,7 +468,7 @@ def replay(
     q0, v0, t0 = preloaded_start(result, robot, loss), None, 0.0
     if start == "push":
         t0, q0, v0 = push_start(result, robot)
-    controller = OcpReplay(result, mode, start_s=t0)
+    controller = OcpReplay(result, mode, start_s=t0, replan_flight=replan_flight)
     g = p.gravity_m_s2
     vz = result.metrics["takeoff_com_velocity_m_s"][1]
     duration = controller.liftoff_s - t0 + 2.2 * max(vz, 0.5) / g + 0.2
@@ -488,6 +507,16 @@ def replay(
         out["sim_distance_m"] = float(body_x[k] - x_start)
         if robot.model.existJointName("base_pitch"):  # against the OCP's pitch_touchdown_deg
             out["sim_pitch_touchdown_deg"] = math.degrees(sim_traj.q[k, robot.idx_q("base_pitch")])
+    plan = controller.replanned
+    if replan_flight:  # the flight re-planned at the simulator's lift-off (None: it never left)
+        out["sim_flight_replan"] = None if plan is None else {
+            "status": plan.status,
+            "success": plan.success,
+            "iterations": plan.iterations,
+            "solve_time_s": plan.solve_time_s,
+            "takeoff_s": float(plan.t[0]),
+            "pitch_touchdown_deg": plan.pitch_touchdown_deg,
+        }  # fmt: skip
     apex = result.metrics["apex_body_height_m"]
     if out["sim_apex_body_height_m"] is not None:
         out["apex_relative_error"] = (out["sim_apex_body_height_m"] - apex) / apex

@@ -1,0 +1,136 @@
+"""Re-planning a forward jump's flight from the take-off state the robot actually reached.
+
+The OCP plans its flight from its own take-off. A robot, or the simulator replaying the OCP's
+push, leaves the ground in another state, and over a long flight a small error in the angular
+momentum becomes a large one in the landing pitch: tracking the OCP's flight, the simulator
+lands the Mars 30 deg jump free in pitch at 35 deg where the OCP lands at its 20 deg bound. At
+lift-off the robot knows its state; `replan_flight` solves the same transcribed flight from it
+(RATTLE for the legs, the momentum conserved exactly, the legs under their torque limits and
+holding the nominal posture over the second half: the `JumpTranscription` pieces of the full
+problem), at least effort with the OCP's touchdown pitch as a target (not a bound: where the
+legs cannot steer all of a take-off's extra spin away they come closest), starting from the
+OCP's own flight. The COM's parabola is the take-off's, so the
+distance is what the push made it; what the legs can still choose is the landing pitch.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from trajopt.ocp.solve import OcpResult, ipopt_options
+from trajopt.ocp.transcription import JumpTranscription
+
+PITCH_TARGET_TOL_RAD = 0.005  # the touchdown pitch's weight: 1 / tol^2 against the effort
+
+
+@dataclass
+class ReplannedFlight:
+    """A re-planned flight: knots from the take-off (`t` on the simulation's clock), torques at
+    the knots (RATTLE cells), and IPOPT's verdict."""
+
+    status: str
+    success: bool
+    iterations: int
+    solve_time_s: float
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray  # (knots + 1, nv), zero on the unactuated rows
+    pitch_touchdown_deg: float
+
+
+class FlightTranscription(JumpTranscription):
+    """The transcribed flight of `problem` alone, from the take-off state (q0, v0)."""
+
+    def __init__(self, problem, q0: np.ndarray, v0: np.ndarray, pitch_target_rad: float):
+        if problem.flight.closed_form or problem.landing is not None:
+            raise ValueError(
+                "flight re-planning needs a transcribed flight that ends the jump "
+                "(Flight(knots > 0), no Landing)"
+            )
+        self.q0, self.v0 = np.asarray(q0, dtype=float), np.asarray(v0, dtype=float)
+        self.pitch_target_rad = float(pitch_target_rad)
+        super().__init__(problem)
+
+    def _build(self) -> None:
+        p, f = self.problem, self.fns
+        self._apex_posture()  # the nominal posture the flight holds
+        flight = self._rattle_flight(p.flight, ca.DM(self.q0), ca.DM(self.v0))
+        self.phases.append(flight)
+        self._rattle_dynamics(flight)
+        self._flight_ground(flight)
+        self._flight_touchdown(flight, pitch_bound=False)  # a target, not a bound: the
+        # legs may not steer a take-off's extra spin all the way back; they come closest
+        limit = self.torque_limit
+        effort = ca.sum2(flight.knot_weights * ca.sum1(flight.tau**2)) / limit**2
+        smooth = ca.sumsqr(flight.tau[:, 1:] - flight.tau[:, :-1]) / limit**2 / flight.knots
+        pitch = f.body_pitch(flight.q[:, -1])
+        miss = ((pitch - self.pitch_target_rad) / PITCH_TARGET_TOL_RAD) ** 2
+        self.expr.update(goal=effort + smooth + miss, pitch_touchdown=pitch)
+        self.opti.minimize(self.expr["goal"])
+
+    def set_guess(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> None:
+        """The OCP's flight knots as the start, moved to this take-off: the base coordinates
+        shifted by the take-off's offset, the legs as planned."""
+        flight = self.phases[0]
+        offset = np.zeros(self.fns.nq)
+        for i in self.fns.base_idx.values():
+            offset[i] = self.q0[i] - q[0, i]
+        qf = (q + offset).T
+        vf = np.zeros_like(qf)
+        vf[:, 1:] = np.diff(qf, axis=1) / np.diff(t)
+        self.set_flight_duration(flight, t - t[0])
+        self._set_knots(flight, qf, vf)
+        self.opti.set_initial(flight.tau, (tau @ self.fns.selection.T).T)
+
+
+def replan_flight(
+    result: OcpResult, q0: np.ndarray, v0: np.ndarray, t0: float, max_iter: int = 500
+) -> ReplannedFlight:
+    """Re-plan `result`'s transcribed flight from the take-off state (q0, v0) at time t0."""
+    from trajopt.ocp.validate import transcribed_flight
+
+    rows = transcribed_flight(result)
+    if rows is None:
+        raise ValueError("replan_flight needs a result with a transcribed flight to touchdown")
+    traj, p = result.trajectory, result.problem
+    target = np.radians(result.metrics["pitch_touchdown_deg"])
+    wall = time.perf_counter()
+    tr = FlightTranscription(p, q0, v0, target)
+    tr.set_guess(traj.t[rows], traj.q[rows], traj.v[rows], traj.series["tau"][rows])
+    tr.opti.solver("ipopt", {"expand": True, "print_time": False, "record_time": True},
+                   ipopt_options(max_iter))  # fmt: skip
+    try:
+        sol = tr.opti.solve()
+    except RuntimeError:
+        sol = tr.opti.debug
+    stats = tr.opti.stats()
+    status = str(stats.get("return_status", "unknown"))
+    success = bool(stats.get("success", False)) and status in (
+        "Solve_Succeeded",
+        "Solved_To_Acceptable_Level",
+    )
+    flight, f = tr.phases[0], tr.fns
+    n = flight.knots
+    q = np.asarray(sol.value(flight.q)).reshape(f.nq, n + 1).T
+    v = np.asarray(sol.value(flight.v)).reshape(f.nv, n + 1).T
+    tau = (f.selection.T @ np.asarray(sol.value(flight.tau)).reshape(f.na, n + 1)).T
+    duration = float(sol.value(flight.duration))
+    return ReplannedFlight(
+        status=status,
+        success=success,
+        iterations=int(stats.get("iter_count", -1)),
+        solve_time_s=time.perf_counter() - wall,
+        t=t0 + np.linspace(0.0, duration, n + 1),
+        q=q,
+        v=v,
+        tau=tau,
+        pitch_touchdown_deg=float(np.degrees(sol.value(tr.expr["pitch_touchdown"]))),
+    )
+
+
+__all__ = ["FlightTranscription", "ReplannedFlight", "replan_flight"]
