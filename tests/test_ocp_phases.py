@@ -169,6 +169,8 @@ def test_landing_pitch_warning_names_the_replays_beyond_the_bound():
     assert landing_pitch_warning({**out, "sim_push_pitch_touchdown_deg": 19.9,
                                   "sim_lqr_pitch_touchdown_deg": 0.0}, 20.0) is None  # fmt: skip
     assert landing_pitch_warning({"apex_body_height_m": 1.0}, 20.0) is None  # a gantry, a rail
+    assert "--flight-knots" in msg  # the closed form's flight: the cause and the remedy
+    assert "re-plans" in landing_pitch_warning(out, 20.0, transcribed=True)
 
 
 def test_cli_codesign_moves_the_design_and_saves_the_optimal_robot(tmp_path):
@@ -279,3 +281,5 @@ def test_cli_transcribed_flight_reports_the_closed_form_beside_it(tmp_path):
     assert data["distance_m"] == pytest.approx(data["closed_form_distance_m"], rel=0.03)
     traj = Trajectory.load(data["result_file"])
     assert int(np.sum(traj.series["phase_index"] == 1)) == 16  # the flight's new knots
+    plan = data["sim_lqr_replan_plan"]  # re-planned at the lift-off, its verdict reported
+    assert plan["success"] == (plan["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level"))

@@ -31,7 +31,7 @@ from trajopt.ocp.phases import Flight
 from trajopt.ocp.replan import replan_flight
 from trajopt.ocp.solve import solve, solve_continuation
 from trajopt.ocp.transcription import NOMINAL_HOLD_SHARE, JumpTranscription, problem_robot
-from trajopt.ocp.validate import OcpReplay, loss_model_for
+from trajopt.ocp.validate import OcpReplay, loss_model_for, replay
 from trajopt.sim.simulator import SimOptions, Simulator
 
 FLIGHT_KNOTS = 30
@@ -141,6 +141,9 @@ def test_simulated_flight_lands_where_the_ocp_does(solved):
     assert distance == pytest.approx(m["distance_m"], rel=0.01)
     assert pitch == pytest.approx(m["pitch_touchdown_deg"], abs=1.0)
     assert abs(m["closed_form_pitch_touchdown_deg"] - pitch) > 3.0
+    rep = replay(result, start="takeoff")  # the library's own flight-alone replay: the same
+    assert rep["sim_distance_m"] == pytest.approx(distance, abs=5e-3)
+    assert rep["sim_pitch_touchdown_deg"] == pytest.approx(pitch, abs=0.5)
 
 
 def test_replanned_flight_lands_at_the_planned_pitch(solved):
@@ -170,6 +173,8 @@ def test_replan_needs_a_transcribed_flight():
         OcpReplay(closed, replan_flight=True)
     with pytest.raises(ValueError, match="transcribed flight"):
         replan_flight(closed, closed.trajectory.q[0], closed.trajectory.v[0], 0.0)
+    with pytest.raises(ValueError, match="transcribed flight"):
+        replay(closed, start="takeoff")
 
 
 def test_flight_seed_must_be_the_closed_form_twin(solved):

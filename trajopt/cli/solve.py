@@ -336,15 +336,20 @@ def run(args: argparse.Namespace) -> int:
             result.trajectory.metrics[k] = v
             out[k] = v
     elif not args.no_sim:
-        from trajopt.ocp.validate import replay
+        from trajopt.ocp.validate import replay, transcribed_flight
 
         modes = [("open-loop", "sim", "rest"), ("feedforward-pd", "sim_pd", "rest")]
-        if problem.robot.base == "planar" and not problem.lock_pitch:  # free pitch: TVLQR too
+        free_pitch = problem.robot.base == "planar" and not problem.lock_pitch
+        if free_pitch:  # TVLQR too
             modes.append(("feedforward-lqr", "sim_lqr", "rest"))
         if problem.stance.lean_knots:  # open loop over the push alone (the lean is unstable)
             modes.append(("open-loop", "sim_push", "push"))
+        transcribed = transcribed_flight(result) is not None
+        if transcribed and free_pitch:  # and with the flight re-planned at the lift-off
+            modes.append(("feedforward-lqr", "sim_lqr_replan", "rest"))
         for mode, prefix, start in modes:
-            rep = replay(result, mode, start=start)
+            replan = prefix.endswith("_replan")
+            rep = replay(result, mode, start=start, replan_flight=replan)
             traj = rep.pop("trajectory")
             if prefix == "sim":
                 sim_traj = traj
@@ -354,9 +359,13 @@ def run(args: argparse.Namespace) -> int:
                 name = k if prefix == "sim" else k.replace("sim_", f"{prefix}_", 1)
                 if k == "apex_relative_error":
                     name = f"{prefix}_apex_relative_error"
+                if k == "sim_flight_replan":
+                    name = f"{prefix}_plan"
                 result.trajectory.metrics[name] = v
                 out[name] = v
-        warning = landing_pitch_warning(out, problem.limits.max_landing_pitch_deg)
+        warning = landing_pitch_warning(
+            out, problem.limits.max_landing_pitch_deg, transcribed=transcribed
+        )
         if warning:
             print(f"warning: {warning}", file=sys.stderr)
         if problem.paw_contact == "rigid":
@@ -390,13 +399,15 @@ def _gname(gravity: str) -> str:
     return str(gravity).strip().lower().replace(".", "p")
 
 
-def landing_pitch_warning(out: dict, bound_deg: float) -> str | None:
+def landing_pitch_warning(out: dict, bound_deg: float, transcribed: bool = False) -> str | None:
     """A body free in pitch: the replays that made the OCP's jump (distance within 10 %; the
     open loop from rest falls off the unstable lean) but land beyond its touchdown-pitch bound.
 
     The OCP's closed-form flight turns the body at L / I from lift-off, the legs at the apex
     posture at once; in the simulator PD brings them there and the shape change turns the
-    body further, so its touchdown pitch can exceed the bound the OCP met."""
+    body further, so its touchdown pitch can exceed the bound the OCP met. A transcribed
+    flight (`transcribed`) is the simulator's, but its push leaves with another spin, which
+    tracking the OCP's flight does not steer away (re-planning the flight steers some)."""
     distance = out.get("distance_m")
     over = {}
     for k, v in out.items():
@@ -410,10 +421,16 @@ def landing_pitch_warning(out: dict, bound_deg: float) -> str | None:
     if not over:
         return None
     listed = ", ".join(f"{k} {v:.1f} deg" for k, v in over.items())
+    why = (
+        "the simulator's push leaves with another spin than the OCP's (the *_replan replay "
+        "re-plans the flight from it)"
+        if transcribed
+        else "the OCP's closed-form flight does not model the legs' reconfiguration after "
+        "lift-off (--flight-knots 50 transcribes it)"
+    )
     return (
         f"in the simulator the body lands pitched beyond the {bound_deg:g} deg bound ({listed}; "
-        f"OCP {out.get('pitch_touchdown_deg', float('nan')):.1f} deg): the OCP's closed-form "
-        "flight does not model the legs' reconfiguration after lift-off"
+        f"OCP {out.get('pitch_touchdown_deg', float('nan')):.1f} deg): {why}"
     )
 
 

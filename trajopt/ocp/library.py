@@ -113,8 +113,9 @@ def forward_jump(
     simulator sees), solved from the closed-form optimum (`continuation`). Its first
     min(10, flight_knots // 2) knots are the release (`Flight.release_knots`, up to 0.2 s),
     and a leg's velocity changes by at most 10 rad/s a step (`Flight.max_velocity_step_rad_s`):
-    at 50 knots a simulator tracking the flight from the OCP's take-off lands within 0.6 deg
-    of its pitch (Mars 30 deg: 0.5 deg; 30 knots: 3.0 deg; unbounded, 30 knots: 5.8 deg).
+    at 50 knots a simulator tracking the flight from the OCP's take-off lands within 0.2 % of
+    its distance and 0.05-0.9 deg of its pitch, 2.1 deg on the Mars free angle
+    (problems/forward_jump.py's optima; the 30-knot flight without them: 0.1-15 deg).
     """
     if lean_load_fraction is None:
         lean_load_fraction = LEAN_BAND_GANTRY if gantry else LEAN_BAND_FREE_PITCH

@@ -438,7 +438,26 @@ def push_start(result: OcpResult, robot) -> tuple[float, np.ndarray, np.ndarray]
     return float(traj.t[k]), q_s, v_s
 
 
-REPLAY_STARTS = ("rest", "push")
+REPLAY_STARTS = ("rest", "push", "takeoff")
+TAKEOFF_CLEARANCE_M = 1e-4  # a replay from the take-off starts with the paws this far up
+
+
+def takeoff_start(result: OcpResult, robot) -> tuple[float, np.ndarray, np.ndarray]:
+    """(time, q, v) of the OCP at lift-off, projected onto the closures and raised by
+    TAKEOFF_CLEARANCE_M (the paws just off the ground): the start of a replay of the flight
+    alone, for a transcribed flight that ends the jump."""
+    from trajopt.model.closure import project_state
+
+    rows = transcribed_flight(result)
+    if rows is None:
+        raise ValueError(
+            "start='takeoff' needs a transcribed flight to touchdown (Flight(knots>0))"
+        )
+    traj = result.trajectory
+    q_s, v_s = project_state(robot, traj.q[rows.start], traj.v[rows.start])
+    q_s = q_s.copy()
+    q_s[robot.idx_q("base_z")] += TAKEOFF_CLEARANCE_M
+    return float(traj.t[rows.start]), q_s, v_s
 
 
 def replay(
@@ -454,8 +473,9 @@ def replay(
 
     `start` "rest": from the OCP's initial (preloaded) configuration at rest; "push": from the
     OCP's state at the end of the stance's lean (`push_start`), so that an open-loop replay
-    tests the push, where the jump is made, without the drift of the unstable lean before it.
-    Distances are measured from the OCP's starting body position either way."""
+    tests the push, where the jump is made, without the drift of the unstable lean before it;
+    "takeoff": from the OCP's take-off state (`takeoff_start`), the flight alone (touchdown:
+    the first contact). Distances are measured from the OCP's starting body position."""
     from trajopt.ocp.transcription import problem_robot
     from trajopt.sim.simulator import SimOptions, Simulator
 
@@ -468,6 +488,8 @@ def replay(
     q0, v0, t0 = preloaded_start(result, robot, loss), None, 0.0
     if start == "push":
         t0, q0, v0 = push_start(result, robot)
+    elif start == "takeoff":
+        t0, q0, v0 = takeoff_start(result, robot)
     controller = OcpReplay(result, mode, start_s=t0, replan_flight=replan_flight)
     g = p.gravity_m_s2
     vz = result.metrics["takeoff_com_velocity_m_s"][1]
@@ -496,12 +518,14 @@ def replay(
     if planar:
         out["sim_flight_distance_m"] = m.get("distance_m")  # the simulator's lift-off to touchdown
         out["sim_distance_m"] = None
-    if planar and "touchdown" in sim_traj.events and "body_position_m" in sim_traj.series:
+    # airborne from the take-off, the first contact is the touchdown (no lift-off before it)
+    touchdown = sim_traj.events.get("first_contact" if start == "takeoff" else "touchdown")
+    if planar and touchdown is not None and "body_position_m" in sim_traj.series:
         # the OCP's distance: body travel from the start of the stance to touchdown
         body_x = sim_traj.series["body_position_m"][:, 0]
-        k = min(int(np.searchsorted(sim_traj.t, sim_traj.events["touchdown"])), len(body_x) - 1)
+        k = min(int(np.searchsorted(sim_traj.t, touchdown)), len(body_x) - 1)
         x_start = body_x[0]
-        if start == "push":  # the OCP's distance counts from its starting body position
+        if start != "rest":  # the OCP's distance counts from its starting body position
             pin.framesForwardKinematics(sim.model, sim.data, result.trajectory.q[0])
             x_start = float(sim.data.oMf[sim.model.getFrameId("body")].translation[0])
         out["sim_distance_m"] = float(body_x[k] - x_start)
