@@ -2,8 +2,8 @@
 spent evaluating functions (CasADi, SX expanded) versus in IPOPT and MUMPS.
 
 Targets (2-core machine): rail vertical jump < 1 s, planar forward jump < 5 s (on the gantry;
-free in pitch too, where `trajopt solve` runs a two-solve continuation: iterations and time
-are their sums), jump-and-land < 10 s of solver time. Prints a table; `--repeat N` takes the
+free in pitch too, where `trajopt solve` runs a two-solve continuation, three with the
+flight transcribed: iterations and time are their sums), jump-and-land < 10 s of solver time. Prints a table; `--repeat N` takes the
 median of N solves.
 
     python benchmarks/bench_ocp.py [--repeat 3]
@@ -26,6 +26,12 @@ CASES = [
     (
         "forward jump 30 deg, free pitch, Mars",
         lambda: continuation(forward_jump(gravity="mars", gantry=False)),
+        5.0,
+    ),
+    # the flight transcribed to touchdown: the closed-form stages, then the seeded flight
+    (
+        "forward 30 deg, pitch + flight, Mars",
+        lambda: continuation(forward_jump(gravity="mars", gantry=False, flight_knots=50)),
         5.0,
     ),
     ("jump and land, rail, Earth", lambda: jump_and_land(gravity="earth"), 10.0),

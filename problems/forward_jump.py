@@ -25,10 +25,14 @@ the table also lists the body's pitch at touchdown, the OCP's (its closed-form f
 the body at L / I from lift-off, the legs switched to the apex posture at once) against the
 simulator's (the legs driven there by PD, which turns the body further: up to ~20 deg more).
 Each free-pitch optimum is then solved again with its flight transcribed to touchdown
-(`Flight(knots=30)`, seeded by it: "free pitch, flight transcribed"; its time and iterations
+(`forward_jump(flight_knots=50)`, seeded by it: "free pitch, flight transcribed"; its time and iterations
 include the closed-form solves): the legs move under their limits and steer the body's pitch,
 and the 20 deg bound is the touchdown knot's (`closed_form_pitch_touchdown_deg`: what the closed
-form would say from the same take-off).
+form would say from the same take-off). Their flight is replayed alone from the OCP's take-off
+state (`replay(..., start="takeoff")`, `sim_takeoff_*`: the check that the OCP's flight is the
+simulator's), and twice more with the flight re-planned
+at the simulator's lift-off (`replay(..., replan_flight=True)`, `trajopt.ocp.replan`): from the
+push open loop and with TVLQR (`*_replan_*`).
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free
@@ -42,7 +46,6 @@ from pathlib import Path
 
 from trajopt.ocp import library
 from trajopt.ocp.library import forward_jump
-from trajopt.ocp.phases import Flight
 from trajopt.report import write_markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -82,6 +85,13 @@ COLUMNS = [
     "closed_form_pitch_touchdown_deg",
     "sim_push_open-loop_pitch_touchdown_deg",
     "sim_feedforward-lqr_pitch_touchdown_deg",
+    "sim_takeoff_distance_m",
+    "sim_takeoff_pitch_touchdown_deg",
+    "sim_push_open-loop_replan_distance_m",
+    "sim_push_open-loop_replan_pitch_touchdown_deg",
+    "sim_feedforward-lqr_replan_distance_m",
+    "sim_feedforward-lqr_replan_apex_m",
+    "sim_feedforward-lqr_replan_pitch_touchdown_deg",
 ]
 
 
@@ -97,7 +107,7 @@ def write_table(rows, path):
     )
 
 
-FLIGHT_KNOTS = 30  # the transcribed flight's knots (free in pitch, see the module docstring)
+FLIGHT_KNOTS = 50  # the transcribed flight's knots (free in pitch, see the module docstring)
 
 
 def evaluate(problem, result, body: str, tag: str) -> dict:
@@ -144,6 +154,12 @@ def evaluate(problem, result, body: str, tag: str) -> dict:
         ("sim_push_open-loop", "open-loop", {"start": "push"}),
         ("sim_rigid_paw", "open-loop", {"loss": rigid}),
     )
+    if not problem.flight.closed_form:  # the flight alone; re-planned at the sim's lift-off
+        replays += (
+            ("sim_takeoff", "open-loop", {"start": "takeoff"}),
+            ("sim_push_open-loop_replan", "open-loop", {"start": "push", "replan_flight": True}),
+            ("sim_feedforward-lqr_replan", "feedforward-lqr", {"replan_flight": True}),
+        )
     for key, mode, kwargs in replays:
         try:  # a replay that diverges is a finding for the table, not a crash
             rep = replay(result, mode, **kwargs)
@@ -154,6 +170,8 @@ def evaluate(problem, result, body: str, tag: str) -> dict:
         row[f"{key}_distance_m"] = rep.get("sim_distance_m")
         if "sim_pitch_touchdown_deg" in rep:
             row[f"{key}_pitch_touchdown_deg"] = rep["sim_pitch_touchdown_deg"]
+        if rep.get("sim_flight_replan"):
+            row[f"{key}_status"] = rep["sim_flight_replan"]["status"]
     result.save(ROOT / "results" / "ocp" / f"forward_{tag}")
     return row
 
@@ -192,7 +210,14 @@ def main() -> int:
                     continue
                 # the flight transcribed, from this closed-form optimum: the legs steer the
                 # body's pitch in flight and the landing bound holds on the robot's own flight
-                transcribed = problem.with_(phases=(problem.stance, Flight(knots=FLIGHT_KNOTS)))
+                transcribed = forward_jump(
+                    gravity=gravity,
+                    takeoff_angle_deg=angle,
+                    gantry=False,
+                    losses="calibrated",
+                    knots=KNOTS,
+                    flight_knots=FLIGHT_KNOTS,
+                )
                 flown = solve(transcribed, flight_seed=result)
                 flown.solve_time_s += result.solve_time_s
                 flown.iterations += result.iterations
