@@ -2,8 +2,9 @@
 spent evaluating functions (CasADi, SX expanded) versus in IPOPT and MUMPS.
 
 Targets (2-core machine): rail vertical jump < 1 s, planar forward jump < 5 s (on the gantry;
-free in pitch too, where `trajopt solve` runs a two-solve continuation, three with the
-flight transcribed: iterations and time are their sums), jump-and-land < 10 s of solver time. Prints a table; `--repeat N` takes the
+free in pitch too: with the closed-form flight `trajopt solve` runs a two-solve
+continuation, iterations and time their sums; with the flight transcribed, the default, one
+solve), jump-and-land < 10 s of solver time. Prints a table; `--repeat N` takes the
 median of N solves.
 
     python benchmarks/bench_ocp.py [--repeat 3]
@@ -22,13 +23,13 @@ CASES = [
     ("vertical jump, rail, Earth", lambda: vertical_jump(gravity="earth"), 1.0),
     ("vertical jump, rail, Mars", lambda: vertical_jump(gravity="mars"), 1.0),
     ("forward jump 30 deg, planar, Mars", lambda: forward_jump(gravity="mars"), 5.0),
-    # free in pitch: the lean band reached by continuation (two solves, as trajopt solve does)
+    # free in pitch, the closed-form flight: the lean band reached by continuation (two solves)
     (
         "forward jump 30 deg, free pitch, Mars",
-        lambda: continuation(forward_jump(gravity="mars", gantry=False)),
+        lambda: continuation(forward_jump(gravity="mars", gantry=False, flight_knots=0)),
         5.0,
     ),
-    # the flight transcribed to touchdown: the closed-form stages, then the seeded flight
+    # free in pitch with the flight transcribed to touchdown (the default): one cold solve
     (
         "forward 30 deg, pitch + flight, Mars",
         lambda: continuation(forward_jump(gravity="mars", gantry=False, flight_knots=50)),

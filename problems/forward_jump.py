@@ -24,9 +24,9 @@ replayed without feedback: the check that the OCP's push is the simulator's. Fre
 the table also lists the body's pitch at touchdown, the OCP's (its closed-form flight turns
 the body at L / I from lift-off, the legs switched to the apex posture at once) against the
 simulator's (the legs driven there by PD, which turns the body further: up to ~20 deg more).
-Each free-pitch optimum is then solved again with its flight transcribed to touchdown
-(`forward_jump(flight_knots=50)`, seeded by it: "free pitch, flight transcribed"; its time and iterations
-include the closed-form solves): the legs move under their limits and steer the body's pitch,
+Each free-pitch jump is then solved with its flight transcribed to touchdown (`forward_jump`'s
+default free in pitch, 50 flight knots, one cold solve: "free pitch, flight transcribed"): the
+legs move under their limits and steer the body's pitch,
 and the 20 deg bound is the touchdown knot's (`closed_form_pitch_touchdown_deg`: what the closed
 form would say from the same take-off). Their flight is replayed alone from the OCP's take-off
 state (`replay(..., start="takeoff")`, `sim_takeoff_*`: the check that the OCP's flight is the
@@ -196,6 +196,7 @@ def main() -> int:
                     gantry=gantry,
                     losses="calibrated",
                     knots=KNOTS,
+                    flight_knots=0,  # the closed form first; free in pitch transcribed below
                 )
                 if start is None:  # free in pitch: the lean band reached from half
                     result = solve_continuation(continuation(problem))
@@ -208,8 +209,8 @@ def main() -> int:
                                 f"{body}_{gravity}_{tag}"))  # fmt: skip
                 if gantry or not result.success:
                     continue
-                # the flight transcribed, from this closed-form optimum: the legs steer the
-                # body's pitch in flight and the landing bound holds on the robot's own flight
+                # the flight transcribed (the default free in pitch): the legs steer the body's
+                # pitch in flight and the landing bound holds on the robot's own flight
                 transcribed = forward_jump(
                     gravity=gravity,
                     takeoff_angle_deg=angle,
@@ -218,9 +219,7 @@ def main() -> int:
                     knots=KNOTS,
                     flight_knots=FLIGHT_KNOTS,
                 )
-                flown = solve(transcribed, flight_seed=result)
-                flown.solve_time_s += result.solve_time_s
-                flown.iterations += result.iterations
+                flown = solve_continuation(continuation(transcribed))  # one cold solve
                 record(evaluate(transcribed, flown, "free pitch, flight transcribed",
                                 f"pitch_flight_{gravity}_{tag}"))  # fmt: skip
     out = ROOT / "results" / "ocp" / "forward_jump.json"

@@ -39,6 +39,7 @@ def free_pitch_rigid(knots: int):
         losses="calibrated",
         knots=knots,
         lean_knots=0,
+        flight_knots=0,  # the closed-form flight (this study's results)
     ).with_(paw_contact="rigid", level_start=False)
 
 

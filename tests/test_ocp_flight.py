@@ -36,9 +36,9 @@ CASES = {
     "gantry": lambda: forward_jump(gravity="earth", knots=20, lean_knots=0, gantry=True).with_(
         paw_contact="rigid"
     ),
-    "pitch": lambda: forward_jump(gravity="earth", knots=20, lean_knots=0, gantry=False).with_(
-        paw_contact="rigid"
-    ),
+    "pitch": lambda: forward_jump(
+        gravity="earth", knots=20, lean_knots=0, gantry=False, flight_knots=0
+    ).with_(paw_contact="rigid"),
 }
 EXACT_APEX = ("rail", "rail-free", "gantry")  # no body pitch: the closed form's apex is exact
 

@@ -139,7 +139,7 @@ def test_push_start_needs_a_lean():
 
 
 def test_free_pitch_starts_level():
-    problem = forward_jump(gravity="earth", knots=20, lean_knots=0, gantry=False)
+    problem = forward_jump(gravity="earth", knots=20, lean_knots=0, gantry=False, flight_knots=0)
     problem = problem.with_(paw_contact="rigid")
     result = solve(problem)
     assert result.success, result.status
@@ -167,7 +167,8 @@ def test_continuation_reaches_the_free_pitch_band_and_the_free_angle():
     quarter, then the free angle; the gantry at 30 deg and a vertical jump need one solve."""
     from trajopt.ocp.library import continuation, vertical_jump
 
-    stages = continuation(forward_jump(gravity="mars", gantry=False, takeoff_angle_deg=None))
+    free = forward_jump(gravity="mars", gantry=False, takeoff_angle_deg=None, flight_knots=0)
+    stages = continuation(free)
     got = [(s.takeoff_angle_deg, s.stance.lean_load_fraction) for s in stages]
     assert got == [(30.0, 0.5), (30.0, 0.25), (None, 0.25)]
     assert len(continuation(forward_jump(gravity="mars"))) == 1

@@ -25,9 +25,9 @@ from trajopt.trajectory import Trajectory
 
 
 def test_forward_jump_at_30_deg():
-    problem = forward_jump(gravity="earth", knots=20, lean_knots=0, gantry=False).with_(
-        paw_contact="rigid"
-    )
+    problem = forward_jump(
+        gravity="earth", knots=20, lean_knots=0, gantry=False, flight_knots=0
+    ).with_(paw_contact="rigid")
     result = solve(problem)
     assert result.success, result.status
     m = result.metrics
@@ -264,7 +264,7 @@ def test_cli_forward_jump_reports_the_open_loop_push(tmp_path):
 
 def test_cli_transcribed_flight_reports_the_closed_form_beside_it(tmp_path):
     """`trajopt solve forward-jump --free-pitch --flight-knots N`: the flight transcribed to
-    touchdown (solved from the closed-form optimum, two stages), its touchdown pitch within the
+    touchdown (one cold solve), its touchdown pitch within the
     20 deg bound, next to what the closed form says from the same take-off (more pitched), and
     the saved trajectory carries the flight's knots."""
     out = tmp_path / "fjt"
@@ -275,7 +275,7 @@ def test_cli_transcribed_flight_reports_the_closed_form_beside_it(tmp_path):
     assert proc.returncode == 0, proc.stderr
     data = json.loads(proc.stdout)
     assert data["success"] is True
-    assert [s["status"] for s in data["continuation"]] == ["Solve_Succeeded"] * 2
+    assert "continuation" not in data  # one cold solve
     assert abs(data["pitch_touchdown_deg"]) <= 20.0 + 1e-6
     assert abs(data["closed_form_pitch_touchdown_deg"]) > 22.0
     assert data["distance_m"] == pytest.approx(data["closed_form_distance_m"], rel=0.03)

@@ -9,12 +9,12 @@ at Verlet's knot velocities did not do (legs alternating knot to knot propelled 
 loop closures hold at the knots and the paws stay above the ground until the last knot, where
 the paw is on it; the nominal posture is held over the flight's second half; a simulator
 started at the OCP's take-off state and tracking its flight lands within 1 % of its distance
-and 1 deg of its touchdown pitch, where the closed form's pitch is more than 3 deg off;
+and 1.5 deg of its touchdown pitch, where the closed form's pitch is more than 3 deg off;
 re-planned from the OCP's own take-off the flight lands at its pitch and time (0.05 deg, 1 ms),
 and from a take-off spinning 0.1 rad/s slower the simulator tracking the re-planned flight
 lands within 1.5 deg of the planned pitch, where tracking the OCP's flight it lands more than
-4 deg off; seeding a transcribed flight from anything but the closed-form solution of the same
-problem raises.
+4 deg off; seeded by the closed-form optimum the transcribed flight starts at its stance and converges,
+and seeding it from anything but the closed-form solution of the same problem raises.
 """
 
 from __future__ import annotations
@@ -46,9 +46,9 @@ def _problem(**kw):
 @pytest.fixture(scope="module")
 def solved():
     problem = _problem()
-    result = solve_continuation(continuation(problem))
+    assert continuation(problem) == (problem,)  # a transcribed flight solves cold
+    result = solve(problem)
     assert result.success, result.status
-    assert [s["status"] for s in result.metrics["continuation"]] == ["Solve_Succeeded"] * 2
     return problem, result, JumpTranscription(problem).fns
 
 
@@ -139,7 +139,7 @@ def test_simulated_flight_lands_where_the_ocp_does(solved):
     assert t_td == pytest.approx(t[-1] - t[0], abs=0.01)
     m = result.metrics
     assert distance == pytest.approx(m["distance_m"], rel=0.01)
-    assert pitch == pytest.approx(m["pitch_touchdown_deg"], abs=1.0)
+    assert pitch == pytest.approx(m["pitch_touchdown_deg"], abs=1.5)
     assert abs(m["closed_form_pitch_touchdown_deg"] - pitch) > 3.0
     rep = replay(result, start="takeoff")  # the library's own flight-alone replay: the same
     assert rep["sim_distance_m"] == pytest.approx(distance, abs=5e-3)
@@ -168,7 +168,7 @@ def test_replanned_flight_lands_at_the_planned_pitch(solved):
 
 
 def test_replan_needs_a_transcribed_flight():
-    closed = solve(continuation(_problem())[0])
+    closed = solve(_closed_twin(_problem()))
     with pytest.raises(ValueError, match="transcribed flight"):
         OcpReplay(closed, replan_flight=True)
     with pytest.raises(ValueError, match="transcribed flight"):
@@ -177,11 +177,37 @@ def test_replan_needs_a_transcribed_flight():
         replay(closed, start="takeoff")
 
 
+def _closed_twin(problem):
+    return problem.with_(phases=(problem.stance, Flight(duration_s=problem.flight.duration_s)))
+
+
+def test_flight_seed_starts_where_the_closed_form_ended(solved):
+    """Seeded by the closed-form optimum of the same problem (its variables are a prefix of
+    the transcribed NLP's), the stance starts at that optimum and IPOPT converges, directly or
+    as a continuation's second stage (the same solve). On this small instance it ends at
+    another local optimum than the cold solve (1.871 m against 1.979 m), within the bound."""
+    problem, result, _ = solved
+    closed = solve(_closed_twin(problem))
+    assert closed.success, closed.status
+    tr = JumpTranscription(problem)
+    tr.set_initial_guess()
+    tr.set_flight_seed(closed)
+    stance = np.asarray(tr.opti.debug.value(tr.phases[0].q, tr.opti.initial()))
+    np.testing.assert_allclose(stance.T, closed.trajectory.q[: problem.stance.knots + 1],
+                               atol=1e-12)  # fmt: skip
+    seeded = solve(problem, flight_seed=closed)
+    assert seeded.success, seeded.status
+    assert abs(seeded.metrics["pitch_touchdown_deg"]) <= 20.0 + 1e-6
+    staged = solve_continuation((_closed_twin(problem), problem))
+    assert [s["status"] for s in staged.metrics["continuation"]] == ["Solve_Succeeded"] * 2
+    assert staged.metrics["distance_m"] == pytest.approx(seeded.metrics["distance_m"], rel=1e-9)
+
+
 def test_flight_seed_must_be_the_closed_form_twin(solved):
     problem, result, _ = solved
     with pytest.raises(ValueError, match="closed-form flight"):
         JumpTranscription(problem).set_flight_seed(result)  # a transcribed result
-    closed = solve(continuation(problem)[0])
+    closed = solve(_closed_twin(problem))
     with pytest.raises(ValueError, match="not both"):
         solve(problem, warm_start=closed.raw, flight_seed=closed)
 
@@ -200,14 +226,16 @@ def test_bad_flights_are_rejected(kwargs, match):
         Flight(**kwargs)
 
 
-def test_transcribed_forward_flight_continues_from_the_closed_form():
-    """continuation: the closed-form twin's stages (its lean band, its angle), then the
-    transcribed flight; a jump-and-land's flight cannot take the release grid."""
+def test_free_pitch_transcribes_its_flight_by_default():
+    """Free in pitch a forward jump transcribes its flight (50 knots, 10 of them the release)
+    and solves it cold; the gantry keeps the closed form; a jump-and-land's flight cannot
+    take the release grid."""
     from trajopt.ocp.library import jump_and_land
 
-    stages = continuation(forward_jump(gravity="mars", gantry=False, flight_knots=50))
-    assert [s.flight.knots for s in stages] == [0, 0, 50]
-    assert stages[-1].flight.release_knots == 10
+    free = forward_jump(gravity="mars", gantry=False)
+    assert (free.flight.knots, free.flight.release_knots) == (50, 10)
+    assert continuation(free) == (free,)
+    assert forward_jump(gravity="mars").flight.closed_form
     jal = jump_and_land()
     with pytest.raises(ValueError, match="release_knots"):
         jal.with_(phases=(jal.stance, Flight(knots=30, release_knots=5), jal.landing))

@@ -226,6 +226,7 @@ def test_lqr_replay_of_the_free_pitch_forward_jump():
         losses="calibrated",
         knots=60,
         lean_knots=0,
+        flight_knots=0,
     ).with_(paw_contact="rigid", level_start=False)
     result = solve(problem)
     assert result.success, result.status

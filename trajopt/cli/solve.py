@@ -107,8 +107,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--flight-knots",
         type=int,
         default=None,
-        help="forward jumps: knots of a transcribed flight to touchdown (default 0: the "
-        "closed-form flight; with --free-pitch the legs then steer the body's pitch)",
+        help="forward jumps: knots of a transcribed flight to touchdown, where the legs steer "
+        "the body's pitch (default 50 with --free-pitch; 0, the closed-form flight, on the "
+        "gantry)",
     )
     parser.add_argument(
         "--lean-max-s",
@@ -426,7 +427,7 @@ def landing_pitch_warning(out: dict, bound_deg: float, transcribed: bool = False
         "re-plans the flight from it)"
         if transcribed
         else "the OCP's closed-form flight does not model the legs' reconfiguration after "
-        "lift-off (--flight-knots 50 transcribes it)"
+        "lift-off (transcribe it: --flight-knots 50, the default free in pitch)"
     )
     return (
         f"in the simulator the body lands pitched beyond the {bound_deg:g} deg bound ({listed}; "

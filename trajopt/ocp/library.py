@@ -26,6 +26,7 @@ LEAN_BAND_GANTRY = 0.5  # forward jumps' lean load band (share of the weight), o
 LEAN_BAND_FREE_PITCH = 0.25  # and free in pitch (see forward_jump)
 # A transcribed forward flight (see forward_jump): its release grid and velocity-step bound
 FLIGHT_RELEASE_KNOTS, FLIGHT_VELOCITY_STEP_RAD_S = 10, 10.0
+FREE_PITCH_FLIGHT_KNOTS = 50  # a forward jump free in pitch transcribes its flight
 
 
 def leg_rig(base: str = "rail", spring_n_per_m: float = 435.0) -> OlympusParams:
@@ -88,7 +89,7 @@ def forward_jump(
     lean_knots: int = 40,
     lean_load_fraction: float | None = None,
     lean_max_s: float = LEAN_MAX_S,
-    flight_knots: int = 0,
+    flight_knots: int | None = None,
 ) -> JumpProblem:
     """Longest forward jump (planar rig), at a take-off angle from vertical or a free one.
 
@@ -108,17 +109,21 @@ def forward_jump(
     flat in it: `trajopt solve forward-jump --lean-max-s 2` gives 2.6311 m with a 1.90 s
     lean, 2.6310 m with a 0.99 s one at the default 1 s).
     `flight_knots` 0: the closed-form flight (the legs in the apex posture from lift-off, the
-    body turning at L / I); > 0: a transcribed flight to touchdown (RATTLE, the legs moving
-    under their torque limits, the body turning with them: the free-pitch landing pitch the
-    simulator sees), solved from the closed-form optimum (`continuation`). Its first
+    body turning at L / I: exact on the gantry); > 0: a transcribed flight to touchdown
+    (RATTLE, the legs moving under their torque limits, the body turning with them: the
+    free-pitch landing pitch the simulator sees), solved cold (see `continuation`); None:
+    FREE_PITCH_FLIGHT_KNOTS free in pitch, 0 on the gantry (the closed form's free-pitch
+    landing is 2.7-20 deg more pitched in the simulator than it says). Its first
     min(10, flight_knots // 2) knots are the release (`Flight.release_knots`, up to 0.2 s),
     and a leg's velocity changes by at most 10 rad/s a step (`Flight.max_velocity_step_rad_s`):
     at 50 knots a simulator tracking the flight from the OCP's take-off lands within 0.2 % of
-    its distance and 0.05-0.9 deg of its pitch, 2.1 deg on the Mars free angle
+    its distance and 0.05-0.9 deg of its pitch, 1.9 deg on the Mars free angle
     (problems/forward_jump.py's optima; the 30-knot flight without them: 0.1-15 deg).
     """
     if lean_load_fraction is None:
         lean_load_fraction = LEAN_BAND_GANTRY if gantry else LEAN_BAND_FREE_PITCH
+    if flight_knots is None:
+        flight_knots = 0 if gantry else FREE_PITCH_FLIGHT_KNOTS
     if lean_knots and not lean_max_s > LEAN_MIN_S:
         raise ValueError(
             f"lean_max_s must be > {LEAN_MIN_S} s (the shortest lean), got {lean_max_s}"
@@ -200,12 +205,13 @@ def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     (solved from a cold start when there is only it). A lean band tighter than the gantry's
     is first solved at the gantry's (a cold start at a quarter of the weight hits the iteration
     limit on the Mars forward jump free in pitch); a free take-off angle first at the paper's
-    30 deg (a feasible point of the free-angle problem: its optimum is at least as long); a
-    transcribed flight that ends the jump from the closed-form flight's optimum
-    (`JumpTranscription.set_flight_seed`)."""
+    30 deg (a feasible point of the free-angle problem: its optimum is at least as long). A
+    forward jump whose flight is transcribed solves cold, at its own band and angle: the four
+    of problems/forward_jump.py in 139-363 iterations (7-17 s) at the optima that the
+    closed-form optimum's seed (`JumpTranscription.set_flight_seed`, `solve(flight_seed=)`)
+    reaches in 315-543, or 0.006 % longer (Mars, free angle)."""
     if not problem.flight.closed_form and problem.landing is None:
-        closed = Flight(duration_s=problem.flight.duration_s, name=problem.flight.name)
-        return (*continuation(problem.with_(phases=(problem.stance, closed))), problem)
+        return (problem,)
     stages = [problem]
     if problem.takeoff_angle_deg is None and problem.objective == "distance":
         stages.insert(0, problem.with_(takeoff_angle_deg=PAPER_TAKEOFF_ANGLE_DEG))
