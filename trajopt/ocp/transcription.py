@@ -119,6 +119,7 @@ CONTACT_MODE_RESOLUTION = 0.5
 MIN_PUSH_S = 0.01  # shortest push after a lean (s): keeps its steps away from zero
 LEAN_GUESS_S, PUSH_GUESS_S = 0.5, 0.1  # initial guess of a stance with a lean
 NOMINAL_HOLD_SHARE = 0.5  # a transcribed flight's share of knots, at its end, held nominal
+LANDING_SQUAT_DEG = 60.0  # the landing guess squats to this (set_initial_guess, _seed_landing)
 
 
 @dataclass
@@ -441,7 +442,10 @@ class JumpTranscription:
     def torque_limit(self) -> float:
         return self.problem.limits.torque_limit_nm
 
-    def _dynamics(self, ph: PhaseVariables) -> None:
+    def _dynamics(self, ph: PhaseVariables, at_rest: bool = False) -> None:
+        """Implicit Euler. `at_rest`: the phase ends at rest (v_N = 0, imposed by the caller),
+        so q_N = q_N-1 and the position-level rows at knot N (closures, limits) repeat knot
+        N-1's: they are left out (dependent rows, exactly so at every feasible point)."""
         f = self.fns
         n, h = ph.knots, ph.step
         q, v = ph.q, ph.v
@@ -451,9 +455,10 @@ class JumpTranscription:
         res = f.dynamics_residual.map(n)(q[:, 1:], v[:, 1:], acc, ph.tau, ph.lam, force)
         self.opti.subject_to(ca.vec(res) / f.weight_n == 0)
         k0 = ph.extras["first_new_knot"]
+        k1 = n if at_rest else n + 1  # knots k0 .. k1 - 1 carry the position-level rows
         if f.nc:
-            self.opti.subject_to(ca.vec(f.closure.map(n + 1 - k0)(q[:, k0:])) == 0)
-        self._posture_limits(q[:, k0:])
+            self.opti.subject_to(ca.vec(f.closure.map(k1 - k0)(q[:, k0:k1])) == 0)
+        self._posture_limits(q[:, k0:k1])
         self._torque_limits(ph.tau, v[:, 1:])
 
     def _posture_limits(self, q) -> None:
@@ -685,6 +690,8 @@ class JumpTranscription:
         # a transcribed flight that ends the jump is RATTLE's, up to the touchdown
         rattle_flight = not p.flight.closed_form and p.landing is None
         self._flight_closed_form(q_to, v_to, touchdown=not rattle_flight)
+        # the closed-form twin's NLP ends here: its x is this one's first entries
+        self.closed_form_nx = self.opti.nx
         if not p.flight.closed_form:
             if rattle_flight:
                 flight = self._rattle_flight(p.flight, q_to, v_to)
@@ -860,9 +867,12 @@ class JumpTranscription:
         landing = self._phase(p.landing, "landing", q_td, v_plus)
         self.phases.append(landing)
         anchor = f.paw_position(q_td)[0::3]
-        landing.extras.update(anchor_x=anchor, v_plus=v_plus, impulse=impulse_p)
-        self._dynamics(landing)
-        self._anchor(landing.q[:, 1:], anchor)  # knot 0 is the touchdown itself
+        landing.extras.update(
+            anchor_x=anchor, v_plus=v_plus, impulse=impulse_p, closure_impulse=impulse_c
+        )
+        self._dynamics(landing, at_rest=True)
+        # knot 0 is the touchdown itself; the rest knot N is N-1 (v_N = 0)
+        self._anchor(landing.q[:, 1:-1], anchor)
         self._contact_cone(landing.force)
         opti.subject_to(landing.v[:, -1] == 0)
         self._static(landing.q[:, -1], "rest")
@@ -980,7 +990,7 @@ class JumpTranscription:
                 self._set_knots(ph, qf, vf)
                 last_q = qf[:, -1]
             else:
-                theta_l = np.linspace(math.radians(30.0), math.radians(60.0), m + 1)
+                theta_l = np.linspace(math.radians(30.0), math.radians(LANDING_SQUAT_DEG), m + 1)
                 ql = np.column_stack([standing_q(self.robot, f, th) for th in theta_l])
                 opti.set_initial(ph.duration, float(np.mean(p.landing.duration_s)))
                 self._set_knots(ph, ql, None)
@@ -1005,21 +1015,34 @@ class JumpTranscription:
 
     def set_flight_seed(self, closed) -> None:
         """Initial guess from an `OcpResult` of this problem with the closed-form flight
-        (`Flight()`): its values for all its variables, which this NLP creates first and in
-        the same order, and the transcribed flight's knots sampled from its interpolated
-        closed-form flight (the legs blend to the apex posture, the body turns at L / I)."""
+        (`Flight()`, and no Landing): its values for all its variables, which this NLP creates
+        first and in the same order (the stance, its contact and the closed-form apex; checked
+        by their count, `closed_form_nx`), the transcribed flight's knots sampled from its
+        interpolated closed-form flight (the legs blend to the apex posture, the body turns at
+        L / I) and, with a Landing, the landing's knots from the sampled touchdown
+        (`_seed_landing`). The rest (torques, forces, impulses) keeps `set_initial_guess`'s."""
+        p = self.problem
+        if len(self.phases) < 2 or self.phases[1].kind != "flight":
+            raise ValueError(f"{p.name}: a flight seed needs a transcribed flight (Flight(knots=N))")
         flight = self.phases[1]
-        if self.problem.landing is not None or flight.kind != "flight":
-            raise ValueError("a flight seed needs a transcribed flight that ends the jump")
         x_closed = np.asarray(closed.raw["x"], dtype=float).ravel()
-        if not closed.problem.flight.closed_form or x_closed.size >= self.opti.nx:
+        twin = closed.problem
+        if (
+            not twin.flight.closed_form
+            or twin.landing is not None
+            or twin.stance != p.stance
+            or x_closed.size != self.closed_form_nx
+        ):
             raise ValueError(
-                "the seed must be a solution of the same problem with the closed-form flight"
+                f"{p.name}: the flight seed must be a solution of the same problem with the "
+                f"closed-form flight and the same stance ({self.closed_form_nx} variables), got "
+                f"{twin.name} with {[type(ph).__name__ for ph in twin.phases]} and "
+                f"{x_closed.size} variables"
             )
         x = np.asarray(self.opti.debug.value(self.opti.x, self.opti.initial())).ravel()
         x[: x_closed.size] = x_closed
         self.opti.set_initial(self.opti.x, x)
-        traj, n_s = closed.trajectory, closed.problem.stance.knots
+        traj, n_s = closed.trajectory, twin.stance.knots
         t0, t1 = float(traj.t[n_s]), float(traj.events["touchdown"])
         grid = np.linspace(t0, t1, flight.knots + 1)
         t, q = traj.t[n_s:], traj.q[n_s:]
@@ -1028,6 +1051,104 @@ class JumpTranscription:
         vf[:, 1:] = np.diff(qf, axis=1) / ((t1 - t0) / flight.knots)
         self.opti.set_initial(flight.duration, t1 - t0)
         self._set_knots(flight, qf, vf)
+        if p.landing is not None:
+            self._inverse_dynamics_guess(flight, qf, vf, t1 - t0)
+            self._seed_landing(qf[:, -1], vf[:, -1])
+
+    def _seed_landing(self, q_touchdown: np.ndarray, v_minus: np.ndarray) -> None:
+        """The landing's guess from the seeded touchdown (q_touchdown, v_minus): the plastic
+        impact's v+ and impulses (the impulse map solved at the guess), then the body braked
+        from v+ to rest on a cubic while the squat closes from the touchdown's to
+        LANDING_SQUAT_DEG with the paw where it touched down; torques and forces by inverse
+        dynamics at every knot and at the rest (`_inverse_dynamics_guess`)."""
+        f, opti, landing = self.numeric_fns, self.opti, self.phases[2]
+        m = np.asarray(f.mass_matrix(q_touchdown))
+        jc = np.asarray(f.closure_jacobian(q_touchdown)).reshape(f.nc, f.nv)
+        jp = np.asarray(f.paw_jacobian(q_touchdown))
+        jp = jp[[r for i in range(f.n_paws) for r in (3 * i, 3 * i + 2)]]
+        jac = np.vstack([jc, jp])
+        kkt = np.block([[m, -jac.T], [jac, np.zeros((jac.shape[0],) * 2)]])
+        sol = np.linalg.lstsq(kkt, np.r_[m @ v_minus, np.zeros(jac.shape[0])], rcond=None)[0]
+        v_plus, impulse = sol[: f.nv], sol[f.nv :]
+        opti.set_initial(landing.extras["v_plus"], v_plus)
+        if f.nc:
+            opti.set_initial(landing.extras["closure_impulse"], impulse[: f.nc])
+        opti.set_initial(landing.extras["impulse"], impulse[f.nc :])
+        front, rear = f.motor_idx[0]
+        theta_td = 0.5 * (q_touchdown[rear] - q_touchdown[front])
+        thetas = np.linspace(theta_td, self.problem.limits.squat_rad, 41)
+        postures = np.column_stack([standing_q(self.robot, f, th) for th in thetas])
+        for name in ("base_x", "base_z"):  # the paw where the seeded flight puts it down
+            if name in f.base_idx:
+                i = f.base_idx[name]
+                postures[i, :] += q_touchdown[i] - postures[i, 0]
+        iz = f.base_idx["base_z"]
+        z0, vz0 = postures[iz, 0], min(v_plus[iz], -1e-3)
+        squat_z = float(np.interp(-math.radians(LANDING_SQUAT_DEG), -thetas, postures[iz]))
+        duration = float(np.clip(2.0 * (z0 - squat_z) / -vz0, *self.problem.landing.duration_s))
+        # braked at a constant rate over the duration (the last chord is not zero: a guess
+        # with q_N = q_N-1 would satisfy the landing's dependent rows exactly: rest v_N = 0,
+        # closures and anchor at both knots)
+        t = np.linspace(0.0, duration, landing.knots + 1)
+        z = np.maximum(z0 + vz0 * t - 0.5 * vz0 / duration * t**2, postures[iz, -1])
+        ql = np.column_stack(
+            [
+                [np.interp(zk, postures[iz, ::-1], postures[i, ::-1]) for i in range(f.nq)]
+                for zk in z
+            ]
+        )
+        ql[:, 0] = q_touchdown
+        vl = np.zeros_like(ql)
+        vl[:, 0] = v_plus
+        vl[:, 1:] = np.diff(ql, axis=1) / (duration / landing.knots)
+        opti.set_initial(landing.duration, duration)
+        self._set_knots(landing, ql, vl)
+        self._inverse_dynamics_guess(landing, ql, vl, duration)
+        self._statics_guess(ql[:, -1], "rest")
+
+    def _least_forces(self, q, v, a, force: bool) -> np.ndarray:
+        """The least-squares (tau, lam[, paw forces]) of the balance at (q, v, a), in the NLP's
+        scaled units (torques / limit, forces / weight): the guess's inverse dynamics."""
+        f = self.numeric_fns
+        n_f = 2 * f.n_paws
+        zeros = [np.zeros(f.na), np.zeros(f.nc), np.zeros(n_f)]
+        scales = [self.torque_limit, f.weight_n, f.weight_n]
+        r0 = np.asarray(f.dynamics_residual(q, v, a, *zeros)).ravel()
+        cols = []
+        for block, scale in enumerate(scales[: 3 if force else 2]):
+            for i in range(zeros[block].size):
+                unit = [z.copy() for z in zeros]
+                unit[block][i] = scale
+                cols.append(np.asarray(f.dynamics_residual(q, v, a, *unit)).ravel() - r0)
+        return np.linalg.lstsq(np.column_stack(cols), -r0, rcond=None)[0]
+
+    def _inverse_dynamics_guess(self, ph, q, v, duration) -> None:
+        """Torques, closure and paw forces of an implicit-Euler phase's guess at its knots
+        1..N (the torques within the limit)."""
+        f, n = self.numeric_fns, ph.knots
+        h = duration / n
+        stance = ph.force is not None
+        sol = np.column_stack(
+            [
+                self._least_forces(q[:, k], v[:, k], (v[:, k] - v[:, k - 1]) / h, stance)
+                for k in range(1, n + 1)
+            ]
+        )
+        self.opti.set_initial(ph.tau, self.torque_limit * np.clip(sol[: f.na], -1.0, 1.0))
+        if f.nc:
+            self.opti.set_initial(ph.lam, f.weight_n * sol[f.na : f.na + f.nc])
+        if stance:
+            self.opti.set_initial(ph.force, f.weight_n * sol[f.na + f.nc :])
+
+    def _statics_guess(self, q, name: str) -> None:
+        """The static equilibrium's torques and forces at q (`_static`) by least squares."""
+        f = self.numeric_fns
+        zero = np.zeros(f.nv)
+        sol = self._least_forces(q, zero, zero, True)
+        self.opti.set_initial(self.expr[f"{name}_tau"], self.torque_limit * sol[: f.na])
+        if f.nc:
+            self.opti.set_initial(self.expr[f"{name}_lam"], f.weight_n * sol[f.na : f.na + f.nc])
+        self.opti.set_initial(self.expr[f"{name}_force"], f.weight_n * sol[f.na + f.nc :])
 
     def set_warm_start(self, values: dict[str, np.ndarray]) -> None:
         """Initial guess from a previous solution's raw variable values (same problem shape)."""
