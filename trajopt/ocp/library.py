@@ -176,6 +176,13 @@ def jump_and_land(
     )
 
 
+def closed_form_twin(problem: JumpProblem) -> JumpProblem:
+    """The problem with the same stance and a closed-form flight (`Flight()`, no Landing): its
+    NLP is the first part of `problem`'s, its solution the seed of `problem`'s flight
+    (`JumpTranscription.set_flight_seed`). A jump-and-land's twin is a vertical jump."""
+    return problem.with_(phases=(problem.stance, replace(problem.flight, knots=0)))
+
+
 def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     """The problems to solve in turn, each warm-starting the next, the last being `problem`
     (solved from a cold start when there is only it). A lean band tighter than the gantry's
@@ -183,10 +190,15 @@ def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     limit on the Mars forward jump free in pitch); a free take-off angle first at the paper's
     30 deg (a feasible point of the free-angle problem: its optimum is at least as long); a
     transcribed flight that ends the jump from the closed-form flight's optimum
-    (`JumpTranscription.set_flight_seed`)."""
-    if not problem.flight.closed_form and problem.landing is None:
-        closed = replace(problem.flight, knots=0)
-        return (*continuation(problem.with_(phases=(problem.stance, closed))), problem)
+    (`JumpTranscription.set_flight_seed`), and so is a rigid-paw jump-and-land (Earth, Mars,
+    30 knots: the committed optima 1.6883 / 3.9978 m in 0.5-0.6 s for both solves, where a
+    cold start takes 0.8-1.0 s and stops at 1.6882 / 3.9721 m). A compliant-paw jump-and-land
+    starts cold: it reaches the seeded optimum at 40-50 knots and a higher one at 60-80 (the
+    closed-form twin stops 1.3-2.5 cm lower on Mars), in 1.2-3.3 s at 40-60 knots (measured
+    with `python problems/jump_and_land.py`'s calibrated losses)."""
+    seeded = problem.landing is None or problem.paw_contact == "rigid"
+    if not problem.flight.closed_form and seeded:
+        return (*continuation(closed_form_twin(problem)), problem)
     stages = [problem]
     if problem.takeoff_angle_deg is None and problem.objective == "distance":
         stages.insert(0, problem.with_(takeoff_angle_deg=PAPER_TAKEOFF_ANGLE_DEG))

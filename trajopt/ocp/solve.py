@@ -239,8 +239,8 @@ def solve(
     """Transcribe, check statics, solve with IPOPT (MUMPS) and extract the result.
 
     `warm_start`: raw values of a solution of the same NLP; `flight_seed`: a solution of the
-    same problem with the closed-form flight, the start of its transcribed flight
-    (`JumpTranscription.set_flight_seed`)."""
+    same problem with the closed-form flight (`library.closed_form_twin`), the start of its
+    transcribed flight and landing (`JumpTranscription.set_flight_seed`)."""
     t0 = time.perf_counter()
     tr = JumpTranscription(problem)
     statics = check_statics(tr) if check else None

@@ -1019,17 +1019,19 @@ class JumpTranscription:
         first and in the same order (the stance, its contact and the closed-form apex; checked
         by their count, `closed_form_nx`), the transcribed flight's knots sampled from its
         interpolated closed-form flight (the legs blend to the apex posture, the body turns at
-        L / I) and, with a Landing, the landing's knots from the sampled touchdown
-        (`_seed_landing`). The rest (torques, forces, impulses) keeps `set_initial_guess`'s."""
+        L / I). With a Landing (an implicit-Euler flight) the flight's torques by inverse
+        dynamics and the landing from the sampled touchdown (`_seed_landing`); a flight that
+        ends the jump keeps `set_initial_guess`'s torques and forces."""
         p = self.problem
         if len(self.phases) < 2 or self.phases[1].kind != "flight":
-            raise ValueError(f"{p.name}: a flight seed needs a transcribed flight (Flight(knots=N))")
+            raise ValueError(
+                f"{p.name}: a flight seed needs a transcribed flight (Flight(knots=N))"
+            )
         flight = self.phases[1]
         x_closed = np.asarray(closed.raw["x"], dtype=float).ravel()
         twin = closed.problem
         if (
             not twin.flight.closed_form
-            or twin.landing is not None
             or twin.stance != p.stance
             or x_closed.size != self.closed_form_nx
         ):
@@ -1058,9 +1060,9 @@ class JumpTranscription:
     def _seed_landing(self, q_touchdown: np.ndarray, v_minus: np.ndarray) -> None:
         """The landing's guess from the seeded touchdown (q_touchdown, v_minus): the plastic
         impact's v+ and impulses (the impulse map solved at the guess), then the body braked
-        from v+ to rest on a cubic while the squat closes from the touchdown's to
-        LANDING_SQUAT_DEG with the paw where it touched down; torques and forces by inverse
-        dynamics at every knot and at the rest (`_inverse_dynamics_guess`)."""
+        from v+ at a constant rate with the paw where it touched down, over the time it takes
+        to stop within LANDING_SQUAT_DEG (at least the shortest landing); the torques and
+        forces of every knot and of the rest by inverse dynamics (`_least_forces`)."""
         f, opti, landing = self.numeric_fns, self.opti, self.phases[2]
         m = np.asarray(f.mass_matrix(q_touchdown))
         jc = np.asarray(f.closure_jacobian(q_touchdown)).reshape(f.nc, f.nv)
