@@ -154,11 +154,15 @@ def jump_and_land(
     """Jump on the rail, fly, touch down (impulse map) and come to rest within the limits.
 
     `paw_contact` of the push: rigid by default (the landing's impulse map and stance are rigid
-    anyway); with the compliant paw this problem solves on Earth (50 stance knots), but on Mars
-    a cold start ends Infeasible_Problem_Detected at 30-80 knots: IPOPT stops at a weak push
-    whose paw cannot let go within one step (the normal-force floor before the lift-off knot
-    against the paw law's release), a false infeasibility. Started from a compliant push and
-    a real landing it solves (open: no start of that kind in the library yet)."""
+    anyway). The compliant paw needs the vertical jump's stance knots (60; at 30 the paw's step
+    bound caps the push: 2.46 m on Mars) and solves from a cold start on Earth and Mars at
+    40-80 knots (`python problems/jump_and_land.py`, 60 knots: Mars 3.979 m in 188 iterations,
+    3.0 s); replayed on the simulator's compliant paw it reaches 0.4-0.9 % below the OCP's apex
+    but rests 0.6 mm (Mars) / 2.1 mm (Earth) lower, the paw's static compression (the OCP's
+    landing is rigid), where the rigid push's replay on its own paw rests within 0.2 mm: the
+    rigid paw stays the default. (The cold compliant Mars solves that ended
+    Infeasible_Problem_Detected at 30-80 knots stalled on the landing's rest knot, whose
+    position rows repeated knot N-1's: `JumpTranscription._dynamics(at_rest=True)`.)"""
     return JumpProblem(
         name="jump_and_land",
         robot=leg_rig("rail", spring_n_per_m),
@@ -191,11 +195,11 @@ def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     30 deg (a feasible point of the free-angle problem: its optimum is at least as long); a
     transcribed flight that ends the jump from the closed-form flight's optimum
     (`JumpTranscription.set_flight_seed`), and so is a rigid-paw jump-and-land (Earth, Mars,
-    30 knots: the committed optima 1.6883 / 3.9978 m in 0.5-0.6 s for both solves, where a
-    cold start takes 0.8-1.0 s and stops at 1.6882 / 3.9721 m). A compliant-paw jump-and-land
-    starts cold: it reaches the seeded optimum at 40-50 knots and a higher one at 60-80 (the
-    closed-form twin stops 1.3-2.5 cm lower on Mars), in 1.2-3.3 s at 40-60 knots (measured
-    with `python problems/jump_and_land.py`'s calibrated losses)."""
+    30 knots, calibrated losses: 1.6883 / 3.9978 m in 0.5-0.6 s for both solves, where
+    `problem` alone takes 0.8-1.0 s and stops lower, at 1.6882 / 3.9721 m). A compliant-paw
+    jump-and-land starts cold: it reaches the seeded optimum at 40-50 knots and a higher one at
+    60-80 (on Mars the closed-form twin, and so the seeded solve, stops 1.3-2.5 cm lower), in
+    1.2-3.3 s at 40-60 knots (Earth seeded: slower, 1.7-3.5 s)."""
     seeded = problem.landing is None or problem.paw_contact == "rigid"
     if not problem.flight.closed_form and seeded:
         return (*continuation(closed_form_twin(problem)), problem)
