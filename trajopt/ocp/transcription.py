@@ -55,7 +55,10 @@ Euler would drop the ballistic COM by g h T / 2 (8 cm over a 0.7 s flight at 30 
 
 Landing: a plastic impulse map at touchdown with the closures active,
 M (v+ - v-) = J_c^T Lam + J_paw^T Pi, J_c v+ = 0, J_paw v+ = 0, Pi_z >= 0, |Pi_x| <= mu Pi_z,
-then a stance phase that ends at rest (v = 0, statically held within the torque limits).
+then a stance phase that ends at rest (v = 0, statically held within the torque limits). At rest
+q_N = q_N-1, so the closures, paw anchor and posture limits of knot N would repeat knot N-1's:
+dependent rows at every feasible point (multipliers of 1e15, MUMPS reallocating, false points
+of infeasibility), left out.
 
 Compliant paw (`paw_contact="compliant"`, the default): the stance paw is the simulator's
 (`trajopt.sim.contact`, parameters from the problem's `LossModel.contact`, the single source).
