@@ -178,11 +178,15 @@ def jump_and_land(
     """Jump on the rail, fly, touch down (impulse map) and come to rest within the limits.
 
     `paw_contact` of the push: rigid by default (the landing's impulse map and stance are rigid
-    anyway); with the compliant paw this problem solves on Earth (50 stance knots), but on Mars
-    a cold start ends Infeasible_Problem_Detected at 30-80 knots: IPOPT stops at a weak push
-    whose paw cannot let go within one step (the normal-force floor before the lift-off knot
-    against the paw law's release), a false infeasibility. Started from a compliant push and
-    a real landing it solves (open: no start of that kind in the library yet)."""
+    anyway). The compliant paw needs the vertical jump's stance knots (60; at 30 the paw's step
+    bound caps the push: 2.46 m on Mars) and solves from a cold start on Earth and Mars at
+    40-80 knots (`python problems/jump_and_land.py`, 60 knots: Mars 3.979 m in 188 iterations,
+    3.0 s); replayed on the simulator's compliant paw it reaches 0.4-0.9 % below the OCP's apex
+    but rests 0.6 mm (Mars) / 2.1 mm (Earth) lower, the paw's static compression (the OCP's
+    landing is rigid), where the rigid push's replay on its own paw rests within 0.2 mm: the
+    rigid paw stays the default. (The cold compliant Mars solves that ended
+    Infeasible_Problem_Detected at 30-80 knots stalled on the landing's rest knot, whose
+    position rows repeated knot N-1's: `JumpTranscription._dynamics(at_rest=True)`.)"""
     return JumpProblem(
         name="jump_and_land",
         robot=leg_rig("rail", spring_n_per_m),
@@ -200,6 +204,14 @@ def jump_and_land(
     )
 
 
+def closed_form_twin(problem: JumpProblem) -> JumpProblem:
+    """The problem with the same stance and a closed-form flight (`Flight()`, no Landing): its
+    NLP is the first part of `problem`'s, its solution the seed of `problem`'s flight
+    (`JumpTranscription.set_flight_seed`). A jump-and-land's twin is a vertical jump."""
+    closed = Flight(duration_s=problem.flight.duration_s, name=problem.flight.name)
+    return problem.with_(phases=(problem.stance, closed))
+
+
 def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     """The problems to solve in turn, each warm-starting the next, the last being `problem`
     (solved from a cold start when there is only it). A lean band tighter than the gantry's
@@ -209,9 +221,17 @@ def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     forward jump whose flight is transcribed solves cold, at its own band and angle: the four
     of problems/forward_jump.py in 139-363 iterations (7-17 s) at the optima that the
     closed-form optimum's seed (`JumpTranscription.set_flight_seed`, `solve(flight_seed=)`)
-    reaches in 315-543, or 0.006 % longer (Mars, free angle)."""
+    reaches in 315-543, or 0.006 % longer (Mars, free angle). A rigid-paw jump-and-land is
+    seeded by its closed-form twin (Earth, Mars, 30 knots, calibrated losses: 1.6883 /
+    3.9978 m in 0.5-0.6 s for both solves, where `problem` alone takes 0.8-1.0 s and stops
+    lower, at 1.6882 / 3.9721 m). A compliant-paw jump-and-land starts cold: it reaches the
+    seeded optimum at 40-50 knots and a higher one at 60-80 (on Mars the closed-form twin, and
+    so the seeded solve, stops 1.3-2.5 cm lower), in 1.2-3.3 s at 40-60 knots (Earth seeded:
+    slower, 1.7-3.5 s)."""
     if not problem.flight.closed_form and problem.landing is None:
         return (problem,)
+    if not problem.flight.closed_form and problem.paw_contact == "rigid":
+        return (*continuation(closed_form_twin(problem)), problem)
     stages = [problem]
     if problem.takeoff_angle_deg is None and problem.objective == "distance":
         stages.insert(0, problem.with_(takeoff_angle_deg=PAPER_TAKEOFF_ANGLE_DEG))
