@@ -190,14 +190,9 @@ def main() -> int:
         for gravity in ("earth", "mars"):
             start = None  # the free angle starts from the 30 deg optimum
             for angle in (30.0, None):
-                problem = forward_jump(
-                    gravity=gravity,
-                    takeoff_angle_deg=angle,
-                    gantry=gantry,
-                    losses="calibrated",
-                    knots=KNOTS,
-                    flight_knots=0,  # the closed form first; free in pitch transcribed below
-                )
+                jump = dict(gravity=gravity, takeoff_angle_deg=angle, losses="calibrated")
+                # the closed-form flight first; free in pitch transcribed below
+                problem = forward_jump(**jump, gantry=gantry, knots=KNOTS, flight_knots=0)
                 if start is None:  # free in pitch: the lean band reached from half
                     result = solve_continuation(continuation(problem))
                 else:
@@ -212,12 +207,7 @@ def main() -> int:
                 # the flight transcribed (the default free in pitch): the legs steer the body's
                 # pitch in flight and the landing bound holds on the robot's own flight
                 transcribed = forward_jump(
-                    gravity=gravity,
-                    takeoff_angle_deg=angle,
-                    gantry=False,
-                    losses="calibrated",
-                    knots=KNOTS,
-                    flight_knots=FLIGHT_KNOTS,
+                    **jump, gantry=False, knots=KNOTS, flight_knots=FLIGHT_KNOTS
                 )
                 flown = solve_continuation(continuation(transcribed))  # one cold solve
                 record(evaluate(transcribed, flown, "free pitch, flight transcribed",

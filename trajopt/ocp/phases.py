@@ -20,6 +20,25 @@ def _check_common(name: str, knots: int, duration_s: tuple[float, float], min_kn
         )
 
 
+def _check_sub_grid(phase, what: str, kind: str, knots: int, duration_s) -> None:
+    """A phase's first `knots` steps on their own grid (a stance's lean, a flight's release):
+    an integer in [0, phase knots - 4], durations valid and the shortest below the phase's
+    longest."""
+    top = max(0, phase.knots - 4)
+    if int(knots) != knots or not (0 <= knots <= top):
+        raise ValueError(
+            f"{phase.name}: {what}_knots must be an integer in [0, knots - 4] = [0, {top}], "
+            f"got {knots}"
+        )
+    if knots:
+        _check_common(f"{phase.name} {what}", knots, duration_s, 1)
+        if duration_s[0] >= phase.duration_s[1]:
+            raise ValueError(
+                f"{phase.name}: the shortest {what} {duration_s[0]} s must be below the longest "
+                f"{kind} {phase.duration_s[1]} s"
+            )
+
+
 @dataclass(frozen=True)
 class Stance:
     """Paws `contacts` (None: every paw) fixed on the ground while the motors push.
@@ -54,11 +73,7 @@ class Stance:
 
     def __post_init__(self) -> None:
         _check_common(self.name, self.knots, self.duration_s, 4)
-        if int(self.lean_knots) != self.lean_knots or not (0 <= self.lean_knots <= self.knots - 4):
-            raise ValueError(
-                f"{self.name}: lean_knots must be an integer in [0, knots - 4] = "
-                f"[0, {self.knots - 4}], got {self.lean_knots}"
-            )
+        _check_sub_grid(self, "lean", "stance", self.lean_knots, self.lean_duration_s)
         if not (0.0 < self.lean_load_fraction <= 1.0):
             raise ValueError(
                 f"{self.name}: lean_load_fraction must be in (0, 1], got {self.lean_load_fraction}"
@@ -68,13 +83,6 @@ class Stance:
                 f"{self.name}: lean_max_accel must be in (0, 1e4) rad/s^2, got "
                 f"{self.lean_max_accel}"
             )
-        if self.lean_knots:
-            _check_common(f"{self.name} lean", self.lean_knots, self.lean_duration_s, 1)
-            if self.lean_duration_s[0] >= self.duration_s[1]:
-                raise ValueError(
-                    f"{self.name}: the shortest lean {self.lean_duration_s[0]} s must be below "
-                    f"the longest stance {self.duration_s[1]} s"
-                )
 
     @property
     def push_knots(self) -> int:
@@ -105,20 +113,7 @@ class Flight:
 
     def __post_init__(self) -> None:
         _check_common(self.name, self.knots if self.knots else 4, self.duration_s, 4)
-        if int(self.release_knots) != self.release_knots or not (
-            0 <= self.release_knots <= max(0, self.knots - 4)
-        ):
-            raise ValueError(
-                f"{self.name}: release_knots must be an integer in [0, knots - 4] = "
-                f"[0, {max(0, self.knots - 4)}], got {self.release_knots}"
-            )
-        if self.release_knots:
-            _check_common(f"{self.name} release", self.release_knots, self.release_duration_s, 1)
-            if self.release_duration_s[0] >= self.duration_s[1]:
-                raise ValueError(
-                    f"{self.name}: the shortest release {self.release_duration_s[0]} s must be "
-                    f"below the longest flight {self.duration_s[1]} s"
-                )
+        _check_sub_grid(self, "release", "flight", self.release_knots, self.release_duration_s)
         if self.max_velocity_step_rad_s is not None and not (
             0.0 < self.max_velocity_step_rad_s < 1e3
         ):

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from trajopt.ocp.solve import OcpResult, ipopt_options
+from trajopt.ocp.solve import OcpResult, ipopt_options, run_ipopt
 from trajopt.ocp.transcription import JumpTranscription
 
 PITCH_TARGET_TOL_RAD = 0.005  # the touchdown pitch's weight: 1 / tol^2 against the effort
@@ -104,16 +104,7 @@ def replan_flight(
     tr.set_guess(traj.t[rows], traj.q[rows], traj.v[rows], traj.series["tau"][rows])
     tr.opti.solver("ipopt", {"expand": True, "print_time": False, "record_time": True},
                    ipopt_options(max_iter))  # fmt: skip
-    try:
-        sol = tr.opti.solve()
-    except RuntimeError:
-        sol = tr.opti.debug
-    stats = tr.opti.stats()
-    status = str(stats.get("return_status", "unknown"))
-    success = bool(stats.get("success", False)) and status in (
-        "Solve_Succeeded",
-        "Solved_To_Acceptable_Level",
-    )
+    sol, stats, status, success = run_ipopt(tr.opti)
     flight, f = tr.phases[0], tr.fns
     n = flight.knots
     q = np.asarray(sol.value(flight.q)).reshape(f.nq, n + 1).T

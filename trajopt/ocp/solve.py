@@ -22,6 +22,7 @@ import time
 from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 from scipy.optimize import linprog
@@ -228,6 +229,22 @@ def ipopt_options(max_iter: int = 2000, verbose: bool = False) -> dict:
     }
 
 
+def run_ipopt(opti: ca.Opti):
+    """Solve `opti` (its solver set): (solution, or the last iterate if IPOPT failed; stats;
+    IPOPT's return status; success, which only a converged status is)."""
+    try:
+        sol = opti.solve()
+    except RuntimeError:
+        sol = opti.debug
+    stats = opti.stats()
+    status = str(stats.get("return_status", "unknown"))
+    success = bool(stats.get("success", False)) and status in (
+        "Solve_Succeeded",
+        "Solved_To_Acceptable_Level",
+    )
+    return sol, stats, status, success
+
+
 def solve(
     problem: JumpProblem,
     warm_start: dict[str, np.ndarray] | None = None,
@@ -290,16 +307,7 @@ def solve(
         )
     tr.opti.solver("ipopt", {"expand": True, "print_time": verbose, "record_time": True}, options)
     build_time = time.perf_counter() - t0
-    try:
-        sol = tr.opti.solve()
-    except RuntimeError:
-        sol = tr.opti.debug
-    stats = tr.opti.stats()
-    status = str(stats.get("return_status", "unknown"))
-    success = bool(stats.get("success", False)) and status in (
-        "Solve_Succeeded",
-        "Solved_To_Acceptable_Level",
-    )
+    sol, stats, status, success = run_ipopt(tr.opti)
     solve_time = float(stats.get("t_wall_total", math.nan))
     result = extract(tr, sol, status, success, stats, solve_time, build_time)
     result.statics = statics
