@@ -6,8 +6,8 @@ momentum becomes a large one in the landing pitch: tracking the OCP's flight, th
 lands the Mars 30 deg jump free in pitch at 35 deg where the OCP lands at its 20 deg bound. At
 lift-off the robot knows its state; `replan_flight` solves the same transcribed flight from it
 (RATTLE for the legs, the momentum conserved exactly, the legs under their torque limits and
-holding the nominal posture over the second half: the `JumpTranscription` pieces of the full
-problem), at least effort with the OCP's touchdown pitch as a target (not a bound: where the
+holding the nominal posture at the end, over a fifth of the knots instead of half: the
+`JumpTranscription` pieces of the full problem), at least effort with the OCP's touchdown pitch as a target (not a bound: where the
 legs cannot steer all of a take-off's extra spin away they come closest), starting from the
 OCP's own flight. The COM's parabola is the take-off's, so the
 distance is what the push made it; what the legs can still choose is the landing pitch.
@@ -25,6 +25,10 @@ from trajopt.ocp.solve import OcpResult, ipopt_options, run_ipopt
 from trajopt.ocp.transcription import JumpTranscription
 
 PITCH_TARGET_TOL_RAD = 0.005  # the touchdown pitch's weight: 1 / tol^2 against the effort
+# The re-planned legs hold the nominal posture over the last fifth of the knots after the
+# release (the OCP: the last half), so they can steer a take-off's extra spin for longer: at
+# half, the free-angle jumps of problems/forward_jump.py landed at 23-28 deg, at a fifth 15-19
+REPLAN_HOLD_SHARE = 0.2
 
 
 @dataclass
@@ -45,6 +49,8 @@ class ReplannedFlight:
 
 class FlightTranscription(JumpTranscription):
     """The transcribed flight of `problem` alone, from the take-off state (q0, v0)."""
+
+    nominal_hold_share = REPLAN_HOLD_SHARE
 
     def __init__(self, problem, q0: np.ndarray, v0: np.ndarray, pitch_target_rad: float):
         if problem.flight.closed_form or problem.landing is not None:

@@ -828,6 +828,8 @@ class JumpTranscription:
             apogee=body_apex,
         )
 
+    nominal_hold_share = NOMINAL_HOLD_SHARE  # see _flight_touchdown (a re-plan: its own)
+
     def _flight_ground(self, flight: PhaseVariables) -> None:
         """The paws above the ground at the flight's knots, on it at the last (touchdown)."""
         f = self.fns
@@ -856,7 +858,7 @@ class JumpTranscription:
         if p.flight_posture == "nominal":
             q_nom = self.q_nominal_rel
             after_release = flight.knots - p.flight.release_knots
-            first = flight.knots - int(round(NOMINAL_HOLD_SHARE * after_release))
+            first = flight.knots - int(round(self.nominal_hold_share * after_release))
             motors = [i for pair in f.motor_idx for i in pair]
             for i in motors:
                 self.opti.subject_to(flight.q[i, first:] == q_nom[i])
