@@ -51,7 +51,11 @@ base's are replaced by the momentum, conserved exactly (`_flight_momentum`: the 
 parabola at the knots, the angular momentum at the chord midpoints): RNEA's base rows at
 Verlet's knot velocities are not a discrete conservation law, and legs alternating knot to
 knot (a mode the knot velocities do not see) propelled a 30-knot Earth jump to 25 m. Implicit
-Euler would drop the ballistic COM by g h T / 2 (8 cm over a 0.7 s flight at 30 knots).
+Euler would drop the ballistic COM by g h T / 2 (8 cm over a 0.7 s flight at 30 knots). The
+flight resolves the legs' motion: its first `Flight.release_knots` steps have their own grid
+(the legs leave their take-off speed of ~30 rad/s there) and a leg's velocity changes by at
+most `Flight.max_velocity_step_rad_s` a step (unresolved, the optimum swung the legs at the
+grid's frequency and a simulator tracking it landed up to 15 deg off its pitch).
 
 Landing: a plastic impulse map at touchdown with the closures active,
 M (v+ - v-) = J_c^T Lam + J_paw^T Pi, J_c v+ = 0, J_paw v+ = 0, Pi_z >= 0, |Pi_x| <= mu Pi_z,
