@@ -170,8 +170,11 @@ def evaluate(problem, result, body: str, tag: str) -> dict:
         row[f"{key}_distance_m"] = rep.get("sim_distance_m")
         if "sim_pitch_touchdown_deg" in rep:
             row[f"{key}_pitch_touchdown_deg"] = rep["sim_pitch_touchdown_deg"]
-        if rep.get("sim_flight_replan"):
-            row[f"{key}_status"] = rep["sim_flight_replan"]["status"]
+        plan = rep.get("sim_flight_replan")
+        if plan:  # the re-plan's verdict and cost (wall time, the NLP's build included)
+            row[f"{key}_status"] = plan["status"]
+            row[f"{key}_iterations"] = plan["iterations"]
+            row[f"{key}_solve_s"] = plan["solve_time_s"]
     result.save(ROOT / "results" / "ocp" / f"forward_{tag}")
     return row
 
