@@ -20,7 +20,9 @@ replay's paw unloads during the drop into the countermovement and the robot hops
 Replays: open loop the lean over the paw is unstable (the body falls off the reference within
 the second); feedforward + PD and feedforward + TVLQR (`trajopt.sim.lqr`) track it. Open loop
 from the OCP's state at the lean's end (`replay(..., start="push")`) the push alone is
-replayed without feedback: the check that the OCP's push is the simulator's. Free in pitch
+replayed without feedback: the check that the OCP's push is the simulator's, and with
+feedforward + PD from there (`sim_push_feedforward-pd_*`: joint PD cannot hold the unstable
+lean over the paw, whose drift spoils the FF+PD replay from rest free in pitch). Free in pitch
 the table also lists the body's pitch at touchdown, the OCP's (its closed-form flight turns
 the body at L / I from lift-off, the legs switched to the apex posture at once) against the
 simulator's (the legs driven there by PD, which turns the body further: up to ~20 deg more).
@@ -79,6 +81,8 @@ COLUMNS = [
     "sim_feedforward-lqr_apex_m",
     "sim_push_open-loop_distance_m",
     "sim_push_open-loop_apex_m",
+    "sim_push_feedforward-pd_distance_m",
+    "sim_push_feedforward-pd_apex_m",
     "sim_rigid_paw_distance_m",
     "sim_rigid_paw_apex_m",
     "pitch_touchdown_deg",
@@ -92,6 +96,9 @@ COLUMNS = [
     "sim_feedforward-lqr_replan_distance_m",
     "sim_feedforward-lqr_replan_apex_m",
     "sim_feedforward-lqr_replan_pitch_touchdown_deg",
+    "sim_push_feedforward-pd_replan_distance_m",
+    "sim_push_feedforward-pd_replan_apex_m",
+    "sim_push_feedforward-pd_replan_pitch_touchdown_deg",
 ]
 
 
@@ -152,6 +159,7 @@ def evaluate(problem, result, body: str, tag: str) -> dict:
         ("sim_feedforward-pd", "feedforward-pd", {}),
         ("sim_feedforward-lqr", "feedforward-lqr", {}),
         ("sim_push_open-loop", "open-loop", {"start": "push"}),
+        ("sim_push_feedforward-pd", "feedforward-pd", {"start": "push"}),
         ("sim_rigid_paw", "open-loop", {"loss": rigid}),
     )
     if not problem.flight.closed_form:  # the flight alone; re-planned at the sim's lift-off
@@ -159,7 +167,9 @@ def evaluate(problem, result, body: str, tag: str) -> dict:
             ("sim_takeoff", "open-loop", {"start": "takeoff"}),
             ("sim_push_open-loop_replan", "open-loop", {"start": "push", "replan_flight": True}),
             ("sim_feedforward-lqr_replan", "feedforward-lqr", {"replan_flight": True}),
-        )
+            ("sim_push_feedforward-pd_replan", "feedforward-pd",
+             {"start": "push", "replan_flight": True}),
+        )  # fmt: skip
     for key, mode, kwargs in replays:
         try:  # a replay that diverges is a finding for the table, not a crash
             rep = replay(result, mode, **kwargs)
