@@ -283,3 +283,22 @@ def test_cli_transcribed_flight_reports_the_closed_form_beside_it(tmp_path):
     assert int(np.sum(traj.series["phase_index"] == 1)) == 16  # the flight's new knots
     plan = data["sim_lqr_replan_plan"]  # re-planned at the lift-off, its verdict reported
     assert plan["success"] == (plan["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level"))
+
+
+def test_cli_compliant_jump_and_land(tmp_path):
+    """`trajopt solve jump-and-land --compliant-paw`: the push on the simulator's paw (cold,
+    one solve), landed and replayed on that paw, which comes to rest about its static
+    compression below the OCP's rigid landing; --rigid-paw and --compliant-paw exclude each
+    other."""
+    out = tmp_path / "jal"
+    proc = _cli("jump-and-land", "--compliant-paw", "--knots", "40", "--json", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["success"] is True and "continuation" not in data
+    traj = Trajectory.load(data["result_file"])
+    assert traj.metadata["problem"]["paw_contact"] == "compliant"
+    assert abs(data["sim_apex_body_height_m"] / data["apex_body_height_m"] - 1) < 0.02
+    offset = data["sim_final_body_height_m"] - data["ocp_rest_body_height_m"]
+    assert -4e-3 < offset < 0.0  # the compliant paw compressed under the weight (1.9 mm)
+    both = _cli("jump-and-land", "--compliant-paw", "--rigid-paw")
+    assert both.returncode != 0 and "not allowed with" in both.stderr

@@ -124,10 +124,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="joint losses: the simulator's fit to the paper's experiments "
         "(results/loss_fit.json, default) or the URDF's <dynamics>",
     )
-    parser.add_argument(
+    paw = parser.add_mutually_exclusive_group()
+    paw.add_argument(
         "--rigid-paw",
         action="store_true",
-        help="stance paw rigid on the ground (default: the simulator's compliant paw)",
+        help="stance paw rigid on the ground (default: the simulator's compliant paw; "
+        "jump-and-land: rigid)",
+    )
+    paw.add_argument(
+        "--compliant-paw",
+        action="store_true",
+        help="stance paw the simulator's compliant one (the default but for jump-and-land; "
+        "there use --knots 60: the paw's step bound caps a 30-knot push)",
     )
     parser.add_argument(
         "--warm-start",
@@ -247,6 +255,8 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"trajopt solve {args.problem}: {exc}") from None
     if args.rigid_paw:
         problem = problem.with_(paw_contact="rigid")
+    if args.compliant_paw:
+        problem = problem.with_(paw_contact="compliant")
     if args.codesign:
         from trajopt.cli.codesign import parse_design_variables
 
