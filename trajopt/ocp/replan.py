@@ -3,14 +3,15 @@
 The OCP plans its flight from its own take-off. A robot, or the simulator replaying the OCP's
 push, leaves the ground in another state, and over a long flight a small error in the angular
 momentum becomes a large one in the landing pitch: tracking the OCP's flight, the simulator
-lands the Mars 30 deg jump free in pitch at 35 deg where the OCP lands at its 20 deg bound. At
+lands the Mars 30 deg jump free in pitch at 30 deg where the OCP lands at its 20 deg bound. At
 lift-off the robot knows its state; `replan_flight` solves the same transcribed flight from it
-(RATTLE for the legs, the momentum conserved exactly, the legs under their torque limits and
-holding the nominal posture at the end, over a fifth of the knots instead of half: the
-`JumpTranscription` pieces of the full problem), at least effort with the OCP's touchdown pitch as a target (not a bound: where the
-legs cannot steer all of a take-off's extra spin away they come closest), starting from the
-OCP's own flight. The COM's parabola is the take-off's, so the
-distance is what the push made it; what the legs can still choose is the landing pitch.
+(the `JumpTranscription` pieces of the full problem: RATTLE for the legs, the momentum
+conserved exactly, the legs under their torque limits), at least effort with the OCP's
+touchdown pitch as a target (not a bound: where the legs cannot steer all of a take-off's
+extra spin away they come closest), starting from the OCP's own flight. The legs hold the
+nominal posture over the last fifth of the knots after the release instead of half, so that
+they steer for longer. The COM's parabola is the take-off's, so the distance is what the push
+made it; what the legs can still choose is the landing pitch.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ PITCH_TARGET_TOL_RAD = 0.005  # the touchdown pitch's weight: 1 / tol^2 against 
 # The re-planned legs hold the nominal posture over the last fifth of the knots after the
 # release (the OCP: the last half), so they can steer a take-off's extra spin for longer: at
 # half, the free-angle jumps of problems/forward_jump.py landed at 23-28 deg, at a fifth 15-19
+# (tracked with TVLQR and open loop from the push)
 REPLAN_HOLD_SHARE = 0.2
 
 
