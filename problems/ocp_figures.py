@@ -98,6 +98,13 @@ def main() -> int:
         "forward_pitch_earth_30deg.png",
         "Forward jump on Earth, 30 deg from vertical, body pitch free",
     )
+    overlay(
+        ["forward_pitch_mars_30deg", "forward_pitch_flight_mars_30deg"],
+        ["closed-form flight", "transcribed flight"],
+        "forward_pitch_mars_closed_vs_transcribed_flight.png",
+        "Forward jump on Mars free in pitch, 30 deg: the closed-form flight vs the transcribed "
+        "one (the legs steer the pitch, then hold the nominal posture)",
+    )
     single(
         "jump_and_land_earth",
         "jump_and_land_earth.png",
