@@ -275,12 +275,13 @@ def solve(
         tr.set_initial_guess()
     options = ipopt_options(max_iter, verbose)
     if problem.landing is not None:
-        # The landing's impulse map and rest make the KKT matrices nearly singular: with
-        # MUMPS's default pivot tolerance (1e-6) it keeps reallocating its memory (Earth
-        # jump-and-land: 332 iterations at ~0.3 s each); a larger one keeps ~12 ms per iteration.
-        # Their flight and landing motions are a flat valley of the objective (Mars: the apex
-        # is converged to 1e-7 m by iteration ~600, then IPOPT crawls for 1300 more): accept
-        # after LANDING_ACCEPTABLE_ITER consecutive acceptable iterates (acceptable_tol 1e-6).
+        # Set when the rest knot still carried dependent rows (see transcription: the landing),
+        # which made the KKT matrices singular: with MUMPS's default pivot tolerance (1e-6) it
+        # kept reallocating its memory (Earth jump-and-land: 332 iterations at ~0.3 s each),
+        # and IPOPT crawled through the flat valley of the flight and landing motions (Mars:
+        # the apex converged to 1e-7 m by iteration ~600, then 1300 more). Without those rows
+        # IPOPT's defaults solve too, a little slower (measured at 4b7b41c: rigid Earth 0.76 s,
+        # Mars 0.63 s; compliant Mars 60 knots 4.2 s, against 0.53, 0.58 and 3.0 s with them).
         options["mumps_pivtol"] = LANDING_MUMPS_PIVTOL
         options["acceptable_iter"] = LANDING_ACCEPTABLE_ITER
     if problem.stance.lean_knots:
