@@ -26,7 +26,7 @@ import pinocchio as pin
 import pytest
 
 from trajopt.model.closure import closure_residual, project_state
-from trajopt.ocp.library import continuation, forward_jump
+from trajopt.ocp.library import closed_form_twin, continuation, forward_jump
 from trajopt.ocp.phases import Flight
 from trajopt.ocp.replan import replan_flight
 from trajopt.ocp.solve import solve, solve_continuation
@@ -168,7 +168,7 @@ def test_replanned_flight_lands_at_the_planned_pitch(solved):
 
 
 def test_replan_needs_a_transcribed_flight():
-    closed = solve(_closed_twin(_problem()))
+    closed = solve(closed_form_twin(_problem()))
     with pytest.raises(ValueError, match="transcribed flight"):
         OcpReplay(closed, replan_flight=True)
     with pytest.raises(ValueError, match="transcribed flight"):
@@ -177,17 +177,13 @@ def test_replan_needs_a_transcribed_flight():
         replay(closed, start="takeoff")
 
 
-def _closed_twin(problem):
-    return problem.with_(phases=(problem.stance, Flight(duration_s=problem.flight.duration_s)))
-
-
 def test_flight_seed_starts_where_the_closed_form_ended(solved):
     """Seeded by the closed-form optimum of the same problem (its variables are a prefix of
     the transcribed NLP's), the stance starts at that optimum and IPOPT converges, directly or
     as a continuation's second stage (the same solve). On this small instance it ends at
     another local optimum than the cold solve (1.871 m against 1.979 m), within the bound."""
     problem, result, _ = solved
-    closed = solve(_closed_twin(problem))
+    closed = solve(closed_form_twin(problem))
     assert closed.success, closed.status
     tr = JumpTranscription(problem)
     tr.set_initial_guess()
@@ -198,7 +194,7 @@ def test_flight_seed_starts_where_the_closed_form_ended(solved):
     seeded = solve(problem, flight_seed=closed)
     assert seeded.success, seeded.status
     assert abs(seeded.metrics["pitch_touchdown_deg"]) <= 20.0 + 1e-6
-    staged = solve_continuation((_closed_twin(problem), problem))
+    staged = solve_continuation((closed_form_twin(problem), problem))
     assert [s["status"] for s in staged.metrics["continuation"]] == ["Solve_Succeeded"] * 2
     assert staged.metrics["distance_m"] == pytest.approx(seeded.metrics["distance_m"], rel=1e-9)
 
@@ -207,7 +203,7 @@ def test_flight_seed_must_be_the_closed_form_twin(solved):
     problem, result, _ = solved
     with pytest.raises(ValueError, match="closed-form flight"):
         JumpTranscription(problem).set_flight_seed(result)  # a transcribed result
-    closed = solve(_closed_twin(problem))
+    closed = solve(closed_form_twin(problem))
     with pytest.raises(ValueError, match="not both"):
         solve(problem, warm_start=closed.raw, flight_seed=closed)
 
