@@ -73,6 +73,7 @@ COLUMNS = [
     "lean_duration_s",
     "stance_step_bound_active",
     "energy_residue_j",
+    "flight_energy_residue_j",
     "sim_open-loop_distance_m",
     "sim_open-loop_apex_m",
     "sim_feedforward-pd_distance_m",
@@ -150,9 +151,14 @@ def evaluate(problem, result, body: str, tag: str) -> dict:
     row.update({k: result.metrics.get(k) for k in keys if k in result.metrics})
     if not result.success:
         return row
-    audit = energy_audit(result, JumpTranscription(problem).fns)
+    fns = JumpTranscription(problem).fns
+    audit = energy_audit(result, fns)
     row["motor_work_j"] = audit["motor_work_j"]
     row["energy_residue_j"] = audit["numerical_dissipation_j"]
+    if not problem.flight.closed_form:  # the transcribed flight's own balance
+        flight = energy_audit(result, fns, phase="flight")
+        row["flight_absolute_motor_work_j"] = flight["absolute_motor_work_j"]
+        row["flight_energy_residue_j"] = flight["numerical_dissipation_j"]
     rigid = near_rigid_paw(loss_model_for(problem))
     replays = (
         ("sim_open-loop", "open-loop", {}),

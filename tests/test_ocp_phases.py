@@ -280,7 +280,7 @@ def test_cli_transcribed_flight_reports_the_closed_form_beside_it(tmp_path):
     assert abs(data["closed_form_pitch_touchdown_deg"]) > 22.0
     assert data["distance_m"] == pytest.approx(data["closed_form_distance_m"], rel=0.03)
     traj = Trajectory.load(data["result_file"])
-    assert int(np.sum(traj.series["phase_index"] == 1)) == 16  # the flight's new knots
+    assert int(np.sum(traj.series["phase_index"] == 1)) == 17  # the flight's knots
     plan = data["sim_lqr_replan_plan"]  # re-planned at the lift-off, its verdict reported
     assert plan["success"] == (plan["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level"))
 

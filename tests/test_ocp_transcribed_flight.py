@@ -31,7 +31,13 @@ from trajopt.ocp.phases import Flight
 from trajopt.ocp.replan import replan_flight
 from trajopt.ocp.solve import solve, solve_continuation
 from trajopt.ocp.transcription import NOMINAL_HOLD_SHARE, JumpTranscription, problem_robot
-from trajopt.ocp.validate import OcpReplay, loss_model_for, replay
+from trajopt.ocp.validate import (
+    OcpReplay,
+    energy_audit,
+    loss_model_for,
+    replay,
+    transcribed_flight,
+)
 from trajopt.sim.simulator import SimOptions, Simulator
 
 FLIGHT_KNOTS = 30
@@ -53,9 +59,8 @@ def solved():
 
 
 def _flight(problem, result):
-    n = problem.stance.knots
-    traj = result.trajectory
-    k = slice(n, n + problem.flight.knots + 1)
+    traj, k = result.trajectory, transcribed_flight(result)
+    assert k.stop - k.start == problem.flight.knots + 1
     return traj.t[k], traj.q[k], traj.v[k]
 
 
@@ -78,6 +83,21 @@ def test_flight_conserves_momentum(solved):
     # the flight's distance is the ballistic COM's, not a discretisation's propulsion
     m = result.metrics
     assert m["distance_m"] == pytest.approx(m["closed_form_distance_m"], rel=0.03)
+
+
+def test_flight_energy_balance_closes(solved):
+    """The flight's motor work minus its joint losses is the mechanical energy it gains, to
+    the scheme's error (Pinocchio energies, the knots' torques): the take-off knot is saved
+    twice, the stance's last torque then the flight's first (at 30 knots the flight's residue
+    was -3.0 J of 40 J |work| while the stance's braking torque stood for the flight's)."""
+    problem, result, fns = solved
+    n = problem.stance.knots
+    traj = result.trajectory
+    assert traj.t[n + 1] == traj.t[n] and np.array_equal(traj.q[n + 1], traj.q[n])
+    assert not np.allclose(traj.series["tau"][n + 1], traj.series["tau"][n])
+    audit = energy_audit(result, fns, phase="flight")
+    assert audit["absolute_motor_work_j"] > 5.0  # the legs brake and swing
+    assert abs(audit["numerical_dissipation_j"]) < 0.02 * audit["absolute_motor_work_j"]
 
 
 def test_closures_ground_and_nominal_hold(solved):

@@ -219,7 +219,7 @@ def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     limit on the Mars forward jump free in pitch); a free take-off angle first at the paper's
     30 deg (a feasible point of the free-angle problem: its optimum is at least as long). A
     forward jump whose flight is transcribed solves cold, at its own band and angle: the four
-    of problems/forward_jump.py in 139-363 iterations (6.4-16 s) at the optima that the
+    of problems/forward_jump.py in 139-363 iterations (7-16 s) at the optima that the
     closed-form optimum's seed (`JumpTranscription.set_flight_seed`, `solve(flight_seed=)`)
     reaches in 315-543, or 0.006 % longer (Mars, free angle). A rigid-paw jump-and-land is
     seeded by its closed-form twin (Earth, Mars, 30 knots, calibrated losses: 1.6883 /

@@ -411,6 +411,9 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
         first = 0 if not ts else 1
         if ph.kind == "landing":
             first = 0  # keep the touchdown knot twice: v- (flight) then v+ (after the impact)
+        if ph.kind == "flight" and ph.extras.get("scheme") == "rattle":
+            first = 0  # and a RATTLE flight's take-off knot: the flight's own torque acts on
+            # its first half cell, the stance's on the stance's last
         tau_full = np.zeros((f.nv, n + 1))
         tau_full[:, n + 1 - m :] = f.selection.T @ tau
         force_full = np.zeros((2 * f.n_paws, n + 1))
@@ -532,7 +535,8 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
             "unplanned_series": "tau and closure_force are NaN, contact_force zero",
         }
     elif p.landing is None:  # a transcribed flight to touchdown: its own apex and distance
-        fl = transcribed_flight_metrics(f, q[0], t[n_s:], q[n_s:], v[n_s:])
+        k = slice(n_s + 1, None)  # the flight's own rows (its take-off knot repeated)
+        fl = transcribed_flight_metrics(f, q[0], t[k], q[k], v[k])
         for key, val in fl.items():
             if key in metrics:  # what the closed form would say, for comparison
                 metrics[f"closed_form_{key}"] = metrics[key]

@@ -60,12 +60,23 @@ def _energy(fns, q, v, smoothing_m):
     return kinetic, potential, float(elastic)
 
 
-def energy_audit(result: OcpResult, fns) -> dict:
-    """Energy balance of the stance phase (J): motor work, losses, gained, numerical residue."""
+def energy_audit(result: OcpResult, fns, phase: str = "stance") -> dict:
+    """Energy balance of the stance phase (J): motor work, losses, gained, numerical residue.
+
+    `phase` "flight": of a transcribed flight that ends the jump (RATTLE, no contact), from the
+    take-off knot to touchdown; `absolute_motor_work_j` (the integral of |tau w|) is the scale
+    of its residue, since the legs' braking and swinging work cancel in the motor work."""
     traj = result.trajectory
     p = result.problem
-    n = p.stance.knots
-    t, q, v, tau = traj.t[: n + 1], traj.q[: n + 1], traj.v[: n + 1], traj.series["tau"][: n + 1]
+    if phase == "stance":
+        rows = slice(0, p.stance.knots + 1)
+    elif phase == "flight":
+        rows = transcribed_flight(result)
+        if rows is None:
+            raise ValueError("phase='flight' needs a transcribed flight to touchdown")
+    else:
+        raise ValueError(f"phase must be 'stance' or 'flight', got {phase!r}")
+    t, q, v, tau = traj.t[rows], traj.q[rows], traj.v[rows], traj.series["tau"][rows]
     h = np.diff(t)
     eps = fns.losses.coulomb_velocity_rad_s or p.friction_smoothing_rad_s
     b, c = fns.losses.viscous, fns.losses.coulomb
@@ -78,6 +89,7 @@ def energy_audit(result: OcpResult, fns) -> dict:
     else:  # implicit Euler: the knot k+1 value holds over (t_k, t_k+1]
         w = np.concatenate([[0.0], h])
     work = float(np.sum(w * motor_power))
+    absolute_work = float(np.sum(w * np.sum(np.abs(tau * v), axis=1)))
     losses = float(np.sum(w * loss_power))
     contact_work = float(np.sum(w * _paw_power(fns, p.loss_model().contact, q, v)))
     e0 = _energy(fns, q[0], v[0], p.spring_smoothing_m)
@@ -85,6 +97,7 @@ def energy_audit(result: OcpResult, fns) -> dict:
     gained = sum(e1) - sum(e0)
     return {
         "motor_work_j": work,
+        "absolute_motor_work_j": absolute_work,
         "joint_losses_j": losses,
         "contact_work_j": contact_work,
         "energy_gained_j": gained,
@@ -353,11 +366,12 @@ def _rattle_interpolant(t, q, v, grid):
 
 
 def transcribed_flight(result: OcpResult) -> slice | None:
-    """The trajectory rows of a transcribed (RATTLE) flight that ends the jump, or None."""
+    """The trajectory rows of a transcribed (RATTLE) flight that ends the jump, or None: its
+    take-off knot (the stance's last, repeated with the flight's own torque) to touchdown."""
     p = result.problem
     if p.flight.closed_form or p.landing is not None:
         return None
-    n = p.stance.knots
+    n = p.stance.knots + 1
     return slice(n, n + p.flight.knots + 1)
 
 
