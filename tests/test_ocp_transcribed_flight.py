@@ -255,3 +255,32 @@ def test_free_pitch_transcribes_its_flight_by_default():
     jal = jump_and_land()
     with pytest.raises(ValueError, match="release_knots"):
         jal.with_(phases=(jal.stance, Flight(knots=30, release_knots=5), jal.landing))
+
+
+def test_codesign_with_a_transcribed_flight():
+    """Co-design (l1, l3) of the free-pitch forward jump with its flight transcribed: the
+    design moves inside its box, the landing pitch holds its bound, and at the optimal design
+    (the fixed-design problem the result carries) Pinocchio's COM is on the parabola at every
+    flight knot (1e-7 m): the momentum rows hold with the design's own masses and lengths."""
+    from trajopt.design.codesign import design_variables
+
+    dv = design_variables(("l1_m", "l3_m"))
+    problem = _problem().with_(design_variables=dv)
+    result = solve(problem)
+    assert result.success, result.status
+    start = dv.values(problem.robot)
+    design = np.array([result.metrics["design"][n] for n in dv.names])
+    inside = (design >= np.array(dv.lower) - 1e-8) & (design <= np.array(dv.upper) + 1e-8)
+    assert inside.all()  # within IPOPT's bound tolerance
+    assert np.max(np.abs(design - start)) > 1e-3  # the design moved
+    assert abs(result.metrics["pitch_touchdown_deg"]) <= 20.0 + 1e-6
+    fixed = result.problem  # the problem at the optimal design
+    assert fixed.design_variables is None
+    fns = JumpTranscription(fixed).fns
+    t, q, v = _flight(fixed, result)
+    c0 = pin.centerOfMass(fns.model, fns.data, q[0]).copy()
+    vc0 = pin.jacobianCenterOfMass(fns.model, fns.data, q[0]) @ v[0]
+    for tk, qk in zip(t - t[0], q, strict=True):
+        c = pin.centerOfMass(fns.model, fns.data, qk)
+        ballistic = c0 + vc0 * tk - np.array([0.0, 0.0, 0.5 * fns.gravity_m_s2 * tk * tk])
+        np.testing.assert_allclose(c[[0, 2]], ballistic[[0, 2]], atol=1e-7)
