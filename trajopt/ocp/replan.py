@@ -88,11 +88,7 @@ class FlightTranscription(JumpTranscription):
         offset = np.zeros(self.fns.nq)
         for i in self.fns.base_idx.values():
             offset[i] = self.q0[i] - q[0, i]
-        qf = (q + offset).T
-        vf = np.zeros_like(qf)
-        vf[:, 1:] = np.diff(qf, axis=1) / np.diff(t)
-        self.set_flight_duration(flight, t - t[0])
-        self._set_knots(flight, qf, vf)
+        self._set_flight_knots(flight, t, (q + offset).T)
         self.opti.set_initial(flight.tau, (tau @ self.fns.selection.T).T)
 
 

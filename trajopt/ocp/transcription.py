@@ -1105,10 +1105,7 @@ class JumpTranscription:
             grid = np.linspace(t0, t1, flight.knots + 1)
         t, q = traj.t[n_s:], traj.q[n_s:]
         qf = np.array([[np.interp(tk, t, q[:, i]) for i in range(q.shape[1])] for tk in grid]).T
-        vf = np.zeros_like(qf)
-        vf[:, 1:] = np.diff(qf, axis=1) / np.diff(grid)
-        self.set_flight_duration(flight, grid - t0)
-        self._set_knots(flight, qf, vf)
+        vf = self._set_flight_knots(flight, grid, qf)
         if p.landing is not None:
             self._inverse_dynamics_guess(flight, qf, vf, t1 - t0)
             self._seed_landing(qf[:, -1], vf[:, -1])
@@ -1207,6 +1204,16 @@ class JumpTranscription:
         if f.nc:
             self.opti.set_initial(self.expr[f"{name}_lam"], f.weight_n * sol[f.na : f.na + f.nc])
         self.opti.set_initial(self.expr[f"{name}_force"], f.weight_n * sol[f.na + f.nc :])
+
+    def _set_flight_knots(self, flight: PhaseVariables, t: np.ndarray, q: np.ndarray):
+        """Initial knots q (nq x N+1) of a transcribed flight at times t, its duration(s) and
+        its chords, the knot-to-knot differences; returns the velocities (v[:, k+1] the chord
+        from knot k to k+1)."""
+        v = np.zeros_like(q)
+        v[:, 1:] = np.diff(q, axis=1) / np.diff(t)
+        self.set_flight_duration(flight, t - t[0])
+        self._set_knots(flight, q, v)
+        return v
 
     def set_flight_duration(self, flight: PhaseVariables, t: np.ndarray) -> None:
         """Initial duration(s) of a transcribed flight whose knots are at times `t` (from 0)."""

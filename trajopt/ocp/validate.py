@@ -226,9 +226,10 @@ def near_rigid_paw(loss, stiffness_n_per_m: float = 1e6):
     )
 
 
-def feedforward_pd(ff, q_ref, v_ref, q, v, iq, iv, kp: float, kd: float, limit: float):
-    """Motor torques: feedforward plus PD toward (q_ref, v_ref), clipped to the limit."""
-    tau = ff + kp * (q_ref[iq] - q[iq]) + kd * (v_ref[iv] - v[iv])
+def feedforward_pd(ff, q_ref, v_ref, q, v, kp: float, kd: float, limit: float):
+    """Motor torques: feedforward plus PD toward (q_ref, v_ref), clipped to the limit (all in
+    the motors' coordinates)."""
+    tau = ff + kp * (q_ref - q) + kd * (v_ref - v)
     return np.clip(tau, -limit, limit)
 
 
@@ -316,11 +317,9 @@ class OcpReplay:
             fl = self.flight
             q_ref, v_ref = fl.reference(t + 0.5 * self.period_s)
             ff = fl.torque(t, t + self.period_s)[self._iv] if t < fl.t[-1] else 0.0
-            return feedforward_pd(ff, q_ref, v_ref, q, v, self._iq, self._iv, self.kp, self.kd,
-                                  self.limit)  # fmt: skip
-        if t >= self.liftoff_s:
-            tau = self.kp * (self.q_apex[self._iq] - q[self._iq]) - self.kd * v[self._iv]
-            return np.clip(tau, -self.limit, self.limit)
+            return self._pd(ff, q_ref[self._iq], v_ref[self._iv], q, v)
+        if t >= self.liftoff_s:  # the legs held at the apex posture
+            return self._pd(0.0, self.q_apex[self._iq], 0.0, q, v)
         tau = self._ff(t)
         if self.mode == "feedforward-pd":
             tm = t + 0.5 * self.period_s
@@ -330,8 +329,14 @@ class OcpReplay:
             else:  # implicit Euler: v[k] holds on (t[k-1], t[k]]
                 k = min(int(np.searchsorted(self.t, tm)), len(self.t) - 1)
                 v_ref = self.v_ref[k, self._iv]
-            tau = tau + self.kp * (q_ref - q[self._iq]) + self.kd * (v_ref - v[self._iv])
+            return self._pd(tau, q_ref, v_ref, q, v)
         return np.clip(tau, -self.limit, self.limit)
+
+    def _pd(self, ff, q_ref, v_ref, q, v) -> np.ndarray:
+        """`feedforward_pd` toward motor references (q_ref, v_ref) from the state (q, v)."""
+        return feedforward_pd(
+            ff, q_ref, v_ref, q[self._iq], v[self._iv], self.kp, self.kd, self.limit
+        )
 
     def _replan(self, t: float, q, v) -> None:
         """The flight re-planned from the simulator's take-off state (`replan_flight`); a
@@ -634,9 +639,9 @@ class OcpLandingReplay:
         return self._pd(seg.torque(t, t + self.period_s)[self._iv], q_ref, v_ref, q, v)
 
     def _pd(self, ff, q_ref, v_ref, q, v) -> np.ndarray:
-        return feedforward_pd(
-            ff, q_ref, v_ref, q, v, self._iq, self._iv, self.kp, self.kd, self.limit
-        )
+        """`feedforward_pd` toward full references (q_ref, v_ref) from the state (q, v)."""
+        iq, iv = self._iq, self._iv
+        return feedforward_pd(ff, q_ref[iq], v_ref[iv], q[iq], v[iv], self.kp, self.kd, self.limit)
 
     def __call__(self, t, q, v, contact) -> np.ndarray:
         if t < self.liftoff_s:
