@@ -4,7 +4,8 @@ spent evaluating functions (CasADi, SX expanded) versus in IPOPT and MUMPS.
 Targets (2-core machine): rail vertical jump < 1 s, planar forward jump < 5 s (on the gantry;
 free in pitch too: with the closed-form flight `trajopt solve` runs a two-solve
 continuation, iterations and time their sums; with the flight transcribed, the default, one
-solve), jump-and-land < 10 s of solver time. Prints a table; `--repeat N` takes the
+solve, with the URDF's losses and with the calibrated ones, `trajopt solve`'s default),
+jump-and-land < 10 s of solver time. Prints a table; `--repeat N` takes the
 median of N solves.
 
     python benchmarks/bench_ocp.py [--repeat 3]
@@ -35,6 +36,14 @@ CASES = [
         lambda: continuation(forward_jump(gravity="mars", gantry=False, flight_knots=50)),
         5.0,
     ),
+    # the same with the calibrated losses: `trajopt solve`'s default and the forward study's
+    (
+        "forward 30 deg, pitch + flight, Mars, cal.",
+        lambda: continuation(
+            forward_jump(gravity="mars", gantry=False, flight_knots=50, losses="calibrated")
+        ),
+        5.0,
+    ),
     ("jump and land, rail, Earth", lambda: jump_and_land(gravity="earth"), 10.0),
 ]
 
@@ -48,7 +57,7 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=1)
     args = parser.parse_args()
     header = (
-        f"{'problem':38s} {'status':18s} {'iter':>5s} {'solve s':>8s} {'ms/iter':>8s} "
+        f"{'problem':42s} {'status':18s} {'iter':>5s} {'solve s':>8s} {'ms/iter':>8s} "
         f"{'f-eval %':>8s} {'ipopt+mumps %':>13s} {'build s':>8s} {'target s':>8s}"
     )
     print(header)
@@ -67,7 +76,7 @@ def main() -> int:
         it = max(1, result.iterations)  # a continuation: summed over its solves
         ok &= result.success and solve_s < target
         print(
-            f"{name:38s} {result.status:18s} {it:5d} {solve_s:8.3f} "
+            f"{name:42s} {result.status:18s} {it:5d} {solve_s:8.3f} "
             f"{1000 * solve_s / it:8.2f} {100 * share:8.1f} {100 * (1 - share):13.1f} "
             f"{result.build_time_s:8.2f} {target:8.1f}"
         )

@@ -219,9 +219,11 @@ def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     limit on the Mars forward jump free in pitch); a free take-off angle first at the paper's
     30 deg (a feasible point of the free-angle problem: its optimum is at least as long). A
     forward jump whose flight is transcribed solves cold, at its own band and angle: the four
-    of problems/forward_jump.py in 139-363 iterations (7-16 s) at the optima that the
-    closed-form optimum's seed (`JumpTranscription.set_flight_seed`, `solve(flight_seed=)`)
-    reaches in 315-543, or 0.006 % longer (Mars, free angle). A rigid-paw jump-and-land is
+    of problems/forward_jump.py in 83-138 iterations (2.5-4.8 s; at 19de71b, with IPOPT's
+    monotone barrier, 139-363), where the closed-form optimum's seed
+    (`JumpTranscription.set_flight_seed`, `solve(flight_seed=)`) reached the monotone
+    barrier's optima in 315-543 (now Mars 30 deg is 0.26 % longer cold; on the Mars free
+    angle the seeded optimum is 0.006 % longer). A rigid-paw jump-and-land is
     seeded by its closed-form twin (Earth, Mars, 30 knots, calibrated losses: 1.6883 /
     3.9978 m in 0.5-0.6 s for both solves, where `problem` alone takes 0.8-1.0 s and stops
     lower, at 1.6882 / 3.9721 m). A compliant-paw jump-and-land starts cold: it reaches the

@@ -214,7 +214,7 @@ def fixed_design_warm_start(raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]
 LANDING_MUMPS_PIVTOL = 1e-4  # see solve()
 LANDING_ACCEPTABLE_ITER = 5  # (IPOPT's default: 15)
 LEAN_MUMPS_PIVOT_ORDER = 2  # AMF, for stances with a lean (see solve())
-LEAN_BARRIER_TOL_FACTOR = 0.3  # cold solves of stances with a lean (see solve())
+LEAN_BARRIER_TOL_FACTOR = 0.3  # the closed-form flight free in pitch (see solve())
 
 
 def ipopt_options(max_iter: int = 2000, verbose: bool = False) -> dict:
@@ -284,20 +284,40 @@ def solve(
         # Mars 0.63 s; compliant Mars 60 knots 4.2 s, against 0.53, 0.58 and 3.0 s with them).
         options["mumps_pivtol"] = LANDING_MUMPS_PIVTOL
         options["acceptable_iter"] = LANDING_ACCEPTABLE_ITER
+    plugin = {"expand": True, "print_time": verbose, "record_time": True}
     if problem.stance.lean_knots:
-        # A lean's KKT matrices: MUMPS's automatic ordering (METIS or SCOTCH here) factorises
-        # the free-pitch ones in ~49 ms, AMF in ~30 ms; the forward study takes 57 s instead
-        # of 86 s, at the same optima (python problems/forward_jump.py)
+        # A lean's KKT matrices (free in pitch: ~3400 variables, 3100 equalities, 3600
+        # inequalities) dominate its solves. Measured on the Mars forward jump at 30 deg free in
+        # pitch, flight transcribed, URDF losses (benchmarks/bench_ocp.py), against IPOPT's
+        # monotone barrier solved to 0.3 x mu and MUMPS's defaults (443 iterations, 19.8 s,
+        # 45 ms an iteration, 72 % in IPOPT and MUMPS):
+        # - the variables' bounds handed to IPOPT as bounds (`detect_simple_bounds`: 1554
+        #   general inequalities instead of 3600, so a smaller KKT system): 246 iterations, 8.6 s;
+        # - MUMPS's AMF ordering (METIS or SCOTCH factorise in ~49 ms, AMF ~30 ms) without its
+        #   permuting scaling: 33 ms an iteration;
+        # - the adaptive barrier, never monotone: 162 iterations, 5.2 s.
+        # In the forward study (python problems/forward_jump.py, calibrated losses) the
+        # transcribed flights take 83-138 iterations, 2.5-4.8 s, against 139-363, 7.0-16.0 s
+        # (Mars 30 deg at an optimum 0.26 % longer, the others the same to 0.1 mm), and the
+        # gantry 63-171 against 112-296 (Mars 30 deg 0.08 % longer, free angle 0.09 % shorter).
+        # The closed-form flight free in pitch keeps MUMPS's AMF ordering alone and IPOPT's
+        # monotone barrier, each barrier problem of a cold solve solved to 0.3 x mu (from the
+        # closed-form guess IPOPT otherwise settles on a small hop at mu ~ 0.1-0.02 and grows
+        # the jump in ~500 short steps near the bounds: the forward study's solves took 1750
+        # iterations instead of 2202). With the simple bounds and without the permuting
+        # scaling its study rows took 148-600 iterations against 158-359, and the adaptive
+        # barrier stepped into NaNs of its touchdown formula.
         options["mumps_pivot_order"] = LEAN_MUMPS_PIVOT_ORDER
-        if warm_start is None:
-            # From the closed-form guess IPOPT first settles on a small hop at mu ~ 0.1-0.02,
-            # whose barrier problems it accepts at IPOPT's default 10 x mu; mu then falls to
-            # ~1e-6 and the jump grows in ~500 short steps near the bounds (Mars free pitch,
-            # 30 deg). Solving each barrier problem to 0.3 x mu follows the central path
-            # while mu is large: 275 iterations instead of 696 there, the forward study's
-            # solves 1750 iterations instead of 2202, each optimum as long or longer but two
-            # (-0.01 %, -0.004 %) (python problems/forward_jump.py)
-            options["barrier_tol_factor"] = LEAN_BARRIER_TOL_FACTOR
+        if problem.flight.closed_form and not problem.lock_pitch:
+            if warm_start is None:
+                options["barrier_tol_factor"] = LEAN_BARRIER_TOL_FACTOR
+        else:
+            plugin["detect_simple_bounds"] = True
+            options.update(
+                mumps_permuting_scaling=0,
+                mu_strategy="adaptive",
+                adaptive_mu_globalization="never-monotone-mode",
+            )
     if warm_start is not None:  # start close to the solution: small barrier, no bound push
         options.update(
             warm_start_init_point="yes",
@@ -306,7 +326,7 @@ def solve(
             warm_start_mult_bound_push=1e-9,
             warm_start_slack_bound_push=1e-9,
         )
-    tr.opti.solver("ipopt", {"expand": True, "print_time": verbose, "record_time": True}, options)
+    tr.opti.solver("ipopt", plugin, options)
     build_time = time.perf_counter() - t0
     sol, stats, status, success = run_ipopt(tr.opti)
     solve_time = float(stats.get("t_wall_total", math.nan))
