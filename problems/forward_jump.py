@@ -32,9 +32,10 @@ legs move under their limits and steer the body's pitch,
 and the 20 deg bound is the touchdown knot's (`closed_form_pitch_touchdown_deg`: what the closed
 form would say from the same take-off). Their flight is replayed alone from the OCP's take-off
 state (`replay(..., start="takeoff")`, `sim_takeoff_*`: the check that the OCP's flight is the
-simulator's), and twice more with the flight re-planned
-at the simulator's lift-off (`replay(..., replan_flight=True)`, `trajopt.ocp.replan`): from the
-push open loop and with TVLQR (`*_replan_*`).
+simulator's), and three times more with the flight re-planned
+at the simulator's lift-off and again half-way to touchdown (`replay(..., replan_flight=True)`,
+`trajopt.ocp.replan`): from the push open loop, with TVLQR and with FF+PD from the push
+(`*_replan_*`; iterations and time summed over the two plans).
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free

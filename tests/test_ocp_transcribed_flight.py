@@ -168,7 +168,8 @@ def test_simulated_flight_lands_where_the_ocp_does(solved):
 
 def test_replanned_flight_lands_at_the_planned_pitch(solved):
     """From the OCP's own take-off the re-planned flight lands when and as pitched as the
-    OCP's (the same flight NLP, at least effort); from a take-off spinning 0.1 rad/s slower
+    OCP's (the same flight NLP, at least effort), its knots on its two grids (the release's
+    short steps, then the rest's); from a take-off spinning 0.1 rad/s slower
     (another angular momentum) the OCP's flight lands well off its pitch and the re-planned
     one, tracked by the simulator, within 1.5 deg of it (4 deg or more: the OCP's, tracked)."""
     problem, result, _ = solved
@@ -178,11 +179,17 @@ def test_replanned_flight_lands_at_the_planned_pitch(solved):
     assert plan.success, plan.status
     assert plan.pitch_touchdown_deg == pytest.approx(target, abs=0.05)
     assert plan.t[-1] == pytest.approx(t[-1], abs=1e-3)
+    steps, r = np.diff(plan.t), problem.flight.release_knots  # the knots on the plan's grids
+    np.testing.assert_allclose(steps[:r], steps[0], rtol=1e-9)
+    np.testing.assert_allclose(steps[r:], steps[r], rtol=1e-9)
+    assert steps[0] < 0.5 * steps[r]
     spun = v[0].copy()
     spun[problem_robot(problem).idx_v("base_pitch")] -= 0.1
     _, _, tracked, _ = _fly(problem, result, q[0], spun)
     _, _, replanned, ctrl = _fly(problem, result, q[0], spun, replan=True)
     assert ctrl.replanned is not None and ctrl.replanned.success
+    assert len(ctrl.replans) == 2  # at the lift-off and half-way to the planned touchdown
+    assert ctrl.replans[1].t[0] == pytest.approx(0.5 * (t[0] + ctrl.replans[0].t[-1]), abs=0.01)
     assert abs(tracked - target) > 4.0
     assert replanned == pytest.approx(target, abs=1.5)
 

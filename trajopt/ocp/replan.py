@@ -10,7 +10,9 @@ conserved exactly, the legs under their torque limits), at least effort with the
 touchdown pitch as a target (not a bound: where the legs cannot steer all of a take-off's
 extra spin away they come closest), starting from the OCP's own flight. The legs hold the
 nominal posture over the last fifth of the knots after the release instead of half, so that
-they steer for longer. The COM's parabola is the take-off's, so the distance is what the push
+they steer for longer. The replay re-plans once more half-way to the planned touchdown, from
+the state reached: the first plan's own discretisation error (~1 deg of pitch over a Mars
+flight) is then mostly corrected. The COM's parabola is the take-off's, so the distance is what the push
 made it; what the legs can still choose is the landing pitch.
 """
 
@@ -31,6 +33,12 @@ PITCH_TARGET_TOL_RAD = 0.005  # the touchdown pitch's weight: 1 / tol^2 against 
 # half, the free-angle jumps of problems/forward_jump.py landed at 23-28 deg, at a fifth 15-19
 # (tracked with TVLQR and open loop from the push)
 REPLAN_HOLD_SHARE = 0.2
+# The flight is re-planned again half-way to the planned touchdown, from the state reached
+# (`validate.OcpReplay`): the simulator tracking one plan from the lift-off lands the Mars
+# 30 deg jump of problems/forward_jump.py 0.6-1.0 deg past the plan's pitch (the 50-knot
+# flight's own error: from the OCP's take-off its flight lands 1.1 deg past), with a second
+# plan 0.02-0.12 deg past
+MID_FLIGHT_REPLAN_SHARE = 0.5
 
 
 @dataclass
@@ -114,13 +122,13 @@ def replan_flight(
     q = np.asarray(sol.value(flight.q)).reshape(f.nq, n + 1).T
     v = np.asarray(sol.value(flight.v)).reshape(f.nv, n + 1).T
     tau = (f.selection.T @ np.asarray(sol.value(flight.tau)).reshape(f.na, n + 1)).T
-    duration = float(sol.value(flight.duration))
+    steps = np.asarray(sol.value(flight.steps), dtype=float).ravel()  # the release's, the rest's
     return ReplannedFlight(
         status=status,
         success=success,
         iterations=int(stats.get("iter_count", -1)),
         solve_time_s=time.perf_counter() - wall,
-        t=t0 + np.linspace(0.0, duration, n + 1),
+        t=t0 + np.r_[0.0, np.cumsum(steps)],
         q=q,
         v=v,
         tau=tau,

@@ -281,7 +281,8 @@ class OcpReplay:
             self.flight = _Segment(traj.t[k], traj.q[k], traj.v[k], traj.series["tau"][k], "rattle")
         if replan_flight and self.flight is None:
             raise ValueError("replan_flight needs a result with a transcribed flight to touchdown")
-        self.replan_flight, self.replanned = replan_flight, None
+        self.replan_flight, self.replans = replan_flight, []
+        self._mid_flight_replan_s = None  # when to re-plan again (`_replan`)
 
     def reset(self, sim, q0, v0) -> None:
         acts = sim.robot.actuators
@@ -312,8 +313,12 @@ class OcpReplay:
         if self.mode == "feedforward-lqr" and t < self.liftoff_s:
             return self.lqr(t, q, v, contact)
         if t >= self.liftoff_s and self.flight is not None:
-            if self.replan_flight and self.replanned is None and not np.any(contact):
-                self._replan(t, q, v)
+            if self.replan_flight and not np.any(contact):
+                if not self.replans:
+                    self._replan(t, q, v)
+                elif self._mid_flight_replan_s is not None and t >= self._mid_flight_replan_s:
+                    self._mid_flight_replan_s = None
+                    self._replan(t, q, v)
             fl = self.flight
             q_ref, v_ref = fl.reference(t + 0.5 * self.period_s)
             ff = fl.torque(t, t + self.period_s)[self._iv] if t < fl.t[-1] else 0.0
@@ -338,16 +343,26 @@ class OcpReplay:
             ff, q_ref, v_ref, q[self._iq], v[self._iv], self.kp, self.kd, self.limit
         )
 
+    @property
+    def replanned(self):
+        """The last re-planned flight (`replans`: all of them), None before the lift-off."""
+        return self.replans[-1] if self.replans else None
+
     def _replan(self, t: float, q, v) -> None:
-        """The flight re-planned from the simulator's take-off state (`replan_flight`); a
-        failed re-plan is reported (`replanned.status`) and the OCP's flight tracked."""
+        """The flight re-planned from the simulator's state (`replan_flight`): at the lift-off,
+        then again MID_FLIGHT_REPLAN_SHARE of the way to the planned touchdown. A failed
+        re-plan is reported (`replans`) and the flight tracked so far is kept."""
         from trajopt.model.closure import project_state
-        from trajopt.ocp.replan import replan_flight
+        from trajopt.ocp.replan import MID_FLIGHT_REPLAN_SHARE, replan_flight
 
         q_s, v_s = project_state(self._robot, q, v)
-        self.replanned = plan = replan_flight(self.result, q_s, v_s, t)
+        plan = replan_flight(self.result, q_s, v_s, t)
+        first = not self.replans
+        self.replans.append(plan)
         if plan.success:
             self.flight = _Segment(plan.t, plan.q, plan.v, plan.tau, "rattle")
+            if first:
+                self._mid_flight_replan_s = t + MID_FLIGHT_REPLAN_SHARE * (plan.t[-1] - t)
 
     def settings(self) -> dict:
         out = {"mode": self.mode, "kp": self.kp, "kd": self.kd, "liftoff_s": self.liftoff_s}
@@ -550,15 +565,16 @@ def replay(
         out["sim_distance_m"] = float(body_x[k] - x_start)
         if robot.model.existJointName("base_pitch"):  # against the OCP's pitch_touchdown_deg
             out["sim_pitch_touchdown_deg"] = math.degrees(sim_traj.q[k, robot.idx_q("base_pitch")])
-    plan = controller.replanned
-    if replan_flight:  # the flight re-planned at the simulator's lift-off (None: it never left)
-        out["sim_flight_replan"] = None if plan is None else {
-            "status": plan.status,
-            "success": plan.success,
-            "iterations": plan.iterations,
-            "solve_time_s": plan.solve_time_s,
-            "takeoff_s": float(plan.t[0]),
-            "pitch_touchdown_deg": plan.pitch_touchdown_deg,
+    plans = controller.replans
+    if replan_flight:  # the flight re-planned in flight (None: it never left the ground)
+        out["sim_flight_replan"] = None if not plans else {
+            "status": plans[-1].status,  # the last plan's, the one tracked to touchdown
+            "success": all(p.success for p in plans),
+            "iterations": sum(p.iterations for p in plans),
+            "solve_time_s": sum(p.solve_time_s for p in plans),
+            "takeoff_s": float(plans[0].t[0]),
+            "replan_times_s": [float(p.t[0]) for p in plans],
+            "pitch_touchdown_deg": plans[-1].pitch_touchdown_deg,
         }  # fmt: skip
     apex = result.metrics["apex_body_height_m"]
     if out["sim_apex_body_height_m"] is not None:
