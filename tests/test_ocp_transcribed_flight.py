@@ -28,7 +28,7 @@ import pytest
 from trajopt.model.closure import closure_residual, project_state
 from trajopt.ocp.library import closed_form_twin, continuation, forward_jump
 from trajopt.ocp.phases import Flight
-from trajopt.ocp.replan import replan_flight
+from trajopt.ocp.replan import PITCH_BOUND_MARGIN_DEG, replan_flight
 from trajopt.ocp.solve import solve, solve_continuation
 from trajopt.ocp.transcription import NOMINAL_HOLD_SHARE, JumpTranscription, problem_robot
 from trajopt.ocp.validate import (
@@ -167,14 +167,16 @@ def test_simulated_flight_lands_where_the_ocp_does(solved):
 
 
 def test_replanned_flight_lands_at_the_planned_pitch(solved):
-    """From the OCP's own take-off the re-planned flight lands when and as pitched as the
-    OCP's (the same flight NLP, at least effort), its knots on its two grids (the release's
+    """From the OCP's own take-off the re-planned flight lands when the OCP's does and as
+    pitched, or PITCH_BOUND_MARGIN_DEG inside the bound where the OCP's pitch is on it (the
+    same flight NLP, at least effort), its knots on its two grids (the release's
     short steps, then the rest's); from a take-off spinning 0.1 rad/s slower
     (another angular momentum) the OCP's flight lands well off its pitch and the re-planned
     one, tracked by the simulator, within 1.5 deg of it (4 deg or more: the OCP's, tracked)."""
     problem, result, _ = solved
     t, q, v = _flight(problem, result)
-    target = result.metrics["pitch_touchdown_deg"]
+    aim = problem.limits.max_landing_pitch_deg - PITCH_BOUND_MARGIN_DEG  # inside the bound
+    target = float(np.clip(result.metrics["pitch_touchdown_deg"], -aim, aim))
     plan = replan_flight(result, q[0], v[0], float(t[0]))
     assert plan.success, plan.status
     assert plan.pitch_touchdown_deg == pytest.approx(target, abs=0.05)

@@ -219,7 +219,7 @@ def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     limit on the Mars forward jump free in pitch); a free take-off angle first at the paper's
     30 deg (a feasible point of the free-angle problem: its optimum is at least as long). A
     forward jump whose flight is transcribed solves cold, at its own band and angle: the four
-    of problems/forward_jump.py in 83-138 iterations (2.6-4.9 s; at 19de71b, with IPOPT's
+    of problems/forward_jump.py in 83-138 iterations (2.6-5.0 s; at 19de71b, with IPOPT's
     monotone barrier, 139-363), where the closed-form optimum's seed
     (`JumpTranscription.set_flight_seed`, `solve(flight_seed=)`) reached the monotone
     barrier's optima in 315-543 (now Mars 30 deg is 0.26 % longer cold; on the Mars free

@@ -7,13 +7,14 @@ lands the Mars 30 deg jump free in pitch at 30 deg where the OCP lands at its 20
 lift-off the robot knows its state; `replan_flight` solves the same transcribed flight from it
 (the `JumpTranscription` pieces of the full problem: RATTLE for the legs, the momentum
 conserved exactly, the legs under their torque limits), at least effort with the OCP's
-touchdown pitch as a target (not a bound: where the legs cannot steer all of a take-off's
-extra spin away they come closest), starting from the OCP's own flight. The legs hold the
-nominal posture over the last fifth of the knots after the release instead of half, so that
-they steer for longer. The replay re-plans once more half-way to the planned touchdown, from
-the state reached: the first plan's own discretisation error (~1 deg of pitch over a Mars
-flight) is then mostly corrected. The COM's parabola is the take-off's, so the distance is what the push
-made it; what the legs can still choose is the landing pitch.
+touchdown pitch as a target, PITCH_BOUND_MARGIN_DEG inside the landing-pitch bound (a target,
+not a bound: where the legs cannot steer all of a take-off's extra spin away they come
+closest), starting from the OCP's own flight. The legs hold the nominal posture over the last
+fifth of the knots after the release instead of half, so that they steer for longer. The
+replay re-plans once more half-way to the planned touchdown, from the state reached: the first
+plan's own discretisation error (~1 deg of pitch over a Mars flight) is then mostly corrected.
+The COM's parabola is the take-off's, so the distance is what the push made it; what the legs
+can still choose is the landing pitch.
 """
 
 from __future__ import annotations
@@ -39,6 +40,10 @@ REPLAN_HOLD_SHARE = 0.2
 # flight's own error: from the OCP's take-off its flight lands 1.1 deg past), with a second
 # plan 0.02-0.12 deg past
 MID_FLIGHT_REPLAN_SHARE = 0.5
+# The re-plan aims this far inside the landing-pitch bound (the OCP's pitch sits on it): the
+# simulator tracking the two plans landed problems/forward_jump.py's jumps up to 0.12 deg
+# past their pitch, so aimed at the bound up to 20.12 deg
+PITCH_BOUND_MARGIN_DEG = 0.5
 
 
 @dataclass
@@ -110,7 +115,8 @@ def replan_flight(
     if rows is None:
         raise ValueError("replan_flight needs a result with a transcribed flight to touchdown")
     traj, p = result.trajectory, result.problem
-    target = np.radians(result.metrics["pitch_touchdown_deg"])
+    aim = p.limits.max_landing_pitch_deg - PITCH_BOUND_MARGIN_DEG
+    target = np.radians(np.clip(result.metrics["pitch_touchdown_deg"], -aim, aim))
     wall = time.perf_counter()
     tr = FlightTranscription(p, q0, v0, target)
     tr.set_guess(traj.t[rows], traj.q[rows], traj.v[rows], traj.series["tau"][rows])

@@ -297,7 +297,7 @@ def solve(
         #   permuting scaling: 33 ms an iteration;
         # - the adaptive barrier, never monotone: 162 iterations, 5.2 s.
         # In the forward study (python problems/forward_jump.py, calibrated losses) the
-        # transcribed flights take 83-138 iterations, 2.6-4.9 s, against 139-363, 7.0-16.0 s
+        # transcribed flights take 83-138 iterations, 2.6-5.0 s, against 139-363, 7.0-16.0 s
         # (Mars 30 deg at an optimum 0.26 % longer, the others the same to 0.1 mm), and the
         # gantry 63-171 against 112-296 (Mars 30 deg 0.08 % longer, free angle 0.09 % shorter).
         # The closed-form flight free in pitch keeps MUMPS's AMF ordering alone and IPOPT's
