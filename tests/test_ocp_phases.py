@@ -171,6 +171,13 @@ def test_landing_pitch_warning_names_the_replays_beyond_the_bound():
     assert landing_pitch_warning({"apex_body_height_m": 1.0}, 20.0) is None  # a gantry, a rail
     assert "--flight-knots" in msg  # the closed form's flight: the cause and the remedy
     assert "re-plans" in landing_pitch_warning(out, 20.0, transcribed=True)
+    replanned = {
+        **out,
+        "sim_lqr_replan_distance_m": 2.5,
+        "sim_lqr_replan_pitch_touchdown_deg": 19.6,
+    }
+    msg = landing_pitch_warning(replanned, 20.0, transcribed=True)
+    assert "sim_lqr_replan lands at 19.6 deg" in msg and "sim_lqr_replan 19.6" not in msg
 
 
 def test_cli_codesign_moves_the_design_and_saves_the_optimal_robot(tmp_path):

@@ -418,7 +418,8 @@ def landing_pitch_warning(out: dict, bound_deg: float, transcribed: bool = False
     posture at once; in the simulator PD brings them there and the shape change turns the
     body further, so its touchdown pitch can exceed the bound the OCP met. A transcribed
     flight (`transcribed`) is the simulator's, but its push leaves with another spin, which
-    tracking the OCP's flight does not steer away (re-planning the flight steers some)."""
+    tracking the OCP's flight does not steer away; the message names the re-planned replays
+    (`*_replan`) that land within the bound."""
     distance = out.get("distance_m")
     over = {}
     for k, v in out.items():
@@ -432,9 +433,16 @@ def landing_pitch_warning(out: dict, bound_deg: float, transcribed: bool = False
     if not over:
         return None
     listed = ", ".join(f"{k} {v:.1f} deg" for k, v in over.items())
+    held = {  # the replays whose re-planned flight landed within the bound
+        k.removesuffix("_pitch_touchdown_deg"): v
+        for k, v in out.items()
+        if k.startswith("sim") and "_replan_" in k and k.endswith("_pitch_touchdown_deg")
+        and abs(v) <= bound_deg
+    }  # fmt: skip
+    replanned = "".join(f"; {k} lands at {v:.1f} deg" for k, v in held.items())
     why = (
         "the simulator's push leaves with another spin than the OCP's (the *_replan replay "
-        "re-plans the flight from it)"
+        f"re-plans the flight from it{replanned})"
         if transcribed
         else "the OCP's closed-form flight does not model the legs' reconfiguration after "
         "lift-off (transcribe it: --flight-knots 50, the default free in pitch)"
