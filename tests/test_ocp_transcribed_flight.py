@@ -120,18 +120,18 @@ def test_closures_ground_and_nominal_hold(solved):
     assert abs(result.metrics["pitch_touchdown_deg"]) <= 20.0 + 1e-6
 
 
-def _fly(problem, result, q_takeoff, v_takeoff, replan: bool = False):
+def _fly(problem, result, q_takeoff, v_takeoff, replan: bool = False, ctrl=None):
     """The simulator from a take-off state (the paw 0.1 mm up) at the OCP's lift-off time,
-    tracking the OCP's flight (or, `replan`, the flight re-planned from that state): the
-    first contact's time from lift-off, the body's distance from the OCP's start, its pitch
-    (deg), and the controller."""
+    tracking the OCP's flight (or, `replan`, the flight re-planned from that state; `ctrl`:
+    that controller, reused): the first contact's time from lift-off, the body's distance from
+    the OCP's start, its pitch (deg), and the controller."""
     robot, loss = problem_robot(problem), loss_model_for(problem)
     sim = Simulator(robot, loss, problem.gravity_m_s2, SimOptions(contact_substeps=4))
     t, _, _ = _flight(problem, result)
     q0, v0 = project_state(robot, q_takeoff, v_takeoff)
     q0 = q0.copy()
     q0[robot.idx_q("base_z")] += 1e-4
-    ctrl = OcpReplay(result, "open-loop", start_s=float(t[0]), replan_flight=replan)
+    ctrl = ctrl or OcpReplay(result, "open-loop", start_s=float(t[0]), replan_flight=replan)
     traj = sim.run(ctrl, q0, v0, duration_s=float(t[-1] - t[0]) + 0.2, full_series=False)
     paw = sim.paws[0]
     k_td = None
@@ -194,6 +194,8 @@ def test_replanned_flight_lands_at_the_planned_pitch(solved):
     assert ctrl.replans[1].t[0] == pytest.approx(0.5 * (t[0] + ctrl.replans[0].t[-1]), abs=0.01)
     assert abs(tracked - target) > 4.0
     assert replanned == pytest.approx(target, abs=1.5)
+    _, _, again, _ = _fly(problem, result, q[0], spun, ctrl=ctrl)  # a reused replay re-plans
+    assert len(ctrl.replans) == 2 and again == pytest.approx(replanned, abs=1e-6)
 
 
 def test_replan_needs_a_transcribed_flight():

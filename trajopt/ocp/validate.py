@@ -283,8 +283,10 @@ class OcpReplay:
             raise ValueError("replan_flight needs a result with a transcribed flight to touchdown")
         self.replan_flight, self.replans = replan_flight, []
         self._mid_flight_replan_s = None  # when to re-plan again (`_replan`)
+        self._ocp_flight = self.flight
 
     def reset(self, sim, q0, v0) -> None:
+        self.flight, self.replans, self._mid_flight_replan_s = self._ocp_flight, [], None
         acts = sim.robot.actuators
         self._iq = np.array([a.idx_q for a in acts], dtype=int)
         self._iv = np.array([a.idx_v for a in acts], dtype=int)
@@ -645,6 +647,7 @@ class OcpLandingReplay:
         self.touchdown_sim_s: float | None = None
 
     def reset(self, sim, q0, v0) -> None:
+        self.flight, self.replans, self._mid_flight_replan_s = self._ocp_flight, [], None
         acts = sim.robot.actuators
         self._iq = np.array([a.idx_q for a in acts], dtype=int)
         self._iv = np.array([a.idx_v for a in acts], dtype=int)
