@@ -647,7 +647,6 @@ class OcpLandingReplay:
         self.touchdown_sim_s: float | None = None
 
     def reset(self, sim, q0, v0) -> None:
-        self.flight, self.replans, self._mid_flight_replan_s = self._ocp_flight, [], None
         acts = sim.robot.actuators
         self._iq = np.array([a.idx_q for a in acts], dtype=int)
         self._iv = np.array([a.idx_v for a in acts], dtype=int)
