@@ -106,7 +106,7 @@ def forward_jump(
     `Stance.lean_load_fraction`); None: half on the gantry, a quarter free in pitch (at half,
     a tracked replay's paw unloads in the drop and the robot hops mid-stance; `continuation`
     reaches a quarter from half). `lean_max_s`: the lean's longest duration (the distance is
-    flat in it: `trajopt solve forward-jump --lean-max-s 2` gives 2.6311 m with a 1.90 s
+    flat in it: `trajopt solve forward-jump --lean-max-s 2` gives 2.6309 m with a 1.96 s
     lean, 2.6310 m with a 0.99 s one at the default 1 s).
     `flight_knots` 0: the closed-form flight (the legs in the apex posture from lift-off, the
     body turning at L / I: exact on the gantry); > 0: a transcribed flight to touchdown
