@@ -282,11 +282,10 @@ class OcpReplay:
         if replan_flight and self.flight is None:
             raise ValueError("replan_flight needs a result with a transcribed flight to touchdown")
         self.replan_flight, self.replans = replan_flight, []
-        self._mid_flight_replan_s = None  # when to re-plan again (`_replan`)
         self._ocp_flight = self.flight
 
     def reset(self, sim, q0, v0) -> None:
-        self.flight, self.replans, self._mid_flight_replan_s = self._ocp_flight, [], None
+        self.flight, self.replans = self._ocp_flight, []
         acts = sim.robot.actuators
         self._iq = np.array([a.idx_q for a in acts], dtype=int)
         self._iv = np.array([a.idx_v for a in acts], dtype=int)
@@ -315,12 +314,8 @@ class OcpReplay:
         if self.mode == "feedforward-lqr" and t < self.liftoff_s:
             return self.lqr(t, q, v, contact)
         if t >= self.liftoff_s and self.flight is not None:
-            if self.replan_flight and not np.any(contact):
-                if not self.replans:
-                    self._replan(t, q, v)
-                elif self._mid_flight_replan_s is not None and t >= self._mid_flight_replan_s:
-                    self._mid_flight_replan_s = None
-                    self._replan(t, q, v)
+            if self.replan_flight and not np.any(contact) and self._replan_due(t):
+                self._replan(t, q, v)
             fl = self.flight
             q_ref, v_ref = fl.reference(t + 0.5 * self.period_s)
             ff = fl.torque(t, t + self.period_s)[self._iv] if t < fl.t[-1] else 0.0
@@ -350,21 +345,29 @@ class OcpReplay:
         """The last re-planned flight (`replans`: all of them), None before the lift-off."""
         return self.replans[-1] if self.replans else None
 
+    def _replan_due(self, t: float) -> bool:
+        """Re-plan at the lift-off, then once more MID_FLIGHT_REPLAN_SHARE of the way to the
+        first plan's touchdown (if that plan succeeded)."""
+        from trajopt.ocp.replan import MID_FLIGHT_REPLAN_SHARE
+
+        if not self.replans:
+            return True
+        first = self.replans[0]
+        t_mid = first.t[0] + MID_FLIGHT_REPLAN_SHARE * (first.t[-1] - first.t[0])
+        return len(self.replans) == 1 and first.success and t >= t_mid
+
     def _replan(self, t: float, q, v) -> None:
-        """The flight re-planned from the simulator's state (`replan_flight`): at the lift-off,
-        then again MID_FLIGHT_REPLAN_SHARE of the way to the planned touchdown. A failed
-        re-plan is reported (`replans`) and the flight tracked so far is kept."""
+        """The flight re-planned from the simulator's state (`replan_flight`, when
+        `_replan_due`). A failed re-plan is reported (`replans`) and the flight tracked so far
+        is kept."""
         from trajopt.model.closure import project_state
-        from trajopt.ocp.replan import MID_FLIGHT_REPLAN_SHARE, replan_flight
+        from trajopt.ocp.replan import replan_flight
 
         q_s, v_s = project_state(self._robot, q, v)
         plan = replan_flight(self.result, q_s, v_s, t)
-        first = not self.replans
         self.replans.append(plan)
         if plan.success:
             self.flight = _Segment(plan.t, plan.q, plan.v, plan.tau, "rattle")
-            if first:
-                self._mid_flight_replan_s = t + MID_FLIGHT_REPLAN_SHARE * (plan.t[-1] - t)
 
     def settings(self) -> dict:
         out = {"mode": self.mode, "kp": self.kp, "kd": self.kd, "liftoff_s": self.liftoff_s}
