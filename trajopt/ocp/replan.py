@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from trajopt.ocp.solve import OcpResult, ipopt_options, run_ipopt
+from trajopt.ocp.solve import OcpResult, ipopt_options, plugin_options, run_ipopt
 from trajopt.ocp.transcription import JumpTranscription
 
 PITCH_TARGET_TOL_RAD = 0.005  # the touchdown pitch's weight: 1 / tol^2 against the effort
@@ -120,8 +120,7 @@ def replan_flight(
     wall = time.perf_counter()
     tr = FlightTranscription(p, q0, v0, target)
     tr.set_guess(traj.t[rows], traj.q[rows], traj.v[rows], traj.series["tau"][rows])
-    tr.opti.solver("ipopt", {"expand": True, "print_time": False, "record_time": True},
-                   ipopt_options(max_iter))  # fmt: skip
+    tr.opti.solver("ipopt", plugin_options(), ipopt_options(max_iter))
     sol, stats, status, success = run_ipopt(tr.opti)
     flight, f = tr.phases[0], tr.fns
     n = flight.knots

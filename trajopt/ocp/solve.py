@@ -229,6 +229,11 @@ def ipopt_options(max_iter: int = 2000, verbose: bool = False) -> dict:
     }
 
 
+def plugin_options(verbose: bool = False) -> dict:
+    """CasADi's options for its IPOPT plugin: the NLP expanded to SX, its timings recorded."""
+    return {"expand": True, "print_time": verbose, "record_time": True}
+
+
 def run_ipopt(opti: ca.Opti):
     """Solve `opti` (its solver set): (solution, or the last iterate if IPOPT failed; stats;
     IPOPT's return status; success, which only a converged status is)."""
@@ -284,7 +289,7 @@ def solve(
         # Mars 0.63 s; compliant Mars 60 knots 4.2 s, against 0.53, 0.58 and 3.0 s with them).
         options["mumps_pivtol"] = LANDING_MUMPS_PIVTOL
         options["acceptable_iter"] = LANDING_ACCEPTABLE_ITER
-    plugin = {"expand": True, "print_time": verbose, "record_time": True}
+    plugin = plugin_options(verbose)
     if problem.stance.lean_knots:
         # A lean's KKT matrices (free in pitch: ~3400 variables, 3100 equalities, 3600
         # inequalities) dominate its solves. Measured on the Mars forward jump at 30 deg free in
