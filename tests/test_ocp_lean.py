@@ -183,6 +183,36 @@ def test_lean_bound_is_an_option():
         forward_jump(lean_max_s=0.01)
 
 
+def test_free_pitch_resolves_its_lean_finer():
+    """Free in pitch the lean has 80 knots (12.5 ms steps over 1 s), on the gantry 40; the push
+    keeps its 80 either way, and a uniform grid its 120."""
+    free, gantry = forward_jump(gantry=False), forward_jump()
+    assert (free.stance.lean_knots, free.stance.push_knots) == (80, 80)
+    assert (gantry.stance.lean_knots, gantry.stance.push_knots) == (40, 80)
+    assert forward_jump(lean_knots=0).stance.knots == 120
+    assert forward_jump(gantry=False, lean_knots=60).stance.knots == 140
+
+
+@pytest.mark.parametrize("lean_knots", [40, 80])
+def test_joint_pd_replays_the_free_pitch_jump_from_rest_once_the_lean_is_resolved(lean_knots):
+    """Free in pitch (Earth, 30 deg, flight transcribed) the lean over the paw is unstable and
+    amplifies the scheme's error: with 40 lean knots (25 ms steps) the feedforward + PD replay
+    from rest leaves the lean with its COM ~2.7 mm behind the OCP's and lands 9 % short; with
+    the default 80 (12.5 ms) it lands within 2 % of the OCP's distance and apex (measured
+    -0.8 % and +0.6 %, problems/lean_study.py)."""
+    problem = forward_jump(
+        gravity="earth", gantry=False, losses="calibrated", lean_knots=lean_knots
+    )
+    result = solve(problem)
+    assert result.success, result.status
+    rep = replay(result, "feedforward-pd")
+    distance_error = rep["sim_distance_m"] / result.metrics["distance_m"] - 1.0
+    if lean_knots == 80:
+        assert abs(distance_error) < 0.02 and abs(rep["apex_relative_error"]) < 0.02
+    else:
+        assert distance_error < -0.05
+
+
 def test_tvlqr_reference_passes_through_the_knots(gantry_earth):
     """The TVLQR reference between RATTLE's knots passes through their configurations and
     velocities (1e-12), across the lean's 25 ms steps: integrating cell-constant accelerations

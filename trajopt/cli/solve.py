@@ -94,13 +94,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--knots",
         type=int,
         default=None,
-        help="stance knots (default 60; forward-jump 120; jump-and-land 30)",
+        help="stance knots (default 60; forward-jump the lean's + 80 push knots: 120, 160 with "
+        "--free-pitch and its transcribed flight; jump-and-land 30)",
     )
     parser.add_argument(
         "--lean-knots",
         type=int,
         default=None,
-        help="forward jumps: stance knots of the lean before the push (default 40 of 120; 0: "
+        help="forward jumps: stance knots of the lean before the push (default 40; 80 with "
+        "--free-pitch and its transcribed flight, where the lean over the paw is unstable; 0: "
         "one uniform grid)",
     )
     parser.add_argument(

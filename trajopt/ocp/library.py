@@ -27,6 +27,9 @@ LEAN_BAND_FREE_PITCH = 0.25  # and free in pitch (see forward_jump)
 # A transcribed forward flight (see forward_jump): its release grid and velocity-step bound
 FLIGHT_RELEASE_KNOTS, FLIGHT_VELOCITY_STEP_RAD_S = 10, 10.0
 FREE_PITCH_FLIGHT_KNOTS = 50  # a forward jump free in pitch transcribes its flight
+# A forward jump's stance knots (see forward_jump): the push's, and the lean's (free in pitch
+# with the flight transcribed, where the lean over the paw is unstable, resolved finer)
+PUSH_KNOTS, LEAN_KNOTS, LEAN_KNOTS_FREE_PITCH = 80, 40, 80
 
 
 def leg_rig(base: str = "rail", spring_n_per_m: float = 435.0) -> OlympusParams:
@@ -82,11 +85,11 @@ def forward_jump(
     takeoff_angle_deg: float | None = PAPER_TAKEOFF_ANGLE_DEG,
     flight_posture: str = "nominal",
     objective: str = "distance",
-    knots: int = 120,
+    knots: int | None = None,
     losses="urdf",
     target_distance_m: float | None = None,
     gantry: bool = True,
-    lean_knots: int = 40,
+    lean_knots: int | None = None,
     lean_load_fraction: float | None = None,
     lean_max_s: float = LEAN_MAX_S,
     flight_knots: int | None = None,
@@ -97,11 +100,23 @@ def forward_jump(
     counterpart of the vertical rail); otherwise the pitch is free and must be within 20 deg
     at touchdown (open-loop unstable in pitch: the simulator replay then falls over).
     Forward jumps prepare before they push (they rise, pitch the body and drop into a
-    countermovement: ~1 s): `lean_knots` of the `knots` stance knots are this lean (up to 1 s,
-    25 ms steps; the paw held under a near-standing load, `Stance.lean_load_fraction`), the
-    rest the push, whose step resolves the compliant paw (<= 2.2 ms: 80 push knots allow
-    0.18 s; the pushes take ~0.09 s). `lean_knots=0`: one uniform grid, the whole stance
-    within knots x 2.2 ms. (`Stance` checks the lean's knots, durations and band.)
+    countermovement: ~1 s): `lean_knots` of the `knots` stance knots are this lean (the paw
+    held under a near-standing load, `Stance.lean_load_fraction`), the rest the push, whose
+    step resolves the compliant paw (<= 2.2 ms: PUSH_KNOTS = 80 push knots allow 0.18 s; the
+    pushes take 0.09-0.16 s). `lean_knots` None: 80 (12.5 ms steps over a 1 s lean) free in
+    pitch with the flight transcribed, else 40 (25 ms). Free in pitch the lean over the paw is
+    unstable (time constant ~0.2 s on Earth) and amplifies the scheme's error, which the
+    replays from rest measure (with the closed-form flight their error is the flight's
+    anyway, and at 80 lean knots the Mars 30 deg solve hit the iteration limit). On the
+    free-pitch forward jumps (1 s lean, flight transcribed) the feedforward + PD replay's COM
+    is 1.5-2.7 mm behind the OCP's over the paw at the lean's end with 40 lean knots, and the
+    push turns that into -9.1 to -0.4 % of distance and +1.9 to +5.1 % of apex (0 of 4 within
+    2 %); with 80 it is within 0.32 mm and the replays within -0.8..+1.9 % and -0.1..+0.8 %
+    (4 of 4; `python problems/lean_study.py`). The optima are the same to 0.01 % but Mars
+    30 deg's, 0.25 % shorter (another local optimum), at 1.1-2.3 x the solve time. `knots`
+    None: `lean_knots`
+    + PUSH_KNOTS (120 with `lean_knots=0`: one uniform grid, the whole stance within knots x
+    2.2 ms). (`Stance` checks the lean's knots, durations and band.)
     `lean_load_fraction`: the lean's load band (a share of the weight,
     `Stance.lean_load_fraction`); None: half on the gantry, a quarter free in pitch (at half,
     a tracked replay's paw unloads in the drop and the robot hops mid-stance; `continuation`
@@ -124,6 +139,10 @@ def forward_jump(
         lean_load_fraction = LEAN_BAND_GANTRY if gantry else LEAN_BAND_FREE_PITCH
     if flight_knots is None:
         flight_knots = 0 if gantry else FREE_PITCH_FLIGHT_KNOTS
+    if lean_knots is None:
+        lean_knots = LEAN_KNOTS_FREE_PITCH if not gantry and flight_knots else LEAN_KNOTS
+    if knots is None:
+        knots = (lean_knots or LEAN_KNOTS) + PUSH_KNOTS
     if lean_knots and not lean_max_s > LEAN_MIN_S:
         raise ValueError(
             f"lean_max_s must be > {LEAN_MIN_S} s (the shortest lean), got {lean_max_s}"
@@ -219,7 +238,8 @@ def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     limit on the Mars forward jump free in pitch); a free take-off angle first at the paper's
     30 deg (a feasible point of the free-angle problem: its optimum is at least as long). A
     forward jump whose flight is transcribed solves cold, at its own band and angle: the four
-    of problems/forward_jump.py in 83-138 iterations (2.6-5.0 s; at 19de71b, with IPOPT's
+    of problems/forward_jump.py in 99-258 iterations (4.3-12.4 s) at its 80 lean knots, and at
+    40 in 83-138 iterations (2.6-5.0 s; at 19de71b, with IPOPT's
     monotone barrier, 139-363), where the closed-form optimum's seed
     (`JumpTranscription.set_flight_seed`, `solve(flight_seed=)`) reached the monotone
     barrier's optima in 315-543 (now Mars 30 deg is 0.26 % longer cold; on the Mars free
