@@ -11,8 +11,10 @@ Earth and Mars; the calibrated joint losses; the stance paw is the simulator's c
 (`JumpProblem.paw_contact`, default); each optimum replayed in the simulator on that paw, open
 loop and with feedforward + PD, and open loop on a near-rigid paw (for comparison). A forward
 jump prepares for ~1 s before it pushes (it rises, pitches and drops into a countermovement),
-so the stance has two grids (`Stance.lean_knots`): 40 lean knots (paw held, near-standing
-load) and 80 push knots resolving the paw's contact mode. The free-angle jump starts from the
+so the stance has two grids (`Stance.lean_knots`): the lean's knots (paw held, near-standing
+load; 40, and 80 free in pitch with the flight transcribed, where the lean over the paw is
+unstable and the replays from rest need its motion resolved: `problems/lean_study.py`) and
+80 push knots resolving the paw's contact mode (`forward_jump`'s defaults). The free-angle jump starts from the
 30 deg optimum (a feasible point of it: its optimum is at least as long). Free in pitch the
 lean's load band is a quarter of the weight (`forward_jump`'s default), reached by continuation
 from half (`library.continuation`; the row's time includes both solves): at half, the tracked
@@ -21,8 +23,13 @@ Replays: open loop the lean over the paw is unstable (the body falls off the ref
 the second); feedforward + PD and feedforward + TVLQR (`trajopt.sim.lqr`) track it. Open loop
 from the OCP's state at the lean's end (`replay(..., start="push")`) the push alone is
 replayed without feedback: the check that the OCP's push is the simulator's, and with
-feedforward + PD from there (`sim_push_feedforward-pd_*`: joint PD cannot hold the unstable
-lean over the paw, whose drift spoils the FF+PD replay from rest free in pitch). Free in pitch
+feedforward + PD from there (`sim_push_feedforward-pd_*`). Joint PD does not feed back the
+body's state, so the FF+PD replay from rest carries the lean's drift over the paw into the
+push; the transcribed rows resolve the lean with 80 knots (`forward_jump`'s default there),
+which brings that replay within 2 % (with 40: -9.1 to -0.4 % in distance, up to +5.1 % in
+apex, `problems/lean_study.py`); the closed-form flight's rows keep 40 (their replays also
+carry the closed form's flight error, and at 80 the Mars 30 deg solve hit the iteration
+limit). Free in pitch
 the table also lists the body's pitch at touchdown, the OCP's (its closed-form flight turns
 the body at L / I from lift-off, the legs switched to the apex posture at once) against the
 simulator's (the legs driven there by PD, which turns the body further: up to ~20 deg more).
@@ -34,8 +41,8 @@ form would say from the same take-off). Their flight is replayed alone from the 
 state (`replay(..., start="takeoff")`, `sim_takeoff_*`: the check that the OCP's flight is the
 simulator's), and three times more with the flight re-planned
 at the simulator's lift-off and again half-way to touchdown (`replay(..., replan_flight=True)`,
-`trajopt.ocp.replan`): from the push open loop, with TVLQR and with FF+PD from the push
-(`*_replan_*`; iterations and time summed over the two plans).
+`trajopt.ocp.replan`): from the push open loop, with TVLQR and with FF+PD (`*_replan_*`;
+iterations and time summed over the two plans).
 
     python problems/forward_jump.py             # the study -> results/ocp/forward_jump.json
     trajopt solve forward-jump --gravity mars --takeoff-angle free
@@ -52,7 +59,6 @@ from trajopt.ocp.library import forward_jump
 from trajopt.report import write_markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
-KNOTS = 120  # stance knots: 40 of them the lean, 80 the push (see the module docstring)
 
 
 def build_problem(**options):
@@ -98,9 +104,10 @@ COLUMNS = [
     "sim_feedforward-lqr_replan_distance_m",
     "sim_feedforward-lqr_replan_apex_m",
     "sim_feedforward-lqr_replan_pitch_touchdown_deg",
-    "sim_push_feedforward-pd_replan_distance_m",
-    "sim_push_feedforward-pd_replan_apex_m",
-    "sim_push_feedforward-pd_replan_pitch_touchdown_deg",
+    "sim_feedforward-pd_pitch_touchdown_deg",
+    "sim_feedforward-pd_replan_distance_m",
+    "sim_feedforward-pd_replan_apex_m",
+    "sim_feedforward-pd_replan_pitch_touchdown_deg",
 ]
 
 
@@ -174,8 +181,7 @@ def evaluate(problem, result, body: str, tag: str) -> dict:
             ("sim_takeoff", "open-loop", {"start": "takeoff"}),
             ("sim_push_open-loop_replan", "open-loop", {"start": "push", "replan_flight": True}),
             ("sim_feedforward-lqr_replan", "feedforward-lqr", {"replan_flight": True}),
-            ("sim_push_feedforward-pd_replan", "feedforward-pd",
-             {"start": "push", "replan_flight": True}),
+            ("sim_feedforward-pd_replan", "feedforward-pd", {"replan_flight": True}),
         )  # fmt: skip
     for key, mode, kwargs in replays:
         try:  # a replay that diverges is a finding for the table, not a crash
@@ -212,7 +218,7 @@ def main() -> int:
             for angle in (30.0, None):
                 jump = dict(gravity=gravity, takeoff_angle_deg=angle, losses="calibrated")
                 # the closed-form flight first; free in pitch transcribed below
-                problem = forward_jump(**jump, gantry=gantry, knots=KNOTS, flight_knots=0)
+                problem = forward_jump(**jump, gantry=gantry, flight_knots=0)
                 if start is None:  # free in pitch: the lean band reached from half
                     result = solve_continuation(continuation(problem))
                 else:
@@ -222,13 +228,11 @@ def main() -> int:
                 body = "gantry" if gantry else "pitch"
                 record(evaluate(problem, result, "gantry" if gantry else "free pitch",
                                 f"{body}_{gravity}_{tag}"))  # fmt: skip
-                if gantry or not result.success:
+                if gantry:
                     continue
                 # the flight transcribed (the default free in pitch): the legs steer the body's
                 # pitch in flight and the landing bound holds on the robot's own flight
-                transcribed = forward_jump(
-                    **jump, gantry=False, knots=KNOTS, flight_knots=FLIGHT_KNOTS
-                )
+                transcribed = forward_jump(**jump, gantry=False, flight_knots=FLIGHT_KNOTS)
                 flown = solve_continuation(continuation(transcribed))  # one cold solve
                 record(evaluate(transcribed, flown, "free pitch, flight transcribed",
                                 f"pitch_flight_{gravity}_{tag}"))  # fmt: skip

@@ -291,9 +291,10 @@ def solve(
         options["acceptable_iter"] = LANDING_ACCEPTABLE_ITER
     plugin = plugin_options(verbose)
     if problem.stance.lean_knots:
-        # A lean's KKT matrices (free in pitch: ~3400 variables, 3100 equalities, 3600
-        # inequalities) dominate its solves. Measured on the Mars forward jump at 30 deg free in
-        # pitch, flight transcribed, URDF losses (benchmarks/bench_ocp.py), against IPOPT's
+        # A lean's KKT matrices (free in pitch at 40 lean knots: ~3400 variables, 3100
+        # equalities, 3600 inequalities) dominate its solves. Measured on the Mars forward jump
+        # at 30 deg free in pitch, flight transcribed, URDF losses, 40 lean knots (then
+        # benchmarks/bench_ocp.py's default), against IPOPT's
         # monotone barrier solved to 0.3 x mu and MUMPS's defaults (443 iterations, 19.8 s,
         # 45 ms an iteration, 72 % in IPOPT and MUMPS):
         # - the variables' bounds handed to IPOPT as bounds (`detect_simple_bounds`: 1554
@@ -301,8 +302,9 @@ def solve(
         # - MUMPS's AMF ordering (METIS or SCOTCH factorise in ~49 ms, AMF ~30 ms) without its
         #   permuting scaling: 33 ms an iteration;
         # - the adaptive barrier, never monotone: 162 iterations, 5.2 s.
-        # In the forward study (python problems/forward_jump.py, calibrated losses) the
-        # transcribed flights take 83-138 iterations, 2.6-5.0 s, against 139-363, 7.0-16.0 s
+        # In the forward study (python problems/forward_jump.py, calibrated losses, 40 lean
+        # knots) the transcribed flights took 83-138 iterations, 2.6-5.0 s, against 139-363,
+        # 7.0-16.0 s
         # (Mars 30 deg at an optimum 0.26 % longer, the others the same to 0.1 mm), and the
         # gantry 63-171 against 112-296 (Mars 30 deg 0.08 % longer, free angle 0.09 % shorter).
         # The closed-form flight free in pitch keeps MUMPS's AMF ordering alone and IPOPT's
