@@ -193,24 +193,52 @@ def test_free_pitch_resolves_its_lean_finer():
     assert forward_jump(gantry=False, lean_knots=60).stance.knots == 140
 
 
-@pytest.mark.parametrize("lean_knots", [40, 80])
-def test_joint_pd_replays_the_free_pitch_jump_from_rest_once_the_lean_is_resolved(lean_knots):
+@pytest.fixture(scope="module")
+def free_pitch_earth():
+    """The Earth 30 deg jump free in pitch, flight transcribed: solved at 40 lean knots, then
+    at the default 80 from there (`library.continuation`)."""
+    coarse = forward_jump(gravity="earth", gantry=False, losses="calibrated", lean_knots=40)
+    fine = forward_jump(gravity="earth", gantry=False, losses="calibrated")
+    r40 = solve(coarse)
+    assert r40.success, r40.status
+    r80 = solve(fine, lean_seed=r40)
+    assert r80.success, r80.status
+    return r40, r80
+
+
+def test_a_finer_lean_starts_from_the_coarse_one(free_pitch_earth):
+    """The refined guess is the coarse solution on the finer lean grid: the push and flight
+    copied, every second lean knot the coarse one; the optimum moves by < 1e-4 of the
+    distance (the lean's resolution hardly changes it). Another problem is refused."""
+    r40, r80 = free_pitch_earth
+    tr = JumpTranscription(r80.problem)
+    x = tr.lean_refined_x(r40)
+    tr.opti.set_initial(tr.opti.x, x)
+    q = np.asarray(tr.opti.debug.value(tr.phases[0].q, tr.opti.initial()))
+    q40 = r40.trajectory.q[: r40.problem.stance.knots + 1].T
+    np.testing.assert_allclose(q[:, :81:2], q40[:, :41], atol=1e-12)
+    np.testing.assert_allclose(q[:, 80:], q40[:, 40:], atol=1e-12)
+    assert r80.metrics["distance_m"] == pytest.approx(r40.metrics["distance_m"], rel=1e-4)
+    other = forward_jump(gravity="mars", gantry=False, losses="calibrated")
+    with pytest.raises(ValueError, match="lean refinement needs a solution of the same problem"):
+        JumpTranscription(other).lean_refined_x(r40)
+
+
+def test_joint_pd_replays_the_free_pitch_jump_from_rest_once_the_lean_is_resolved(
+    free_pitch_earth,
+):
     """Free in pitch (Earth, 30 deg, flight transcribed) the lean over the paw is unstable and
     amplifies the scheme's error: with 40 lean knots (25 ms steps) the feedforward + PD replay
     from rest leaves the lean with its COM ~2.7 mm behind the OCP's and lands 9 % short; with
     the default 80 (12.5 ms) it lands within 2 % of the OCP's distance and apex (measured
     -0.8 % and +0.6 %, problems/lean_study.py)."""
-    problem = forward_jump(
-        gravity="earth", gantry=False, losses="calibrated", lean_knots=lean_knots
-    )
-    result = solve(problem)
-    assert result.success, result.status
-    rep = replay(result, "feedforward-pd")
-    distance_error = rep["sim_distance_m"] / result.metrics["distance_m"] - 1.0
-    if lean_knots == 80:
-        assert abs(distance_error) < 0.02 and abs(rep["apex_relative_error"]) < 0.02
-    else:
-        assert distance_error < -0.05
+    for result, within in zip(free_pitch_earth, (False, True), strict=True):
+        rep = replay(result, "feedforward-pd")
+        distance_error = rep["sim_distance_m"] / result.metrics["distance_m"] - 1.0
+        if within:
+            assert abs(distance_error) < 0.02 and abs(rep["apex_relative_error"]) < 0.02
+        else:
+            assert distance_error < -0.05
 
 
 def test_tvlqr_reference_passes_through_the_knots(gantry_earth):

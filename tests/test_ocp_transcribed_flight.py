@@ -235,7 +235,7 @@ def test_flight_seed_must_be_the_closed_form_twin(solved):
     with pytest.raises(ValueError, match="closed-form flight"):
         JumpTranscription(problem).set_flight_seed(result)  # a transcribed result
     closed = solve(closed_form_twin(problem))
-    with pytest.raises(ValueError, match="not both"):
+    with pytest.raises(ValueError, match="pass one of warm_start, flight_seed and lean_seed"):
         solve(problem, warm_start=closed.raw, flight_seed=closed)
 
 
@@ -255,13 +255,16 @@ def test_bad_flights_are_rejected(kwargs, match):
 
 def test_free_pitch_transcribes_its_flight_by_default():
     """Free in pitch a forward jump transcribes its flight (50 knots, 10 of them the release)
-    and solves it cold; the gantry keeps the closed form; a jump-and-land's flight cannot
-    take the release grid."""
+    and solves it cold at 40 lean knots, then at its own 80 from there; the gantry keeps the
+    closed form; a jump-and-land's flight cannot take the release grid."""
     from trajopt.ocp.library import jump_and_land
 
     free = forward_jump(gravity="mars", gantry=False)
     assert (free.flight.knots, free.flight.release_knots) == (50, 10)
-    assert continuation(free) == (free,)
+    coarse, fine = continuation(free)
+    assert fine == free
+    assert coarse == forward_jump(gravity="mars", gantry=False, lean_knots=40)
+    assert continuation(forward_jump(gravity="mars", gantry=False, lean_knots=40)) == (coarse,)
     assert forward_jump(gravity="mars").flight.closed_form
     jal = jump_and_land()
     with pytest.raises(ValueError, match="release_knots"):

@@ -107,16 +107,16 @@ def forward_jump(
     pitch with the flight transcribed, else 40 (25 ms). Free in pitch the lean over the paw is
     unstable (time constant ~0.2 s on Earth) and amplifies the scheme's error, which the
     replays from rest measure (with the closed-form flight their error is the flight's
-    anyway, and at 80 lean knots the Mars 30 deg solve hit the iteration limit). On the
+    anyway). On the
     free-pitch forward jumps (1 s lean, flight transcribed) the feedforward + PD replay's COM
     is 1.5-2.7 mm behind the OCP's over the paw at the lean's end with 40 lean knots, and the
     push turns that into -9.1 to -0.4 % of distance and +1.9 to +5.1 % of apex (0 of 4 within
-    2 %); with 80 it is within 0.32 mm and the replays within -0.8..+1.9 % and -0.1..+0.8 %
-    (4 of 4; `python problems/lean_study.py`). The optima are the same to 0.01 % but Mars
-    30 deg's, 0.25 % shorter (another local optimum), at 1.1-2.3 x the solve time. `knots`
-    None: `lean_knots`
-    + PUSH_KNOTS (120 with `lean_knots=0`: one uniform grid, the whole stance within knots x
-    2.2 ms). (`Stance` checks the lean's knots, durations and band.)
+    2 %); with 80, solved from the 40-knot optimum (`continuation`), it is within 0.32 mm and
+    the replays within -0.8..+1.9 % and -0.2..+0.7 % (4 of 4; `python
+    problems/lean_study.py`), at the same optima (to 0.002 %) in 1.5-2.0 x the time.
+    `knots` None: `lean_knots` + PUSH_KNOTS (120 with `lean_knots=0`: one uniform grid, the
+    whole stance within knots x 2.2 ms). (`Stance` checks the lean's knots, durations and
+    band.)
     `lean_load_fraction`: the lean's load band (a share of the weight,
     `Stance.lean_load_fraction`); None: half on the gantry, a quarter free in pitch (at half,
     a tracked replay's paw unloads in the drop and the robot hops mid-stance; `continuation`
@@ -131,8 +131,8 @@ def forward_jump(
     landing is 2.7-20 deg more pitched in the simulator than it says). Its first
     min(10, flight_knots // 2) knots are the release (`Flight.release_knots`, up to 0.2 s),
     and a leg's velocity changes by at most 10 rad/s a step (`Flight.max_velocity_step_rad_s`):
-    at 50 knots a simulator tracking the flight from the OCP's take-off lands within 0.2 % of
-    its distance and 0.05-0.9 deg of its pitch, 1.9 deg on the Mars free angle
+    at 50 knots a simulator tracking the flight from the OCP's take-off lands within 0.22 % of
+    its distance and 0.05-1.1 deg of its pitch, 1.9 deg on the Mars free angle
     (problems/forward_jump.py's optima; the 30-knot flight without them: 0.1-15 deg).
     """
     if lean_load_fraction is None:
@@ -233,14 +233,17 @@ def closed_form_twin(problem: JumpProblem) -> JumpProblem:
 
 def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     """The problems to solve in turn, each warm-starting the next, the last being `problem`
-    (solved from a cold start when there is only it). A lean band tighter than the gantry's
+    (solved from a cold start when there is only it). A lean finer than LEAN_KNOTS is first
+    solved at LEAN_KNOTS and then refined from there (`JumpTranscription.lean_refined_x`; no
+    design variables): cold at 80 lean knots the Mars 30 deg jump free in pitch (flight
+    transcribed) took 258 iterations (12.4 s) to an optimum 0.25 % shorter, refined 138 + 70
+    (7.8 s) to the 40-knot one. A lean band tighter than the gantry's
     is first solved at the gantry's (a cold start at a quarter of the weight hits the iteration
     limit on the Mars forward jump free in pitch); a free take-off angle first at the paper's
     30 deg (a feasible point of the free-angle problem: its optimum is at least as long). A
     forward jump whose flight is transcribed solves cold, at its own band and angle: the four
-    of problems/forward_jump.py in 99-258 iterations (4.3-12.4 s) at its 80 lean knots, and at
-    40 in 83-138 iterations (2.6-5.0 s; at 19de71b, with IPOPT's
-    monotone barrier, 139-363), where the closed-form optimum's seed
+    of problems/forward_jump.py at 40 lean knots in 83-138 iterations (2.6-5.0 s; at
+    19de71b, with IPOPT's monotone barrier, 139-363), where the closed-form optimum's seed
     (`JumpTranscription.set_flight_seed`, `solve(flight_seed=)`) reached the monotone
     barrier's optima in 315-543 (now Mars 30 deg is 0.26 % longer cold; on the Mars free
     angle the seeded optimum is 0.006 % longer). A rigid-paw jump-and-land is
@@ -250,6 +253,10 @@ def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     seeded optimum at 40-50 knots and a higher one at 60-80 (on Mars the closed-form twin, and
     so the seeded solve, stops 1.3-2.5 cm lower), in 1.2-3.3 s at 40-60 knots (Earth seeded:
     slower, 1.7-3.5 s)."""
+    stance = problem.stance
+    if stance.lean_knots > LEAN_KNOTS and problem.design_variables is None:
+        coarse = replace(stance, knots=stance.push_knots + LEAN_KNOTS, lean_knots=LEAN_KNOTS)
+        return (*continuation(problem.with_(phases=(coarse, *problem.phases[1:]))), problem)
     if not problem.flight.closed_form and problem.landing is None:
         return (problem,)
     if not problem.flight.closed_form and problem.paw_contact == "rigid":
@@ -257,7 +264,6 @@ def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     stages = [problem]
     if problem.takeoff_angle_deg is None and problem.objective == "distance":
         stages.insert(0, problem.with_(takeoff_angle_deg=PAPER_TAKEOFF_ANGLE_DEG))
-    stance = problem.stance
     if stance.lean_knots and stance.lean_load_fraction < LEAN_BAND_GANTRY:
         loose = replace(stance, lean_load_fraction=LEAN_BAND_GANTRY)
         stages.insert(0, stages[0].with_(phases=(loose, *problem.phases[1:])))

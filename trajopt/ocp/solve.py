@@ -257,17 +257,22 @@ def solve(
     verbose: bool = False,
     check: bool = True,
     flight_seed: OcpResult | None = None,
+    lean_seed: OcpResult | None = None,
 ) -> OcpResult:
     """Transcribe, check statics, solve with IPOPT (MUMPS) and extract the result.
 
     `warm_start`: raw values of a solution of the same NLP; `flight_seed`: a solution of the
     same problem with the closed-form flight (`library.closed_form_twin`), the start of its
-    transcribed flight and landing (`JumpTranscription.set_flight_seed`)."""
+    transcribed flight and landing (`JumpTranscription.set_flight_seed`); `lean_seed`: a
+    solution of the same problem at another lean resolution, warm-starting this one
+    (`JumpTranscription.lean_refined_x`)."""
     t0 = time.perf_counter()
     tr = JumpTranscription(problem)
     statics = check_statics(tr) if check else None
-    if warm_start is not None and flight_seed is not None:
-        raise ValueError("pass warm_start or flight_seed, not both")
+    if sum(x is not None for x in (warm_start, flight_seed, lean_seed)) > 1:
+        raise ValueError("pass one of warm_start, flight_seed and lean_seed")
+    if lean_seed is not None:
+        warm_start = {"x": tr.lean_refined_x(lean_seed)}
     if flight_seed is not None:
         tr.set_initial_guess()
         tr.set_flight_seed(flight_seed)
@@ -357,8 +362,15 @@ def solve_continuation(
             and previous.problem.flight.closed_form
             and not stage.flight.closed_form
         )
+        refines_lean = (
+            previous is not None
+            and previous.success
+            and previous.problem.stance.lean_knots != stage.stance.lean_knots
+        )
         if seeds_flight:  # the same problem, its flight transcribed: seeded by the closed form
             result = solve(stage, max_iter=max_iter, verbose=verbose, flight_seed=previous)
+        elif refines_lean:  # the same problem, its lean resolved finer
+            result = solve(stage, max_iter=max_iter, verbose=verbose, lean_seed=previous)
         else:
             result = solve(stage, warm_start=start, max_iter=max_iter, verbose=verbose)
         previous = result

@@ -1224,6 +1224,41 @@ class JumpTranscription:
         else:
             self.opti.set_initial(flight.duration, float(t[-1]))
 
+    def lean_refined_x(self, coarse) -> np.ndarray:
+        """Primal values for this NLP from `coarse`, an `OcpResult` of the same problem with
+        fewer lean knots (`Stance.lean_knots`): every variable copied, but the stance's, whose
+        lean columns (knots, or intervals at their midpoints) are interpolated onto this lean's
+        uniform grid and whose push columns are copied. The lean's optimum hardly moves with
+        its resolution, so the fine problem starts next to it (see `library.continuation`)."""
+        fine, cp = self.problem, coarse.problem
+        l0, l1 = cp.stance.lean_knots, fine.stance.lean_knots
+        same_otherwise = cp.with_(phases=(fine.stance, *cp.phases[1:])) == fine
+        if not (0 < l0 and 0 < l1 and same_otherwise and cp.design_variables is None):
+            raise ValueError(
+                f"{fine.name}: a lean refinement needs a solution of the same problem (no design "
+                f"variables) at another lean resolution, got lean knots {l0} -> {l1}"
+            )
+        other = JumpTranscription(cp)
+        old_vars = other.opti.advanced.symvar(other.opti.x)
+        new_vars = self.opti.advanced.symvar(self.opti.x)
+        values = ca.Function("values", [other.opti.x], old_vars)(coarse.raw["x"])
+        n0 = cp.stance.knots
+        lean_knots = (np.linspace(0.0, 1.0, l0 + 1), np.linspace(0.0, 1.0, l1 + 1))
+        lean_cells = ((np.arange(l0) + 0.5) / l0, (np.arange(l1) + 0.5) / l1)
+        parts = []
+        for old, new, value in zip(old_vars, new_vars, values, strict=True):
+            a = np.asarray(value, dtype=float).reshape(old.shape, order="F")
+            if old.shape == new.shape:
+                parts.append(a)
+                continue
+            if old.shape[0] != new.shape[0] or a.shape[1] not in (n0, n0 + 1):
+                raise ValueError(f"{fine.name}: cannot map a {old.shape} variable onto {new.shape}")
+            cols = l0 + 1 if a.shape[1] == n0 + 1 else l0  # the lean's knots or intervals
+            s0, s1 = lean_knots if a.shape[1] == n0 + 1 else lean_cells
+            lean = np.array([np.interp(s1, s0, row) for row in a[:, :cols]])
+            parts.append(np.hstack([lean, a[:, cols:]]))
+        return np.concatenate([part.ravel(order="F") for part in parts])
+
     def set_warm_start(self, values: dict[str, np.ndarray]) -> None:
         """Initial guess from a previous solution's raw variable values (same problem shape)."""
         self.opti.set_initial(self.opti.x, values["x"])
