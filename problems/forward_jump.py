@@ -28,13 +28,13 @@ body's state, so the FF+PD replay from rest carries the lean's drift over the pa
 push; the transcribed rows resolve the lean with 80 knots (`forward_jump`'s default there),
 which brings that replay within 2 % (with 40: -9.1 to -0.4 % in distance, up to +5.1 % in
 apex, `problems/lean_study.py`); the closed-form flight's rows keep 40 (their replays also
-carry the closed form's flight error, and at 80 the Mars 30 deg solve hit the iteration
-limit). Free in pitch
+carry the closed form's flight error). Free in pitch
 the table also lists the body's pitch at touchdown, the OCP's (its closed-form flight turns
 the body at L / I from lift-off, the legs switched to the apex posture at once) against the
 simulator's (the legs driven there by PD, which turns the body further: up to ~20 deg more).
 Each free-pitch jump is then solved with its flight transcribed to touchdown (`forward_jump`'s
-default free in pitch, 50 flight knots, one cold solve: "free pitch, flight transcribed"): the
+default free in pitch, 50 flight knots, solved cold at 40 lean knots and then at its 80 from
+there: "free pitch, flight transcribed"): the
 legs move under their limits and steer the body's pitch,
 and the 20 deg bound is the touchdown knot's (`closed_form_pitch_touchdown_deg`: what the closed
 form would say from the same take-off). Their flight is replayed alone from the OCP's take-off
@@ -233,7 +233,7 @@ def main() -> int:
                 # the flight transcribed (the default free in pitch): the legs steer the body's
                 # pitch in flight and the landing bound holds on the robot's own flight
                 transcribed = forward_jump(**jump, gantry=False, flight_knots=FLIGHT_KNOTS)
-                flown = solve_continuation(continuation(transcribed))  # one cold solve
+                flown = solve_continuation(continuation(transcribed))  # 40 lean knots, then 80
                 record(evaluate(transcribed, flown, "free pitch, flight transcribed",
                                 f"pitch_flight_{gravity}_{tag}"))  # fmt: skip
     out = ROOT / "results" / "ocp" / "forward_jump.json"

@@ -12,11 +12,12 @@ of it at the lean's end into a few % of distance.
 
 Two sweeps, for each gravity and take-off angle (30 deg and free): the lean's knots (40-80,
 steps of 25-12.5 ms over the 1 s lean) and, at 40 knots, the lean's bound (0.6, 0.8 s). Each
-row solves the forward jump free in pitch with its flight transcribed (`problems/
-forward_jump.py`'s problem: calibrated losses, 80 push knots, 50 flight knots, one cold solve)
-and replays it from rest open loop, with feedforward + PD and with feedforward + TVLQR. Per
-row: the optimum (distance, lean), each replay's distance and apex errors against the OCP's,
-and the FF+PD replay's drift at the lean's end: the COM's horizontal position over the paw,
+row solves the forward jump free in pitch with its flight transcribed
+(`problems/forward_jump.py`'s problem: calibrated losses, 80 push knots, 50 flight knots;
+solved cold at 40 lean knots, a finer lean then from there: `library.continuation`) and
+replays it from rest open loop, with feedforward + PD and with feedforward + TVLQR. Per row:
+the optimum (distance, lean), each replay's distance and apex errors against the OCP's, and
+the FF+PD replay's drift at the lean's end: the COM's horizontal position over the paw,
 simulator minus OCP (`ffpd_lean_end_com_error_mm`). Rows are written as they finish (an
 interrupted run keeps them).
 
@@ -51,13 +52,13 @@ COLUMNS = [
     "takeoff_angle",
     "lean_knots",
     "lean_max_s",
+    "lean_duration_s",
     "status",
-    "iterations",
-    "solve_time_s",
     "distance_m",
     "apogee_m",
     "takeoff_angle_deg",
-    "lean_duration_s",
+    "iterations",
+    "solve_time_s",
     *(f"{m}_{k}" for m in MODES for k in ("distance_error_pct", "apex_error_pct")),
     "ffpd_lean_end_com_error_mm",
     "ffpd_within_2pct",
