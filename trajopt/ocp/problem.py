@@ -233,6 +233,16 @@ class JumpProblem:
     def landing(self) -> Landing | None:
         return self.phases[2] if len(self.phases) > 2 else None
 
+    @property
+    def flight_rows(self) -> slice | None:
+        """The trajectory rows of a transcribed (RATTLE) flight that ends the jump, or None:
+        its take-off knot (the stance's last, repeated with the flight's own torque) to
+        touchdown."""
+        if self.flight.closed_form or self.landing is not None:
+            return None
+        n = self.stance.knots + 1
+        return slice(n, n + self.flight.knots + 1)
+
     def with_(self, **changes) -> JumpProblem:
         return replace(self, **changes)
 

@@ -574,7 +574,7 @@ def extract(tr: JumpTranscription, sol, status, success, stats, solve_time, buil
             "unplanned_series": "tau and closure_force are NaN, contact_force zero",
         }
     elif p.landing is None:  # a transcribed flight to touchdown: its own apex and distance
-        k = slice(n_s + 1, None)  # the flight's own rows (its take-off knot repeated)
+        k = p.flight_rows  # the flight's own rows (its take-off knot repeated)
         fl = transcribed_flight_metrics(f, q[0], t[k], q[k], v[k])
         for key, val in fl.items():
             if key in metrics:  # what the closed form would say, for comparison

@@ -391,13 +391,8 @@ def _rattle_interpolant(t, q, v, grid):
 
 
 def transcribed_flight(result: OcpResult) -> slice | None:
-    """The trajectory rows of a transcribed (RATTLE) flight that ends the jump, or None: its
-    take-off knot (the stance's last, repeated with the flight's own torque) to touchdown."""
-    p = result.problem
-    if p.flight.closed_form or p.landing is not None:
-        return None
-    n = p.stance.knots + 1
-    return slice(n, n + p.flight.knots + 1)
+    """The rows of a result's transcribed flight to touchdown (`JumpProblem.flight_rows`)."""
+    return result.problem.flight_rows
 
 
 def lqr_reference(result: OcpResult, sim, period_s: float = 0.002):
