@@ -36,7 +36,6 @@ from trajopt.ocp.validate import (
     energy_audit,
     loss_model_for,
     replay,
-    transcribed_flight,
 )
 from trajopt.sim.simulator import SimOptions, Simulator
 
@@ -59,7 +58,7 @@ def solved():
 
 
 def _flight(problem, result):
-    traj, k = result.trajectory, transcribed_flight(result)
+    traj, k = result.trajectory, result.problem.flight_rows
     assert k.stop - k.start == problem.flight.knots + 1
     return traj.t[k], traj.q[k], traj.v[k]
 

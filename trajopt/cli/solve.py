@@ -349,7 +349,7 @@ def run(args: argparse.Namespace) -> int:
             result.trajectory.metrics[k] = v
             out[k] = v
     elif not args.no_sim:
-        from trajopt.ocp.validate import replay, transcribed_flight
+        from trajopt.ocp.validate import replay
 
         modes = [("open-loop", "sim", "rest"), ("feedforward-pd", "sim_pd", "rest")]
         free_pitch = problem.robot.base == "planar" and not problem.lock_pitch
@@ -357,7 +357,7 @@ def run(args: argparse.Namespace) -> int:
             modes.append(("feedforward-lqr", "sim_lqr", "rest"))
         if problem.stance.lean_knots:  # open loop over the push alone (the lean is unstable)
             modes.append(("open-loop", "sim_push", "push"))
-        transcribed = transcribed_flight(result) is not None
+        transcribed = result.problem.flight_rows is not None
         if transcribed and free_pitch:  # and with the flight re-planned at the lift-off
             modes.append(("feedforward-lqr", "sim_lqr_replan", "rest"))
         for mode, prefix, start in modes:

@@ -109,9 +109,7 @@ def replan_flight(
     result: OcpResult, q0: np.ndarray, v0: np.ndarray, t0: float, max_iter: int = 500
 ) -> ReplannedFlight:
     """Re-plan `result`'s transcribed flight from the take-off state (q0, v0) at time t0."""
-    from trajopt.ocp.validate import transcribed_flight
-
-    rows = transcribed_flight(result)
+    rows = result.problem.flight_rows
     if rows is None:
         raise ValueError("replan_flight needs a result with a transcribed flight to touchdown")
     traj, p = result.trajectory, result.problem

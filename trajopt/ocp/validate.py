@@ -71,7 +71,7 @@ def energy_audit(result: OcpResult, fns, phase: str = "stance") -> dict:
     if phase == "stance":
         rows = slice(0, p.stance.knots + 1)
     elif phase == "flight":
-        rows = transcribed_flight(result)
+        rows = result.problem.flight_rows
         if rows is None:
             raise ValueError("phase='flight' needs a transcribed flight to touchdown")
     else:
@@ -275,7 +275,7 @@ class OcpReplay:
         self.result, self.lqr_weights, self.lqr_stance = result, lqr_weights, lqr_stance
         self.lqr = None
         self.start_s = float(start_s)  # the OCP's time at the simulation's t = 0
-        k = transcribed_flight(result)
+        k = result.problem.flight_rows
         self.flight = None
         if k is not None:
             self.flight = _Segment(traj.t[k], traj.q[k], traj.v[k], traj.series["tau"][k], "rattle")
@@ -390,11 +390,6 @@ def _rattle_interpolant(t, q, v, grid):
     return spline(grid), spline(grid, 1)
 
 
-def transcribed_flight(result: OcpResult) -> slice | None:
-    """The rows of a result's transcribed flight to touchdown (`JumpProblem.flight_rows`)."""
-    return result.problem.flight_rows
-
-
 def lqr_reference(result: OcpResult, sim, period_s: float = 0.002):
     """The OCP's stance on the control grid, for TVLQR: the scheme's continuous state at
     t_k = k T (RATTLE: `_rattle_interpolant`; implicit Euler: its own interpolant), projected
@@ -482,7 +477,7 @@ def takeoff_start(result: OcpResult, robot) -> tuple[float, np.ndarray, np.ndarr
     alone, for a transcribed flight that ends the jump."""
     from trajopt.model.closure import project_state
 
-    rows = transcribed_flight(result)
+    rows = result.problem.flight_rows
     if rows is None:
         raise ValueError(
             "start='takeoff' needs a transcribed flight to touchdown (Flight(knots>0))"
