@@ -1,286 +1,363 @@
-"""Load a URDF with trajopt's custom elements into a `RobotModel`.
+"""Load a robot description (URDF with custom elements, URDF or MJCF + YAML side file) into a
+`RobotModel`.
 
-Pinocchio reads the kinematic tree; this module reads what Pinocchio ignores (loop closures,
-springs, actuators, paws, the base type) and validates the file first, because Pinocchio
-accepts some broken files silently (a link with two parents loses a joint).
+Pinocchio reads the kinematic tree; :mod:`trajopt.model.description` reads what Pinocchio
+ignores (loop closures, springs, actuators, contacts, the base, a nominal posture) from either
+form, and this module validates and assembles both into one `RobotModel`. The tree is checked
+first (:mod:`trajopt.model.urdf_checks`), because Pinocchio accepts some broken files silently
+(a link with two parents loses a joint).
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
-import numpy as np
 import pinocchio as pin
-from lxml import etree
 
-from trajopt.model.robot import Actuator, JointLimit, LoopClosure, RobotModel, Spring
+from trajopt.model.description import (
+    BASE_TYPES,
+    Element,
+    RobotDescription,
+    RobotDescriptionError,
+    from_urdf_elements,
+    read_side_file,
+)
+from trajopt.model.robot import Actuator, Contact, JointLimit, LoopClosure, RobotModel, Spring
+from trajopt.model.urdf_checks import body_link, check_tree, parse_urdf
 
-BASE_TYPES = ("fixed", "rail", "planar", "free_flyer")
 CLOSURE_TYPES = ("point",)
+SIDE_FILE_SUFFIXES = (".yaml", ".yml")
+MJCF_SUFFIXES = (".xml", ".mjcf")
+
+__all__ = ["RobotDescriptionError", "load_robot", "CLOSURE_TYPES", "BASE_TYPES"]
 
 
-class RobotDescriptionError(ValueError):
-    """A robot description that cannot be loaded; the message names the file and element."""
-
-    def __init__(self, source: str, element: str, problem: str):
-        self.source, self.element, self.problem = source, element, problem
-        super().__init__(f"{source}: {element}: {problem}")
-
-
-def _where(el) -> str:
-    name = el.get("name")
-    tag = f"<{el.tag} name={name!r}>" if name else f"<{el.tag}>"
-    return f"{tag} (line {el.sourceline})"
-
-
-def _float(src: str, el, attr: str, *, positive: bool = False, nonneg: bool = False) -> float:
-    raw = el.get(attr)
+def _number(src: str, el: Element, key: str, *, positive=False, nonneg=False, default=None):
+    raw = el.attrs.get(key, default)
     if raw is None:
-        raise RobotDescriptionError(src, _where(el), f"missing attribute {attr!r}")
+        raise RobotDescriptionError(src, el.where, f"missing {key!r}")
+    if isinstance(raw, bool):
+        raise RobotDescriptionError(src, f"{el.where}.{key}", f"{raw!r} is not a number")
     try:
         value = float(raw)
-    except ValueError:
-        raise RobotDescriptionError(
-            src, _where(el), f"attribute {attr}={raw!r} is not a number"
-        ) from None
+    except (TypeError, ValueError):
+        raise RobotDescriptionError(src, el.where, f"{key}={raw!r} is not a number") from None
     if not math.isfinite(value):
-        raise RobotDescriptionError(src, _where(el), f"attribute {attr}={raw!r} is not finite")
+        raise RobotDescriptionError(src, el.where, f"{key}={raw!r} is not finite")
     if positive and value <= 0.0:
-        raise RobotDescriptionError(src, _where(el), f"{attr} must be > 0, got {value}")
+        raise RobotDescriptionError(src, el.where, f"{key} must be > 0, got {value}")
     if nonneg and value < 0.0:
-        raise RobotDescriptionError(src, _where(el), f"{attr} must be >= 0, got {value}")
+        raise RobotDescriptionError(src, el.where, f"{key} must be >= 0, got {value}")
     return value
 
 
-def _validate_tree(src: str, root) -> None:
-    links = {el.get("name"): el for el in root.findall("link")}
-    parent_of: dict[str, str] = {}
-    for joint in root.findall("joint"):
-        parent, child = joint.find("parent"), joint.find("child")
-        if parent is None or child is None:
-            raise RobotDescriptionError(src, _where(joint), "a joint needs <parent> and <child>")
-        for role, el in (("parent", parent), ("child", child)):
-            if el.get("link") not in links:
-                raise RobotDescriptionError(
-                    src,
-                    _where(joint),
-                    f"{role} link {el.get('link')!r} is not a <link> of the robot",
+def _flag(src: str, el: Element, key: str, default: bool) -> bool:
+    raw = el.attrs.get(key, default)
+    if isinstance(raw, bool):
+        return raw
+    if str(raw).lower() in ("true", "1"):
+        return True
+    if str(raw).lower() in ("false", "0"):
+        return False
+    raise RobotDescriptionError(src, el.where, f"{key}={raw!r} is not true or false")
+
+
+class _Assembler:
+    """Turns a description's elements into validated model objects (names checked against
+    the Pinocchio model)."""
+
+    def __init__(self, desc: RobotDescription, model: pin.Model):
+        self.src, self.desc, self.model = desc.source, desc, model
+
+    def frame(self, el: Element, key: str, required: bool = True) -> int:
+        name = el.attrs.get(key)
+        if name is None:
+            if not required:
+                return -1
+            raise RobotDescriptionError(self.src, el.where, f"missing {key!r}")
+        if not isinstance(name, str) or not self.model.existFrame(name):
+            raise RobotDescriptionError(
+                self.src, el.where, f"{key}={name!r} names no frame of the robot"
+            )
+        return self.model.getFrameId(name)
+
+    def joint(self, el: Element, key: str) -> int:
+        name = el.attrs.get(key)
+        if not isinstance(name, str) or not self.model.existJointName(name):
+            raise RobotDescriptionError(
+                self.src, el.where, f"{key}={name!r} names no joint of the robot"
+            )
+        return self.model.getJointId(name)
+
+    def closure(self, el: Element) -> LoopClosure:
+        kind = el.attrs.get("type", "point")
+        if kind not in CLOSURE_TYPES:
+            raise RobotDescriptionError(self.src, el.where, f"type {kind!r} not in {CLOSURE_TYPES}")
+        f1, f2 = self.frame(el, "frame1"), self.frame(el, "frame2")
+        fp = self.frame(el, "plane_frame", required=False)
+        fr1, fr2 = self.model.frames[f1], self.model.frames[f2]
+        if fr1.parentJoint == fr2.parentJoint:
+            raise RobotDescriptionError(
+                self.src,
+                el.where,
+                f"{fr1.name!r} and {fr2.name!r} move with the same joint: no loop",
+            )
+        return LoopClosure(
+            name=str(el.attrs.get("name") or f"{fr1.name}-{fr2.name}"),
+            frame1=fr1.name,
+            frame2=fr2.name,
+            type=kind,
+            plane_frame=self.model.frames[fp].name if fp >= 0 else None,
+            frame1_id=f1,
+            frame2_id=f2,
+            plane_frame_id=fp,
+            joint1_id=fr1.parentJoint,
+            joint2_id=fr2.parentJoint,
+            placement1=fr1.placement.copy(),
+            placement2=fr2.placement.copy(),
+        )
+
+    def spring(self, el: Element) -> Spring:
+        f1, f2 = self.frame(el, "frame1"), self.frame(el, "frame2")
+        return Spring(
+            name=str(el.attrs.get("name") or f"spring_{len(self.desc.of_kind('spring'))}"),
+            frame1=self.model.frames[f1].name,
+            frame2=self.model.frames[f2].name,
+            stiffness_n_per_m=_number(self.src, el, "stiffness_n_per_m", nonneg=True),
+            natural_length_m=_number(self.src, el, "natural_length_m", nonneg=True),
+            damping_ns_per_m=_number(self.src, el, "damping_ns_per_m", nonneg=True, default=0.0),
+            tension_only=_flag(self.src, el, "tension_only", True),
+            frame1_id=f1,
+            frame2_id=f2,
+        )
+
+    def actuator(self, el: Element) -> Actuator:
+        """A motor; peak torque and speed default to the tree's <limit effort velocity>."""
+        jid = self.joint(el, "joint")
+        jm = self.model.joints[jid]
+        if jm.nv != 1:
+            raise RobotDescriptionError(
+                self.src, el.where, "actuated joints must have one degree of freedom"
+            )
+        effort = float(self.model.effortLimit[jm.idx_v])
+        speed = float(self.model.velocityLimit[jm.idx_v])
+        tree_peak = effort if 0.0 < effort < 1e10 else None
+        tree_speed = speed if 0.0 < speed < 1e10 else None
+        if el.attrs.get("peak_torque_nm") is None and tree_peak is None:
+            raise RobotDescriptionError(
+                self.src,
+                el.where,
+                f"joint {el.attrs['joint']!r}: no peak_torque_nm and the tree's effort limit is "
+                f"{effort:g} (unset): declare peak_torque_nm",
+            )
+        no_load = _number(self.src, el, "no_load_speed_rad_s", positive=True, default=tree_speed)
+        full = _number(self.src, el, "full_torque_speed_rad_s", positive=True, default=no_load)
+        if no_load < full:
+            raise RobotDescriptionError(
+                self.src,
+                el.where,
+                f"no_load_speed_rad_s ({no_load}) must be >= full_torque_speed_rad_s ({full})",
+            )
+        optional = {}
+        for key in ("torque_constant_nm_per_a", "phase_resistance_ohm"):
+            if el.attrs.get(key) is not None:
+                optional[key] = _number(
+                    self.src, el, key, positive=key.startswith("torque"), nonneg=True
                 )
-        c = child.get("link")
-        if c in parent_of:
-            raise RobotDescriptionError(
-                src,
-                _where(joint),
-                f"link {c!r} already has parent joint {parent_of[c]!r}: a closed loop must not be a "
-                "URDF joint (Pinocchio would silently drop one); declare it as "
-                "<loop_closure frame1=.. frame2=.. type='point'/>",
-            )
-        parent_of[c] = joint.get("name")
-    for link in root.findall("link"):
-        inertial = link.find("inertial")
-        if inertial is None:
-            continue
-        mass_el = inertial.find("mass")
-        if mass_el is None:
-            raise RobotDescriptionError(src, _where(link), "<inertial> without <mass>")
-        mass = _float(src, mass_el, "value")
-        if mass <= 0.0:
-            raise RobotDescriptionError(src, _where(link), f"mass must be positive, got {mass} kg")
-        iel = inertial.find("inertia")
-        if iel is None:
-            raise RobotDescriptionError(src, _where(link), "<inertial> without <inertia>")
-        v = {k: _float(src, iel, k) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
-        inertia = np.array(
-            [
-                [v["ixx"], v["ixy"], v["ixz"]],
-                [v["ixy"], v["iyy"], v["iyz"]],
-                [v["ixz"], v["iyz"], v["izz"]],
-            ]
+        return Actuator(
+            name=str(el.attrs.get("name") or el.attrs["joint"]),
+            joint=str(el.attrs["joint"]),
+            peak_torque_nm=_number(
+                self.src, el, "peak_torque_nm", positive=True, default=tree_peak
+            ),
+            gear_ratio=_number(self.src, el, "gear_ratio", positive=True, default=1.0),
+            rotor_inertia_kg_m2=_number(
+                self.src, el, "rotor_inertia_kg_m2", nonneg=True, default=0.0
+            ),
+            full_torque_speed_rad_s=full,
+            no_load_speed_rad_s=no_load,
+            joint_id=jid,
+            idx_q=jm.idx_q,
+            idx_v=jm.idx_v,
+            **optional,
         )
-        principal = np.linalg.eigvalsh(inertia)
-        tol = 1e-12 * max(1.0, float(np.max(np.abs(principal))))
-        if principal[0] <= 0.0:
+
+    def contact(self, el: Element) -> Contact:
+        fid = self.frame(el, "frame")
+        return Contact(
+            name=str(el.attrs.get("name") or self.model.frames[fid].name),
+            frame=self.model.frames[fid].name,
+            radius_m=_number(self.src, el, "radius_m", nonneg=True, default=0.0),
+            frame_id=fid,
+        )
+
+    def paw(self, el: Element) -> tuple[Contact, dict]:
+        """A contact at the paw of a 5-bar leg, and the leg's closed-form data (`legs`)."""
+        contact = self.contact(
+            Element("contact", {**el.attrs, "name": el.attrs.get("leg")}, el.where)
+        )
+        leg: dict[str, Any] = {
+            "name": el.attrs.get("leg"),
+            "paw_frame": contact.frame,
+            "paw_radius_m": _number(self.src, el, "radius_m", positive=True),
+        }
+        for key in ("hip_joint", "motor_front", "motor_rear", "knee_front", "knee_rear"):
+            if key == "hip_joint" and not el.attrs.get(key):
+                leg[key] = None  # hips locked: the hip is a fixed joint
+                continue
+            self.joint(el, key)
+            leg[key] = el.attrs[key]
+        for key in ("l0", "l1", "l2", "l3", "l4"):
+            leg[key] = _number(self.src, el, key, positive=True)
+        if leg["l3"] + leg["l4"] <= leg["l0"]:
             raise RobotDescriptionError(
-                src,
-                _where(link),
-                f"inertia is not positive definite (principal moments {principal})",
+                self.src,
+                el.where,
+                f"5-bar cannot close: l3 + l4 = {leg['l3'] + leg['l4']:.4f} m <= l0 = {leg['l0']:.4f} m",
             )
-        a, b, c = principal
-        if a + b < c - tol:
-            raise RobotDescriptionError(
-                src,
-                _where(link),
-                f"inertia violates the triangle inequality: principal moments {a:.3g} + {b:.3g} < {c:.3g}",
+        return contact, leg
+
+    def nominal_posture(self) -> dict[str, float]:
+        posture = {}
+        for name, raw in self.desc.nominal_posture.items():
+            where = f"{self.desc.nominal_where}.{name}"
+            if not isinstance(name, str) or not self.model.existJointName(name):
+                raise RobotDescriptionError(
+                    self.src, where, f"{name!r} names no joint of the robot"
+                )
+            jm = self.model.joints[self.model.getJointId(name)]
+            if jm.nq != 1:
+                raise RobotDescriptionError(self.src, where, "only 1-dof joints have a posture")
+            value = _number(self.src, Element("nominal", {name: raw}, where), name)
+            lo, hi = (
+                self.model.lowerPositionLimit[jm.idx_q],
+                self.model.upperPositionLimit[jm.idx_q],
             )
+            if not lo - 1e-9 <= value <= hi + 1e-9:
+                raise RobotDescriptionError(
+                    self.src, where, f"{value} rad is outside the joint range [{lo:g}, {hi:g}]"
+                )
+            posture[name] = value
+        return posture
 
 
-def load_robot(source: str | Path, *, text: str | None = None) -> RobotModel:
-    """Load a URDF file (or `text`, with `source` naming it in errors) into a `RobotModel`."""
-    src = str(source)
-    if text is None:
-        path = Path(source)
-        if not path.is_file():
-            raise RobotDescriptionError(src, "file", "no such file")
-        text = path.read_text()
-        urdf_path: Path | None = path.resolve()
-    else:
-        urdf_path = None
-    try:
-        root = etree.fromstring(text.encode())
-    except etree.XMLSyntaxError as exc:
+def _build_tree(desc: RobotDescription, warnings: list[str], repair_tolerance: float):
+    """Pinocchio model and visual geometry of the description's URDF (checked, repaired)."""
+    from trajopt.model.geometry import build_visuals
+
+    src = desc.source
+    tree_src = str(desc.tree_path) if desc.tree_path is not None else src
+    root = parse_urdf(tree_src, desc.tree_text)
+    if desc.side_file is None:
+        from_urdf_elements(desc, root)
+    text = check_tree(tree_src, root, warnings, repair_tolerance)
+    if desc.base_type not in BASE_TYPES:
         raise RobotDescriptionError(
-            src, f"XML (line {exc.lineno})", f"malformed: {exc.msg}"
-        ) from None
-    if root.tag != "robot":
-        raise RobotDescriptionError(src, f"<{root.tag}>", "the root element must be <robot>")
-    _validate_tree(src, root)
-
-    base_el = root.find("trajopt_base")
-    base_type = base_el.get("type") if base_el is not None else "fixed"
-    if base_type not in BASE_TYPES:
-        raise RobotDescriptionError(
-            src, _where(base_el), f"base type {base_type!r} not in {BASE_TYPES}"
+            src, desc.base_type_where, f"base type {desc.base_type!r} not in {BASE_TYPES}"
         )
     try:
-        if base_type == "free_flyer":
+        if desc.base_type == "free_flyer":
             model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
         else:
             model = pin.buildModelFromXML(text)
     except (RuntimeError, ValueError) as exc:
         raise RobotDescriptionError(
-            src, "<robot>", f"Pinocchio cannot build the model: {exc}"
+            tree_src, "<robot>", f"Pinocchio cannot build the model: {exc}"
         ) from None
-    try:
-        visual_model = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL)
-    except (RuntimeError, ValueError):
-        visual_model = None
+    if desc.base_frame is None:
+        desc.base_frame = body_link(root)
+    visuals = build_visuals(model, root, desc, warnings)
+    return model, visuals, root.get("name", "robot")
 
-    def frame(el, attr: str) -> int:
-        name = el.get(attr)
-        if name is None:
-            raise RobotDescriptionError(src, _where(el), f"missing attribute {attr!r}")
-        if not model.existFrame(name):
+
+def load_robot(
+    source: str | Path, *, text: str | None = None, inertia_repair_tolerance: float = 0.05
+) -> RobotModel:
+    """Load a robot file into a `RobotModel`.
+
+    `source`: a URDF (``.urdf``, custom elements inside), a YAML side file (``.yaml``) naming a
+    plain URDF or MJCF, or an MJCF (``.xml``). `text`: URDF text, with `source` naming it in
+    errors. Near-miss inertias (relative miss below `inertia_repair_tolerance`) are repaired to
+    the nearest valid one with a warning in `RobotModel.warnings`.
+    """
+    src = str(source)
+    path = Path(source)
+    warnings: list[str] = []
+    if text is not None:
+        desc = RobotDescription(source=src, tree_format="urdf", tree_path=None, tree_text=text)
+    elif path.suffix.lower() in SIDE_FILE_SUFFIXES:
+        desc = read_side_file(path)
+    else:
+        if path.is_dir():
+            raise RobotDescriptionError(src, "file", "is a folder, not a robot file")
+        if not path.is_file():
+            raise RobotDescriptionError(src, "file", "no such file")
+        try:
+            body = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise RobotDescriptionError(src, "file", "not UTF-8 text (a binary file?)") from None
+        fmt = "mjcf" if path.suffix.lower() in MJCF_SUFFIXES else "urdf"
+        desc = RobotDescription(src, fmt, path.resolve(), body)
+    if desc.tree_format == "mjcf":
+        from trajopt.model.mjcf_load import build_mjcf_tree
+
+        model, visuals, name = build_mjcf_tree(desc, warnings)
+    else:
+        model, visuals, name = _build_tree(desc, warnings, inertia_repair_tolerance)
+    return assemble(desc, model, visuals, name, warnings)
+
+
+def assemble(
+    desc: RobotDescription,
+    model: pin.Model,
+    visual_model: pin.GeometryModel | None,
+    name: str,
+    warnings: list[str],
+) -> RobotModel:
+    """The `RobotModel` of a built Pinocchio model and its description's elements."""
+    a = _Assembler(desc, model)
+    src = desc.source
+    closures = [a.closure(el) for el in desc.of_kind("closure")]
+    springs = [a.spring(el) for el in desc.of_kind("spring")]
+    actuators = [a.actuator(el) for el in desc.of_kind("actuator")]
+    seen: dict[str, str] = {}
+    for act, el in zip(actuators, desc.of_kind("actuator"), strict=True):
+        if act.joint in seen:
             raise RobotDescriptionError(
-                src, _where(el), f"{attr}={name!r} names no frame of the robot"
+                src, el.where, f"joint {act.joint!r} already has an actuator"
             )
-        return model.getFrameId(name)
-
-    def joint(el, attr: str) -> int:
-        name = el.get(attr)
-        if name is None or not model.existJointName(name):
-            raise RobotDescriptionError(
-                src, _where(el), f"{attr}={name!r} names no joint of the robot"
-            )
-        return model.getJointId(name)
-
-    closures = []
-    for el in root.findall("loop_closure"):
-        kind = el.get("type", "point")
-        if kind not in CLOSURE_TYPES:
-            raise RobotDescriptionError(src, _where(el), f"type {kind!r} not in {CLOSURE_TYPES}")
-        f1, f2 = frame(el, "frame1"), frame(el, "frame2")
-        plane = el.get("plane_frame")
-        fp = frame(el, "plane_frame") if plane is not None else -1
-        fr1, fr2 = model.frames[f1], model.frames[f2]
-        closures.append(
-            LoopClosure(
-                name=el.get("name"),
-                frame1=fr1.name,
-                frame2=fr2.name,
-                type=kind,
-                plane_frame=plane,
-                frame1_id=f1,
-                frame2_id=f2,
-                plane_frame_id=fp,
-                joint1_id=fr1.parentJoint,
-                joint2_id=fr2.parentJoint,
-                placement1=fr1.placement.copy(),
-                placement2=fr2.placement.copy(),
-            )
-        )
-
-    springs = []
-    for el in root.findall("spring"):
-        f1, f2 = frame(el, "frame1"), frame(el, "frame2")
-        springs.append(
-            Spring(
-                name=el.get("name"),
-                frame1=el.get("frame1"),
-                frame2=el.get("frame2"),
-                stiffness_n_per_m=_float(src, el, "stiffness_n_per_m", nonneg=True),
-                natural_length_m=_float(src, el, "natural_length_m", nonneg=True),
-                damping_ns_per_m=_float(src, el, "damping_ns_per_m", nonneg=True),
-                tension_only=el.get("tension_only", "true").lower() == "true",
-                frame1_id=f1,
-                frame2_id=f2,
-            )
-        )
-
-    actuators = []
-    for el in root.findall("actuator"):
-        jid = joint(el, "joint")
-        full = _float(src, el, "full_torque_speed_rad_s", positive=True)
-        no_load = _float(src, el, "no_load_speed_rad_s", positive=True)
-        if no_load <= full:
-            raise RobotDescriptionError(
-                src,
-                _where(el),
-                f"no_load_speed_rad_s ({no_load}) must exceed full_torque_speed_rad_s ({full})",
-            )
-        act = Actuator(
-            name=el.get("name"),
-            joint=el.get("joint"),
-            peak_torque_nm=_float(src, el, "peak_torque_nm", positive=True),
-            gear_ratio=_float(src, el, "gear_ratio", positive=True),
-            rotor_inertia_kg_m2=_float(src, el, "rotor_inertia_kg_m2", nonneg=True),
-            full_torque_speed_rad_s=full,
-            no_load_speed_rad_s=no_load,
-            torque_constant_nm_per_a=_float(src, el, "torque_constant_nm_per_a", positive=True),
-            phase_resistance_ohm=_float(src, el, "phase_resistance_ohm", nonneg=True),
-            joint_id=jid,
-            idx_q=model.joints[jid].idx_q,
-            idx_v=model.joints[jid].idx_v,
-        )
-        if model.joints[jid].nv != 1:
-            raise RobotDescriptionError(
-                src, _where(el), "actuated joints must have one degree of freedom"
-            )
+        seen[act.joint] = el.where
         model.armature[act.idx_v] = act.armature_kg_m2
-        actuators.append(act)
-
-    legs = []
-    for el in root.findall("paw"):
-        leg = {
-            "name": el.get("leg"),
-            "paw_frame": el.get("frame"),
-            "paw_radius_m": _float(src, el, "radius_m", positive=True),
-        }
-        frame(el, "frame")
-        for key in ("hip_joint", "motor_front", "motor_rear", "knee_front", "knee_rear"):
-            if key == "hip_joint" and not el.get(key):
-                leg[key] = None  # hips locked: the hip is a fixed joint
-                continue
-            joint(el, key)
-            leg[key] = el.get(key)
-        for key in ("l0", "l1", "l2", "l3", "l4"):
-            leg[key] = _float(src, el, key, positive=True)
-        if leg["l3"] + leg["l4"] <= leg["l0"]:
-            raise RobotDescriptionError(
-                src,
-                _where(el),
-                f"5-bar cannot close: l3 + l4 = {leg['l3'] + leg['l4']:.4f} m <= l0 = {leg['l0']:.4f} m",
-            )
+    contacts, legs = [], []
+    for el in desc.of_kind("paw"):
+        contact, leg = a.paw(el)
+        contacts.append(contact)
         legs.append(leg)
-
+    contacts += [a.contact(el) for el in desc.of_kind("contact")]
+    if desc.base_frame is None or not model.existFrame(desc.base_frame):
+        raise RobotDescriptionError(
+            src,
+            desc.base_type_where.replace(".type", ".frame"),
+            f"base frame {desc.base_frame!r} names no frame of the robot",
+        )
+    posture = a.nominal_posture()
+    closed = {f for c in closures for f in (c.frame1, c.frame2)}
+    for leg in legs:
+        if leg["paw_frame"] not in closed:
+            warnings.append(
+                f"{src}: leg {leg['name']!r} declares a 5-bar paw but no loop closure at it: "
+                "its calves are open chains"
+            )
     limits = {}
     for jid in range(1, model.njoints):
         j = model.joints[jid]
         if j.nq != 1 or j.nv != 1:
             continue
-        name = model.names[jid]
-        limits[name] = JointLimit(
-            name=name,
+        jname = model.names[jid]
+        limits[jname] = JointLimit(
+            name=jname,
             lower=float(model.lowerPositionLimit[j.idx_q]),
             upper=float(model.upperPositionLimit[j.idx_q]),
             velocity=float(model.velocityLimit[j.idx_v]),
@@ -288,20 +365,26 @@ def load_robot(source: str | Path, *, text: str | None = None) -> RobotModel:
             idx_q=j.idx_q,
             idx_v=j.idx_v,
         )
-    frames = {f.name: i for i, f in enumerate(model.frames)}
     return RobotModel(
-        name=root.get("name", "robot"),
-        urdf_path=urdf_path,
-        urdf_text=text,
+        name=name,
+        urdf_path=desc.tree_path,
+        urdf_text=desc.tree_text,
         model=model,
         data=model.createData(),
-        base_type=base_type,
+        base_type=desc.base_type,
         closures=closures,
         springs=springs,
         actuators=actuators,
         joint_limits=limits,
-        frames=frames,
+        frames={f.name: i for i, f in enumerate(model.frames)},
         legs=legs,
         parameters={},
         visual_model=visual_model,
+        contacts=contacts,
+        base_frame=desc.base_frame,
+        nominal_posture=posture,
+        warnings=warnings,
+        source_path=Path(src) if desc.tree_path is not None or desc.side_file else None,
+        side_file=desc.side_file,
+        package_dirs=list(desc.package_dirs),
     )

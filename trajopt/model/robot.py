@@ -75,11 +75,17 @@ class Actuator:
     rotor_inertia_kg_m2: float
     full_torque_speed_rad_s: float
     no_load_speed_rad_s: float
-    torque_constant_nm_per_a: float
-    phase_resistance_ohm: float
+    torque_constant_nm_per_a: float | None = None  # None: unknown (no copper losses)
+    phase_resistance_ohm: float | None = None
     joint_id: int = -1
     idx_q: int = -1
     idx_v: int = -1
+
+    @property
+    def tapered(self) -> bool:
+        """True when torque falls linearly above full_torque_speed; False for a hard speed
+        limit (no_load_speed == full_torque_speed, what a URDF's <limit velocity> alone says)."""
+        return self.no_load_speed_rad_s > self.full_torque_speed_rad_s
 
     @property
     def armature_kg_m2(self) -> float:
@@ -89,10 +95,23 @@ class Actuator:
     def torque_bound(self, speed_rad_s):
         """Largest torque magnitude available at output speed `speed_rad_s` (vectorised)."""
         w = np.abs(np.asarray(speed_rad_s, dtype=float))
+        if not self.tapered:
+            return np.where(w <= self.no_load_speed_rad_s, self.peak_torque_nm, 0.0)
         taper = (self.no_load_speed_rad_s - w) / (
             self.no_load_speed_rad_s - self.full_torque_speed_rad_s
         )
         return self.peak_torque_nm * np.clip(taper, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A sphere of `radius_m` centred on `frame` that may touch the ground (a paw, a foot,
+    a housing that can hit the ground)."""
+
+    name: str
+    frame: str
+    radius_m: float
+    frame_id: int = -1
 
 
 @dataclass(frozen=True)
@@ -108,7 +127,14 @@ class JointLimit:
 
 @dataclass
 class RobotModel:
-    """Everything the layers above need about one robot, from one URDF file."""
+    """Everything the layers above need about one robot, from one description file.
+
+    `base_frame` is the body whose height and travel a jump reports; `contacts` the spheres
+    that meet the ground; `nominal_posture` joint angles (rad) of a standing robot (others 0,
+    passive joints projected onto the closures, see :mod:`trajopt.model.posture`); `legs` the
+    closed-form data of 5-bar legs where the description declares them (OLYMPUS's `<paw>`),
+    used only to seed closure projections; `warnings` what loading repaired or assumed.
+    """
 
     name: str
     urdf_path: Path | None
@@ -124,6 +150,13 @@ class RobotModel:
     legs: list[dict]
     parameters: dict
     visual_model: pin.GeometryModel | None = None
+    contacts: list[Contact] = field(default_factory=list)
+    base_frame: str = "body"
+    nominal_posture: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    source_path: Path | None = None  # the file loaded (URDF, side file or MJCF)
+    side_file: Path | None = None
+    package_dirs: list[Path] = field(default_factory=list)
 
     @property
     def nq(self) -> int:
@@ -164,6 +197,15 @@ class RobotModel:
             )
             models.append(cm)
         return models
+
+    @property
+    def base_frame_id(self) -> int:
+        return self.frame_id(self.base_frame)
+
+    @property
+    def description_file(self) -> Path | None:
+        """The file to load this robot again from (side file, else URDF / MJCF)."""
+        return self.side_file or self.urdf_path
 
     def frame_id(self, name: str) -> int:
         if not self.model.existFrame(name):
