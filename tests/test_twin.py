@@ -208,7 +208,7 @@ def test_compiled_functions_accept_numbers_and_mx(backend: str) -> None:
     data = model.createData()
     q, v, a = random_state(model, np.random.default_rng(5))
     funcs = twin.functions()
-    assert set(funcs) == {"M", "rnea", "nle", "g", "com", "integrate"}
+    assert set(funcs) == {"M", "rnea", "nle", "g", "com", "integrate", "difference"}
     close(funcs["rnea"](q, v, a), pin.rnea(model, data, q, v, a))
     # MX graph calling the compiled function, as an OCP transcription does
     qs, vs, as_ = ca.MX.sym("q", model.nq), ca.MX.sym("v", model.nv), ca.MX.sym("a", model.nv)
@@ -512,3 +512,35 @@ def test_spatial_inertia_overrides_match_edited_model() -> None:
     close(twin.function("com")(q, mass), pin.centerOfMass(edited, data, q))
     with pytest.raises(ValueError, match="inertias or spatial_inertias"):
         CasadiTwin(model, inertias={3: (m, None, None)}, spatial_inertias={3: (m, m, m)})
+
+
+# ----------------------------------------------------------------------------- Lie group
+@pytest.mark.parametrize("name", ["free_flyer", "planar_spherical", "humanoid"])
+def test_difference_matches_pinocchio_and_inverts_integrate(name: str) -> None:
+    """`difference` equals `pin.difference` to 1e-12 on random pairs (rotations up to ~pi),
+    and integrate(q0, difference(q0, q1)) returns q1 (quaternions up to sign)."""
+    model = MODELS[name]
+    twin = CasadiTwin(model)
+    diff, integ = twin.function("difference"), twin.function("integrate")
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q0 = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        q1 = pin.integrate(model, q0, rng.uniform(-1.4, 1.4, model.nv))
+        d = np.asarray(diff(q0, q1)).ravel()
+        close(d, pin.difference(model, q0, q1), 1e-12)
+        back = np.asarray(integ(q0, d)).ravel()
+        close(pin.difference(model, q1, back), np.zeros(model.nv), 1e-12)
+
+
+def test_difference_near_identity_is_smooth() -> None:
+    """Series branches of the log maps: exact values and finite Jacobians at q1 = q0."""
+    model = MODELS["planar_spherical"]
+    twin = CasadiTwin(model)
+    q0s, q1s = ca.SX.sym("q0", model.nq), ca.SX.sym("q1", model.nq)
+    jac = ca.Function("j", [q0s, q1s], [ca.jacobian(twin.difference(q0s, q1s), q1s)])
+    q0 = pin.integrate(model, pin.neutral(model), np.linspace(-1.0, 2.0, model.nv))
+    for scale in (0.0, 1e-6, 1e-3, 0.5):
+        v = scale * np.random.default_rng(2).normal(size=model.nv)
+        q1 = pin.integrate(model, q0, v)
+        close(twin.difference(q0, q1), pin.difference(model, q0, q1), 1e-12)
+        assert np.all(np.isfinite(np.asarray(jac(q0, q1))))

@@ -139,6 +139,35 @@ def _se3_exp_translation(w: Expr, v: Expr) -> Expr:
     return v + a * wv + b * ca.cross(w, wv)
 
 
+def _quat_log(quat: Expr) -> Expr:
+    """Rotation vector w with exp([w]) = R(quat), |w| <= pi (the inverse of `_quat_exp`)."""
+    sign = ca.if_else(quat[3] < 0, -1.0, 1.0)  # q and -q are one rotation: take w >= 0
+    u, w = sign * quat[:3], sign * quat[3]
+    n2 = ca.dot(u, u)
+    small = n2 < _SMALL_ANGLE_SQ
+    n = ca.sqrt(ca.if_else(small, 1.0, n2))
+    # 2 atan2(n, w) / n, and its series in x = n / w near the identity (atan(x)/x).
+    x2 = n2 / (w * w)
+    approx = (2.0 / w) * (1.0 - x2 / 3.0 + x2 * x2 / 5.0)
+    return ca.if_else(small, approx, 2.0 * ca.atan2(n, w) / n) * u
+
+
+def _se3_log_translation(w: Expr, p: Expr) -> Expr:
+    """Linear part v of log6(M) = [v; w] for M = (exp([w]), p): V(w)^-1 p."""
+    t2 = ca.dot(w, w)
+    c = _series(
+        t2,
+        lambda t: (1 - t * ca.sin(t) / (2 * (1 - ca.cos(t)))) / t**2,
+        (1 / 12, 1 / 720, 1 / 30240),
+    )
+    wp = ca.cross(w, p)
+    return p - 0.5 * wp + c * ca.cross(w, wp)
+
+
+def _quat_conjugate(quat: Expr) -> Expr:
+    return ca.vertcat(-quat[:3], quat[3])
+
+
 # ----------------------------------------------------------------------------- joints
 @dataclass(frozen=True)
 class _Joint:
@@ -243,6 +272,30 @@ def _joint_integrate(j: _Joint, qj: Expr, vj: Expr) -> Expr:
     return ca.vertcat(
         qj[0] + c0 * tx - s0 * ty, qj[1] + s0 * tx + c0 * ty, c0 * c1 - s0 * s1, s0 * c1 + c0 * s1
     )
+
+
+def _joint_difference(j: _Joint, q0: Expr, q1: Expr) -> Expr:
+    """`pin.difference` for one joint: the velocity v with q0 (+) v = q1 on its Lie group."""
+    if j.kind in ("revolute", "prismatic", "translation"):
+        return q1 - q0
+    if j.kind == "revolute_unbounded":  # angle of the rotation from (c0, s0) to (c1, s1)
+        return ca.atan2(q0[0] * q1[1] - q0[1] * q1[0], q0[0] * q1[0] + q0[1] * q1[1])
+    if j.kind == "spherical":
+        return _quat_log(_quat_multiply(_quat_conjugate(q0), q1))
+    if j.kind == "free_flyer":
+        w = _quat_log(_quat_multiply(_quat_conjugate(q0[3:7]), q1[3:7]))
+        p = ca.mtimes(_quat_rotation(q0[3:7]).T, q1[:3] - q0[:3])
+        return ca.vertcat(_se3_log_translation(w, p), w)
+    # planar: SE(2) log of M0^-1 M1
+    c0, s0, c1, s1 = q0[2], q0[3], q1[2], q1[3]
+    theta = ca.atan2(c0 * s1 - s0 * c1, c0 * c1 + s0 * s1)
+    dx, dy = q1[0] - q0[0], q1[1] - q0[1]
+    px, py = c0 * dx + s0 * dy, -s0 * dx + c0 * dy
+    th2 = theta**2
+    # V(theta)^-1 = [[a, b], [-b, a]] with a = (theta/2) sin / (1 - cos), b = theta / 2.
+    a = _series(th2, lambda t: t * ca.sin(t) / (2 * (1 - ca.cos(t))), (1.0, -1 / 12, -1 / 720))
+    b = 0.5 * theta
+    return ca.vertcat(a * px + b * py, -b * px + a * py, theta)
 
 
 # A spatial inertia is kept as (m, h, J): mass, first moment h = m c and rotational inertia J
@@ -513,6 +566,16 @@ class CasadiTwin:
             )
         return ca.vertcat(*parts)
 
+    def difference(self, q0: Expr, q1: Expr) -> Expr:
+        """Velocity v (over unit time) that takes q0 to q1: `integrate(q0, v) = q1`, as
+        `pin.difference` (joint by joint on its Lie group; rotations of at most pi)."""
+        q0, q1 = _dm(q0), _dm(q1)
+        parts = []
+        for jt in self.joints[1:]:
+            sl = slice(jt.idx_q, jt.idx_q + jt.nq)
+            parts.append(_joint_difference(jt, q0[sl], q1[sl]))
+        return ca.vertcat(*parts)
+
     # -- dynamics
     def rnea(
         self,
@@ -664,7 +727,7 @@ class CasadiTwin:
 
     # -- compiled functions
     _ALIASES = {"M": "mass_matrix", "nle": "nonlinear_effects", "g": "gravity_torque"}
-    _STATE_ARGS = {"q": "nq", "v": "nv", "a": "nv", "v_dt": "nv"}
+    _STATE_ARGS = {"q": "nq", "v": "nv", "a": "nv", "v_dt": "nv", "q0": "nq", "q1": "nq"}
 
     def function(self, name: str, *args: Any, **kwargs: Any) -> ca.Function:
         """Compile a method into a `ca.Function` of its state arguments (q, v, a, v_dt).
@@ -702,7 +765,7 @@ class CasadiTwin:
         return ca.Function(method_name, inputs, outs, names, out_names, opts)
 
     def functions(self) -> dict[str, ca.Function]:
-        """The frame-independent functions: M, rnea, nle, g, com, integrate."""
+        """The frame-independent functions: M, rnea, nle, g, com, integrate, difference."""
         return {
             "M": self.function("M"),
             "rnea": self.function("rnea"),
@@ -710,6 +773,7 @@ class CasadiTwin:
             "g": self.function("g"),
             "com": self.function("com"),
             "integrate": self.function("integrate"),
+            "difference": self.function("difference"),
         }
 
 
