@@ -45,6 +45,21 @@ def vertical_base_index(robot: RobotModel) -> int | None:
     return None
 
 
+def base_velocity_count(robot: RobotModel) -> int:
+    """Velocity coordinates of the base: the free flyer's 6, or the unactuated 1-dof joints
+    from the root up to the base frame's joint (a rail, a planar gantry); 0 when fixed."""
+    model = robot.model
+    joint = model.frames[robot.base_frame_id].parentJoint
+    chain = []
+    while joint > 0:
+        chain.append(joint)
+        joint = model.parents[joint]
+    actuated = {a.joint_id for a in robot.actuators}
+    if any(j in actuated for j in chain):
+        raise ValueError(f"robot {robot.name!r}: an actuator drives its base frame's chain")
+    return sum(model.joints[j].nv for j in chain)
+
+
 def lowest_contact_z(robot: RobotModel, q: np.ndarray, data: pin.Data | None = None) -> float:
     """World z of the lowest point of any contact sphere at q."""
     data = data or robot.model.createData()

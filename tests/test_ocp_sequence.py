@@ -1,0 +1,115 @@
+"""The contact-sequence OCP for any robot: its functions against Pinocchio, its solves against
+ballistics and the energy balance, its terms and phases against bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from trajopt.dynamics.forces import friction_torque, spring_generalized_force_numeric
+from trajopt.model.olympus import OlympusParams, build_robot
+from trajopt.model.posture import nominal_configuration
+from trajopt.ocp.sequence.audit import energy_audit
+from trajopt.ocp.sequence.functions import ContactFunctions
+from trajopt.ocp.sequence.phases import ContactPhase, check_sequence
+from trajopt.ocp.sequence.problems import PushGrid, vertical_jump
+from trajopt.ocp.sequence.solve import solve
+from trajopt.ocp.sequence.terms import Term
+from trajopt.robots.olympus import posture_term
+
+
+@pytest.fixture(scope="module")
+def quadruped():
+    return build_robot(OlympusParams(legs=4, base="free_flyer", lock_hips=False, name="quad"))
+
+
+@pytest.fixture(scope="module")
+def leg_rig():
+    return build_robot(OlympusParams(legs=1, base="rail", lock_hips=True, name="leg"))
+
+
+def test_functions_match_pinocchio_on_a_free_flyer(quadruped) -> None:
+    """COM velocity, centroidal angular momentum and the contact-force residual at random
+    states equal Pinocchio's (computeCentroidalMomentum; rnea with external forces, less the
+    springs' and the joints' numeric passive forces)."""
+    f = ContactFunctions(quadruped, 3.71)
+    model, data = f.model, f.model.createData()
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        v, a = rng.normal(size=model.nv), rng.normal(size=model.nv)
+        pin.centerOfMass(model, data, q, v)
+        np.testing.assert_allclose(np.ravel(f.com_velocity(q, v)), data.vcom[0], atol=1e-10)
+        hg = pin.computeCentroidalMomentum(model, data, q, v)
+        np.testing.assert_allclose(np.ravel(f.angular_momentum(q, v)), hg.angular, atol=1e-10)
+        forces = rng.normal(size=3 * f.n_contacts)
+        ext = pin.StdVec_Force()
+        for _ in range(model.njoints):
+            ext.append(pin.Force.Zero())
+        pin.framesForwardKinematics(model, data, q)
+        for i, c in enumerate(f.contacts):
+            frame = model.frames[c.frame_id]
+            oMi = data.oMi[frame.parentJoint]
+            arm = data.oMf[c.frame_id].translation - oMi.translation
+            fw = forces[3 * i : 3 * i + 3]
+            world = pin.Force(fw, np.cross(arm, fw))
+            ext[frame.parentJoint] += pin.SE3(oMi.rotation, np.zeros(3)).actInv(world)
+        expected = pin.rnea(model, data, q, v, a, ext)
+        for spring in quadruped.springs:
+            expected -= spring_generalized_force_numeric(model, data, q, v, spring, 0.002)
+        expected -= friction_torque(v, model.damping, model.friction, 0.2)
+        zero = np.zeros
+        got = np.ravel(f.residual(q, v, a, zero(f.na), zero(f.nc), forces))
+        np.testing.assert_allclose(got, expected, atol=1e-9)
+
+
+def test_planar_base_angular_momentum_is_the_centroidal_pitch_momentum() -> None:
+    robot = build_robot(OlympusParams(legs=2, base="planar", lock_hips=True))
+    f = ContactFunctions(robot, 9.81)
+    model, data = f.model, f.model.createData()
+    rng = np.random.default_rng(4)
+    q = nominal_configuration(robot) + 0.1 * rng.normal(size=model.nq)
+    v = rng.normal(size=model.nv)
+    hg = pin.computeCentroidalMomentum(model, data, q, v)
+    np.testing.assert_allclose(np.ravel(f.angular_momentum(q, v)), [hg.angular[1]], atol=1e-10)
+    assert [list(a) for a in f.com_axes] == [[1, 0, 0], [0, 0, 1]]
+
+
+SMALL = PushGrid(squat_knots=10, push_knots=25, flight_knots=10, release_knots=6)
+
+
+def test_rail_vertical_jump_is_ballistic_and_balances_energy(leg_rig) -> None:
+    """Mars vertical jump of the one-leg rail rig: IPOPT converges; the flight's COM rises to
+    v_z^2 / 2g above its take-off; motor work - losses = energy gained within 1 %."""
+    problem = vertical_jump(leg_rig, "mars", grid=SMALL, terms=[posture_term(leg_rig)])
+    result = solve(problem, max_iter=500)
+    assert result.success, result.status
+    f = ContactFunctions(leg_rig, 3.71)
+    release = result.phase("release_flight")
+    last = result.phases[-1]
+    c0 = float(np.ravel(f.com(release.q[0]))[2])
+    vz = float(np.ravel(f.com_velocity(release.q[0], release.v[0]))[2])
+    c_apex = float(np.ravel(f.com(last.q[-1]))[2])
+    assert vz > 1.0
+    assert c_apex == pytest.approx(c0 + vz**2 / (2 * 3.71), rel=2e-3)
+    assert last.t[-1] - release.t[0] == pytest.approx(vz / 3.71, rel=1e-6)
+    audit = energy_audit(result, f)
+    assert audit.motor_work_j > 10.0
+    assert audit.relative_residue < 0.01, audit.as_dict()
+    assert result.terms["body_apex"] > 2.0  # a body apex of metres, not a hop
+
+
+def test_terms_and_phases_refuse_bad_input(quadruped) -> None:
+    with pytest.raises(ValueError, match="unknown term 'apex_hieght'"):
+        Term("apex_hieght", weight=1.0)
+    with pytest.raises(ValueError, match="give a weight"):
+        Term("body_apex")
+    with pytest.raises(ValueError, match="lower 2.0 > upper 1.0"):
+        Term("body_apex", lower=2.0, upper=1.0)
+    with pytest.raises(ValueError, match="knots must be >= 2"):
+        ContactPhase("p", ("a",), knots=1)
+    with pytest.raises(ValueError, match="not on the robot"):
+        check_sequence([ContactPhase("p", ("front_left", "paw_9"))], [c.name for c in quadruped.contacts])
+    with pytest.raises(ValueError, match="must be on the ground"):
+        check_sequence([ContactPhase("p", ())], ["a"])

@@ -1,0 +1,154 @@
+"""Jump problems for any robot with contacts and a nominal posture.
+
+Each builder returns a declarative `SequenceProblem` (phases + terms); pass `terms` to add
+costs or constraints of your own (e.g. a robot's posture limits, :mod:`trajopt.robots`), and
+`limits` for torque, envelope and friction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from trajopt.model.robot import RobotModel
+from trajopt.ocp.sequence.phases import ContactPhase
+from trajopt.ocp.sequence.solve import SequenceProblem
+from trajopt.ocp.sequence.terms import Term
+from trajopt.ocp.sequence.transcription import SequenceLimits
+
+
+def _names(robot: RobotModel, contacts) -> tuple[str, ...]:
+    names = tuple(c.name for c in robot.contacts) if contacts is None else tuple(contacts)
+    if not names:
+        raise ValueError(f"robot {robot.name!r} declares no contacts to jump from")
+    return names
+
+
+@dataclass(frozen=True)
+class PushGrid:
+    """The stance as two grids: a slow squat (long steps, accelerations bounded) and a fast
+    push whose steps resolve the motors' motion (its largest duration / knots)."""
+
+    squat_knots: int = 20
+    max_squat_s: float = 1.5
+    squat_accel: float = 50.0  # rad/s^2
+    squat_speed: float = 3.0  # rad/s: quasi-static, so that its long steps stay accurate
+    push_knots: int = 40
+    max_push_s: float = 0.25
+    flight_knots: int = 20
+    flight_accel: float = 20.0  # rad/s^2: the legs only reach their flight posture
+    release_knots: int = 10  # the flight's start, where the legs leave their push speed
+    max_release_s: float = 0.06
+
+    def stance(self, names, suffix: str = "", first: bool = True) -> list[ContactPhase]:
+        squat = ContactPhase(
+            f"squat{suffix}", names, self.squat_knots, 0.1 if first else 0.05,
+            self.max_squat_s, self.squat_accel, self.squat_speed,
+        )
+        push = ContactPhase(f"push{suffix}", names, self.push_knots, 0.02, self.max_push_s)
+        return [squat, push]
+
+    def flight(self, name: str = "flight", max_s: float = 5.0) -> list[ContactPhase]:
+        """A release on fine steps (the legs decelerate from their take-off speed), then the
+        flight on long steps with the legs' accelerations bounded."""
+        release = ContactPhase(f"release_{name}", (), self.release_knots, 0.01, self.max_release_s)
+        return [release, ContactPhase(name, (), self.flight_knots, 0.05, max_s, self.flight_accel)]
+
+
+def vertical_jump(
+    robot: RobotModel,
+    gravity: str | float = "earth",
+    grid: PushGrid = PushGrid(),
+    contacts=None,
+    limits: SequenceLimits | None = None,
+    terms: list[Term] = (),
+) -> SequenceProblem:
+    """The highest jump from the nominal stance: squat and push on every contact, fly to the
+    apex (the COM's vertical velocity zero), maximise the body frame's height there."""
+    names = _names(robot, contacts)
+    phases = [*grid.stance(names), *grid.flight()]
+    return SequenceProblem(
+        robot,
+        phases,
+        [Term("body_apex", weight=-1.0), Term("com_vertical_velocity", lower=0.0, upper=0.0), *terms],
+        gravity=gravity,
+        limits=limits or SequenceLimits(),
+        name="vertical_jump",
+    )
+
+
+def forward_jump(
+    robot: RobotModel,
+    gravity: str | float = "earth",
+    takeoff_angle_deg: float | None = 30.0,
+    heading_deg: float = 0.0,
+    grid: PushGrid = PushGrid(flight_knots=25),
+    contacts=None,
+    limits: SequenceLimits | None = None,
+    terms: list[Term] = (),
+) -> SequenceProblem:
+    """The longest jump along `heading_deg` (0 = the world's +x), its take-off
+    `takeoff_angle_deg` from vertical (None: free), to the touchdown of every contact;
+    maximises the body frame's travel along the heading."""
+    names = _names(robot, contacts)
+    phases = [*grid.stance(names), *grid.flight()]
+    params = {"heading_deg": heading_deg}
+    own = [
+        Term("distance", weight=-1.0, params=params),
+        Term("contact_heights", lower=0.0, upper=0.0),
+        Term("lateral_takeoff_velocity", lower=0.0, upper=0.0, params=params),
+    ]
+    if takeoff_angle_deg is not None:
+        import math
+
+        a = math.radians(takeoff_angle_deg)
+        own.append(Term("takeoff_angle", lower=a, upper=a, params=params))
+    return SequenceProblem(
+        robot,
+        phases,
+        [*own, *terms],
+        gravity=gravity,
+        limits=limits or SequenceLimits(),
+        name="forward_jump",
+        heading_deg=heading_deg,
+        takeoff_angle_guess_deg=30.0 if takeoff_angle_deg is None else takeoff_angle_deg,
+    )
+
+
+def hop_phases(names, n_hops: int, grid: PushGrid) -> list[ContactPhase]:
+    """Squat and push, rise to the apex, fall to touchdown, n times; then land to rest."""
+    phases = []
+    for i in range(1, n_hops + 1):
+        phases += grid.stance(names, f"_{i}", first=i == 1)
+        phases += [*grid.flight(f"rise_{i}", 3.0)]
+        phases.append(ContactPhase(f"fall_{i}", (), grid.flight_knots, 0.05, 3.0, grid.flight_accel))
+    phases += grid.stance(names, "_landing", first=False)
+    return phases
+
+
+def hops(
+    robot: RobotModel,
+    n_hops: int = 3,
+    gravity: str | float = "earth",
+    min_apex_m: float = 1.0,
+    cost: str = "electrical_energy",
+    grid: PushGrid = PushGrid(squat_knots=15, push_knots=30, flight_knots=12),
+    contacts=None,
+    limits: SequenceLimits | None = None,
+    terms: list[Term] = (),
+) -> SequenceProblem:
+    """`n_hops` consecutive vertical hops, each to at least `min_apex_m` of body apex, landing
+    and pushing again without coming to rest, then landing to rest; minimises `cost`."""
+    names = _names(robot, contacts)
+    phases = hop_phases(names, n_hops, grid)
+    own = [Term(cost, weight=1.0)]
+    for i in range(1, n_hops + 1):
+        rise = f"rise_{i}"
+        own += [
+            Term("body_apex", lower=min_apex_m, phase=rise, label=f"apex_{i}"),
+            Term("com_vertical_velocity", lower=0.0, upper=0.0, phase=rise, label=f"apex_{i}_vz"),
+        ]
+    own.append(Term("rest", lower=0.0, upper=0.0))
+    return SequenceProblem(
+        robot, phases, own + list(terms), gravity=gravity, limits=limits or SequenceLimits(),
+        name=f"hops_{n_hops}",
+    )

@@ -1,0 +1,93 @@
+"""A solved sequence as a `Trajectory`, and its torques replayed in the forward simulator.
+
+The replay is the validation: the OCP's torques (feedforward + PD on the actuated joints,
+or open loop) drive the simulator's robot from the OCP's initial state, with the simulator's
+own contact law and closures, and its body apex, travel and touchdown attitude are compared
+with the OCP's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from trajopt.trajectory import Trajectory, provenance
+
+
+def to_trajectory(result) -> Trajectory:
+    """Knots of every phase on one time line (a knot shared by two phases once, with the
+    later phase's velocity: after an impact), each interval's torque held from its knot."""
+    t, q, v, tau, force, phases = [], [], [], [], [], []
+    last = len(result.phases) - 1
+    for i, ph in enumerate(result.phases):
+        n = len(ph.tau) + (1 if i == last else 0)  # knots 0..N-1 (the last phase: ..N)
+        t.extend(ph.t[:n])
+        q.extend(ph.q[:n])
+        v.extend(ph.v[:n])
+        tau.extend(ph.tau[np.minimum(np.arange(n), len(ph.tau) - 1)])
+        force.extend(ph.force[np.minimum(np.arange(n), len(ph.tau) - 1)])
+        phases.append((ph.name, float(ph.t[0]), float(ph.t[-1])))
+    p = result.problem
+    robot = p.robot
+    return Trajectory(
+        t=np.array(t),
+        q=np.array(q),
+        v=np.array(v),
+        series={"tau": np.array(tau), "contact_force": np.array(force)},
+        phases=phases,
+        metrics={f"term_{k}": float(val) for k, val in result.terms.items()},
+        metadata=provenance(
+            robot.urdf_text,
+            source="ocp.sequence",
+            problem=p.name,
+            robot=robot.name,
+            robot_file=str(robot.description_file) if robot.description_file else None,
+            gravity_m_s2=p.gravity_m_s2,
+            status=result.status,
+            success=result.success,
+        ),
+    )
+
+
+def body_metrics(robot, traj: Trajectory, heading_deg: float = 0.0) -> dict[str, float]:
+    """Apex height, travel along the heading and roll/pitch/yaw (deg) of the body frame at the
+    end of `traj` (the touchdown, for a trajectory that ends there)."""
+    model, data = robot.model, robot.model.createData()
+    fid = robot.base_frame_id
+    pos, rot = [], None
+    for qk in traj.q:
+        pin.framesForwardKinematics(model, data, qk)
+        pos.append(data.oMf[fid].translation.copy())
+        rot = data.oMf[fid].rotation.copy()
+    pos = np.array(pos)
+    psi = np.radians(heading_deg)
+    d = np.array([np.cos(psi), np.sin(psi), 0.0])
+    roll, pitch, yaw = np.degrees(pin.rpy.matrixToRpy(rot))
+    return {
+        "apex_body_height_m": float(pos[:, 2].max()),
+        "distance_m": float((pos[-1] - pos[0]) @ d),
+        "roll_end_deg": float(roll),
+        "pitch_end_deg": float(pitch),
+        "yaw_end_deg": float(yaw),
+    }
+
+
+def replay(result, mode: str = "ffpd", gains=None, loss=None, settle_s: float = 0.0):
+    """Simulate the OCP's torques from its initial state: `mode` "ffpd" (feedforward + PD on
+    the actuated joints) or "open-loop"; returns (simulated Trajectory, body metrics), the run
+    ending at the OCP's final time (plus `settle_s`)."""
+    from trajopt.sim.controllers import FeedforwardPD, Gains, TorqueReplay
+    from trajopt.sim.simulator import Simulator
+
+    p = result.problem
+    plan = to_trajectory(result)
+    sim = Simulator(p.robot, loss=loss, gravity=p.gravity_m_s2)
+    peak = max(a.peak_torque_nm for a in p.robot.actuators)
+    if mode == "ffpd":
+        controller = FeedforwardPD(plan, gains or Gains(), peak)
+    elif mode == "open-loop":
+        controller = TorqueReplay(plan)
+    else:
+        raise ValueError(f"replay mode must be 'ffpd' or 'open-loop', got {mode!r}")
+    run = sim.run(controller, plan.q[0], plan.v[0], duration_s=plan.t[-1] + settle_s)
+    return run, body_metrics(p.robot, run, p.heading_deg)

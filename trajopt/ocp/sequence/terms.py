@@ -1,0 +1,324 @@
+"""Composable costs and constraints: named terms with a weight or bounds and where they apply.
+
+A `Term` is a cost (``weight``: the NLP minimises the sum of weight x value; a negative
+weight maximises) or a constraint (``lower`` <= value <= ``upper``, on every row of a vector
+value), evaluated on the phase and knot it names. Built-ins are looked up by name in
+`BUILTIN_TERMS` (`register_term` adds one); a user term passes `function`, a callable of a
+`KnotView` that returns a CasADi expression of the state, controls and forces at a knot. Each
+solved term's value is reported in the result.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from trajopt.ocp.sequence.transcription import PhaseVariables, SequenceTranscription
+
+COPPER_FACTOR = 1.5  # 3-phase PMSM, amplitude-invariant dq currents: P_cu = 1.5 R I_q^2
+
+
+@dataclass(frozen=True)
+class Term:
+    """A named cost or constraint (see the module docstring)."""
+
+    name: str
+    weight: float | None = None
+    lower: float | None = None
+    upper: float | None = None
+    phase: str | None = None  # None: the term's default phase
+    knot: int | None = None  # None: the term's default (every knot for user terms)
+    params: dict = field(default_factory=dict)
+    function: Callable[[KnotView], Any] | None = None
+    label: str | None = None  # the key of its value in the result (default: name)
+
+    @property
+    def key(self) -> str:
+        return self.label or self.name
+
+    def __post_init__(self) -> None:
+        is_cost = self.weight is not None
+        is_constraint = self.lower is not None or self.upper is not None
+        if is_cost == is_constraint:
+            raise ValueError(f"term {self.name!r}: give a weight (cost) or bounds (constraint)")
+        for key in ("weight", "lower", "upper"):
+            value = getattr(self, key)
+            if value is not None and not np.isfinite(value):
+                raise ValueError(f"term {self.name!r}: {key} must be finite, got {value}")
+        if self.lower is not None and self.upper is not None and self.lower > self.upper:
+            raise ValueError(f"term {self.name!r}: lower {self.lower} > upper {self.upper}")
+        if self.function is None and self.name not in BUILTIN_TERMS:
+            raise ValueError(
+                f"unknown term {self.name!r} (built-ins: {', '.join(sorted(BUILTIN_TERMS))})"
+            )
+
+    @property
+    def is_cost(self) -> bool:
+        return self.weight is not None
+
+
+@dataclass
+class KnotView:
+    """What a user term sees at one knot of one phase (forces in N, world axes)."""
+
+    transcription: SequenceTranscription
+    phase: PhaseVariables
+    knot: int
+
+    @property
+    def fns(self):
+        return self.transcription.fns
+
+    @property
+    def q(self) -> ca.MX:
+        return self.phase.q[:, self.knot]
+
+    @property
+    def v(self) -> ca.MX:
+        return self.phase.v[:, self.knot]
+
+    @property
+    def tau(self) -> ca.MX:
+        """Torques of the interval that starts at this knot (the last knot: the last interval)."""
+        return self.phase.tau[:, min(self.knot, self.phase.knots - 1)]
+
+    def force(self, contact: str) -> ca.MX:
+        """World force (N) on `contact` over the interval from this knot (zero if inactive)."""
+        f = self.transcription.full_force(self.phase)
+        i = self.fns.contact_index[contact]
+        return f[3 * i : 3 * i + 3, min(self.knot, self.phase.knots - 1)]
+
+    @property
+    def time(self) -> ca.MX:
+        return self.phase.knot_times()[self.knot]
+
+
+BUILTIN_TERMS: dict[str, Callable[[SequenceTranscription, Term], ca.MX]] = {}
+DESCRIPTIONS: dict[str, str] = {}
+
+
+def register_term(name: str, description: str):
+    """Decorator: add a built-in term `fn(transcription, term) -> expression`."""
+
+    def add(fn):
+        BUILTIN_TERMS[name] = fn
+        DESCRIPTIONS[name] = description
+        return fn
+
+    return add
+
+
+def _knot(tr: SequenceTranscription, term: Term, default_phase: PhaseVariables, knot: int):
+    ph = tr.phase(term.phase) if term.phase is not None else default_phase
+    k = term.knot if term.knot is not None else knot
+    return ph, (k if k >= 0 else ph.knots + 1 + k)
+
+
+def heading(term: Term) -> ca.DM:
+    psi = np.radians(float(term.params.get("heading_deg", 0.0)))
+    return ca.DM([np.cos(psi), np.sin(psi), 0.0])
+
+
+@register_term("body_apex", "height of the body frame (m) at the end of the last flight")
+def body_apex(tr: SequenceTranscription, term: Term) -> ca.MX:
+    ph, k = _knot(tr, term, tr.last_flight(), -1)
+    return tr.fns.base_position(ph.q[:, k])[2]
+
+
+@register_term("distance", "travel of the body frame (m) along heading_deg, start to the end")
+def distance(tr: SequenceTranscription, term: Term) -> ca.MX:
+    ph, k = _knot(tr, term, tr.phases[-1], -1)
+    start = tr.fns.base_position(ca.DM(tr.q0))
+    return ca.dot(tr.fns.base_position(ph.q[:, k]) - start, heading(term))
+
+
+def _powers(tr: SequenceTranscription, ph: PhaseVariables) -> ca.MX:
+    """Mechanical power tau_i w_i (W) of each actuator over each interval (na x N)."""
+    idx = [a.idx_v for a in tr.fns.actuators]
+    return ph.tau * ph.v_mid[idx, :]
+
+
+def smooth_positive(x, eps: float = 1e-3):
+    """max(x, 0), smoothed over eps (same units as x)."""
+    return 0.5 * (x + ca.sqrt(x * x + eps * eps))
+
+
+def _phases_of(tr: SequenceTranscription, term: Term) -> list[PhaseVariables]:
+    return [tr.phase(term.phase)] if term.phase is not None else tr.phases
+
+
+@register_term("motor_energy", "positive mechanical work of the motors (J)")
+def motor_energy(tr: SequenceTranscription, term: Term) -> ca.MX:
+    return sum(ph.step * ca.sum2(ca.sum1(smooth_positive(_powers(tr, ph)))) for ph in _phases_of(tr, term))
+
+
+def copper_power(tr: SequenceTranscription, ph: PhaseVariables) -> ca.MX:
+    """Copper losses 1.5 R (tau / k_t)^2 (W) of each actuator over each interval."""
+    rows = []
+    for i, act in enumerate(tr.fns.actuators):
+        if act.torque_constant_nm_per_a is None or act.phase_resistance_ohm is None:
+            raise ValueError(
+                f"actuator {act.name!r} has no torque_constant_nm_per_a / phase_resistance_ohm: "
+                "electrical energy needs both"
+            )
+        current = ph.tau[i, :] / act.torque_constant_nm_per_a
+        rows.append(COPPER_FACTOR * act.phase_resistance_ohm * current**2)
+    return ca.vertcat(*rows)
+
+
+@register_term("electrical_energy", "battery energy (J): motor power plus copper losses, no regeneration")
+def electrical_energy(tr: SequenceTranscription, term: Term) -> ca.MX:
+    total = 0
+    for ph in _phases_of(tr, term):
+        power = _powers(tr, ph) + copper_power(tr, ph)
+        total = total + ph.step * ca.sum2(ca.sum1(smooth_positive(power)))
+    return total
+
+
+@register_term("torque_rate", "mean squared torque change per knot, relative to the limit")
+def torque_rate(tr: SequenceTranscription, term: Term) -> ca.MX:
+    bound = ca.DM(tr.torque_bounds)
+    total, count = 0, 0
+    for ph in _phases_of(tr, term):
+        d = (ph.tau[:, 1:] - ph.tau[:, :-1]) / ca.repmat(bound, 1, ph.knots - 1)
+        total = total + ca.sumsqr(d)
+        count += d.numel()
+    return total / max(count, 1)
+
+
+@register_term("peak_contact_force", "largest normal contact force (N) in the phase (default: all)")
+def peak_contact_force(tr: SequenceTranscription, term: Term) -> ca.MX:
+    peak = tr.opti.variable()
+    tr.opti.set_initial(peak, tr.fns.weight_n)
+    for ph in _phases_of(tr, term):
+        if ph.spec.contacts:
+            fz = tr.fns.weight_n * ph.force[2::3, :]
+            tr.opti.subject_to(ca.vec(fz) <= peak)
+    return peak
+
+
+@register_term("touchdown_attitude", "tilt of the body (rad) from level at the last touchdown")
+def touchdown_attitude(tr: SequenceTranscription, term: Term) -> ca.MX:
+    default = tr.phases[-1]
+    ph, k = _knot(tr, term, default, 0)
+    rot = ca.reshape(tr.fns.base_rotation(ph.q[:, k]), 3, 3)
+    return ca.atan2(ca.sqrt(rot[0, 2] ** 2 + rot[1, 2] ** 2 + 1e-12), rot[2, 2])
+
+
+@register_term(
+    "clearance",
+    "height (m) of every contact sphere's bottom over a wall of height_m at distance_m "
+    "(width_m, along heading_deg) at every flight knot (a constraint: lower 0)",
+)
+def clearance(tr: SequenceTranscription, term: Term) -> ca.MX:
+    d = float(term.params["distance_m"])
+    height = float(term.params["height_m"])
+    half = 0.5 * float(term.params.get("width_m", 0.1))
+    edge = 0.01  # m: the wall's edges smoothed over a centimetre
+    f = tr.fns
+    start = f.base_position(ca.DM(tr.q0))
+    rows = []
+    for ph in tr.phases:
+        if not ph.spec.flight:
+            continue
+        pos = f.contact_position.map(ph.knots + 1)(ph.q)
+        for j, c in enumerate(f.contacts):
+            p = pos[3 * j : 3 * j + 3, :]
+            x = ca.mtimes(heading(term).T, p - ca.repmat(start, 1, ph.knots + 1))
+            inside = 1 / (1 + ca.exp(-(x - (d - half)) / edge)) / (1 + ca.exp(-((d + half) - x) / edge))
+            rows.append((p[2, :] - c.radius_m - height * inside).T)
+    if not rows:
+        raise ValueError("clearance needs a flight phase")
+    return ca.vertcat(*rows)
+
+
+@register_term("com_vertical_velocity", "vertical COM velocity (m/s) at the end of the last flight")
+def com_vertical_velocity(tr: SequenceTranscription, term: Term) -> ca.MX:
+    ph, k = _knot(tr, term, tr.last_flight(), -1)
+    return tr.fns.com_velocity(ph.q[:, k], ph.v[:, k])[2]
+
+
+def _takeoff_velocity(tr: SequenceTranscription, term: Term) -> ca.MX:
+    flights = [ph for ph in tr.phases if ph.spec.flight]
+    if not flights:
+        raise ValueError(f"{term.name} needs a flight phase")
+    ph, k = _knot(tr, term, flights[0], 0)
+    return tr.fns.com_velocity(ph.q[:, k], ph.v[:, k])
+
+
+@register_term("takeoff_angle", "COM velocity's angle from vertical (rad) toward heading_deg at lift-off")
+def takeoff_angle(tr: SequenceTranscription, term: Term) -> ca.MX:
+    vc = _takeoff_velocity(tr, term)
+    return ca.atan2(ca.dot(vc, heading(term)), vc[2])
+
+
+@register_term("lateral_takeoff_velocity", "COM velocity (m/s) across heading_deg at lift-off")
+def lateral_takeoff_velocity(tr: SequenceTranscription, term: Term) -> ca.MX:
+    vc = _takeoff_velocity(tr, term)
+    psi = np.radians(float(term.params.get("heading_deg", 0.0)))
+    return ca.dot(vc, ca.DM([-np.sin(psi), np.cos(psi), 0.0]))
+
+
+@register_term("rest", "every velocity (m/s, rad/s) at the end of the last phase (a constraint: 0)")
+def rest(tr: SequenceTranscription, term: Term) -> ca.MX:
+    ph, k = _knot(tr, term, tr.phases[-1], -1)
+    return ph.v[:, k]
+
+
+@register_term("contact_heights", "height (m) of every contact sphere's bottom at the end of the last flight")
+def contact_heights(tr: SequenceTranscription, term: Term) -> ca.MX:
+    ph, k = _knot(tr, term, tr.last_flight(), -1)
+    z = tr.fns.contact_position(ph.q[:, k])[2::3]
+    return z - ca.DM([c.radius_m for c in tr.fns.contacts])
+
+
+@register_term(
+    "joint_range",
+    "joint angles (rad) inside params {joint: [lower, upper]} at every knot (a constraint: "
+    "give lower 0; the value is the smallest margin to a bound)",
+)
+def joint_range(tr: SequenceTranscription, term: Term) -> ca.MX:
+    rows = []
+    for name, (lo, hi) in term.params["ranges"].items():
+        i = tr.fns.robot.idx_q(name)
+        for ph in _phases_of(tr, term):
+            rows += [(ph.q[i, 1:] - lo).T, (hi - ph.q[i, 1:]).T]
+    return ca.vertcat(*rows)
+
+
+def evaluate(tr: SequenceTranscription, term: Term) -> ca.MX:
+    """The term's expression (a scalar for costs; any column for constraints)."""
+    if term.function is None:
+        return BUILTIN_TERMS[term.name](tr, term)
+    phases = _phases_of(tr, term)
+    values = []
+    for ph in phases:
+        knots = [term.knot] if term.knot is not None else range(ph.knots + 1)
+        for k in knots:
+            values.append(term.function(KnotView(tr, ph, k if k >= 0 else ph.knots + 1 + k)))
+    return ca.vertcat(*values)
+
+
+def add_terms(tr: SequenceTranscription, terms: list[Term]) -> dict[str, ca.MX]:
+    """Add the terms' costs and constraints to the NLP; returns each term's expression."""
+    exprs, objective = {}, 0
+    for term in terms:
+        if term.key in exprs:
+            raise ValueError(f"two terms are labelled {term.key!r}: give one a label")
+        expr = evaluate(tr, term)
+        exprs[term.key] = expr
+        if term.is_cost:
+            if expr.numel() != 1:
+                expr = ca.sum1(expr)
+            objective = objective + term.weight * expr
+        else:
+            if term.lower is not None:
+                tr.opti.subject_to(ca.vec(expr) >= term.lower)
+            if term.upper is not None:
+                tr.opti.subject_to(ca.vec(expr) <= term.upper)
+    tr.opti.minimize(objective)
+    return exprs

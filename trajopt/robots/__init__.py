@@ -1,0 +1,1 @@
+"""Robot-specific conventions mapped onto the generic layers (one module per robot)."""
