@@ -37,7 +37,7 @@ class PushGrid:
     flight_knots: int = 20
     flight_accel: float = 20.0  # rad/s^2: the legs only reach their flight posture
     release_knots: int = 10  # the flight's start, where the legs leave their push speed
-    max_release_s: float = 0.06
+    max_release_s: float = 0.1
 
     def stance(self, names, suffix: str = "", first: bool = True) -> list[ContactPhase]:
         squat = ContactPhase(
@@ -151,4 +151,73 @@ def hops(
     return SequenceProblem(
         robot, phases, own + list(terms), gravity=gravity, limits=limits or SequenceLimits(),
         name=f"hops_{n_hops}",
+    )
+
+
+def jump_and_land(
+    robot: RobotModel,
+    gravity: str | float = "earth",
+    grid: PushGrid = PushGrid(squat_knots=15, push_knots=30, flight_knots=12),
+    landing_knots: int = 30,
+    contacts=None,
+    limits: SequenceLimits | None = None,
+    terms: list[Term] = (),
+) -> SequenceProblem:
+    """The highest vertical jump that lands again on every contact and comes to rest."""
+    names = _names(robot, contacts)
+    phases = [
+        *grid.stance(names),
+        *grid.flight("rise", 3.0),
+        ContactPhase("fall", (), grid.flight_knots, 0.05, 3.0, grid.flight_accel),
+        ContactPhase("landing", names, landing_knots, 0.1, 1.0),
+    ]
+    own = [
+        Term("body_apex", weight=-1.0, phase="rise"),
+        Term("com_vertical_velocity", lower=0.0, upper=0.0, phase="rise"),
+        Term("rest", lower=0.0, upper=0.0),
+    ]
+    return SequenceProblem(
+        robot, phases, own + list(terms), gravity=gravity, limits=limits or SequenceLimits(),
+        name="jump_and_land",
+    )
+
+
+def front_and_rear(robot: RobotModel, contacts=None) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The contacts split by their x in the base frame at the nominal posture: (rear, front)."""
+    import numpy as np
+    import pinocchio as pin
+
+    from trajopt.model.posture import nominal_configuration
+
+    names = _names(robot, contacts)
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, nominal_configuration(robot))
+    base = data.oMf[robot.base_frame_id]
+    x = {c.name: base.actInv(data.oMf[c.frame_id]).translation[0] for c in robot.contacts if c.name in names}
+    order = sorted(names, key=lambda n: x[n])
+    half = len(order) // 2
+    if len(order) < 2 or np.isclose(x[order[half - 1]], x[order[half]]):
+        raise ValueError(f"robot {robot.name!r}: its contacts have no front and rear pairs to bound on")
+    return tuple(order[:half]), tuple(order[half:])
+
+
+def bound(
+    robot: RobotModel,
+    gravity: str | float = "earth",
+    strides: int = 2,
+    knots: int = 12,
+    contacts=None,
+    limits: SequenceLimits | None = None,
+    terms: list[Term] = (),
+) -> SequenceProblem:
+    """A bound of `strides` strides (rear pair, flight, front pair, flight) from the nominal
+    stance to a touchdown on every contact; maximises the body's travel along +x."""
+    from trajopt.ocp.sequence.phases import bound as bound_phases
+
+    rear, front = front_and_rear(robot, contacts)
+    phases = bound_phases(rear, front, strides, knots)
+    own = [Term("distance", weight=-1.0), Term("lateral_takeoff_velocity", lower=0.0, upper=0.0)]
+    return SequenceProblem(
+        robot, phases, own + list(terms), gravity=gravity, limits=limits or SequenceLimits(),
+        name=f"bound_{strides}", takeoff_angle_guess_deg=45.0, takeoff_speed_guess_m_s=1.0,
     )

@@ -28,6 +28,10 @@ at the previous phase's last knot (its sphere on the ground there) through a pla
 map, M(q) (v+ - v-) = J_c^T L_c + sum_i J_i^T L_i with J_c v+ = 0 and J_i v+ = 0 for every
 contact of the new phase, the impulses inside the friction pyramid.
 
+Actuators: |tau| within the peak (or the problem's lower limit), and within the torque-speed
+envelope at both knots of its interval, so that a motor never needs more than it has at the
+speed it reaches (the simulator applies the envelope at the instantaneous speed).
+
 Friction: a linearised pyramid |f_x|, |f_y| <= mu' f_z, mu' = friction_use * mu. Linear rows
 keep IPOPT's constraint Jacobian constant there, and unlike the second-order cone they stay
 smooth at f = 0, where every lift-off puts the force.
@@ -281,14 +285,14 @@ class SequenceTranscription:
         opti.subject_to(ca.vec(ph.tau - ca.repmat(bound, 1, ph.knots)) <= 0)
         opti.subject_to(ca.vec(-ph.tau - ca.repmat(bound, 1, ph.knots)) <= 0)
         for i, act in enumerate(f.actuators):
-            w = ph.v_mid[act.idx_v, :]
             w0 = act.no_load_speed_rad_s
-            if lim.torque_speed and act.tapered:
-                k = act.peak_torque_nm / (w0 - act.full_torque_speed_rad_s)
-                opti.subject_to(ph.tau[i, :] <= k * (w0 - w))
-                opti.subject_to(-ph.tau[i, :] <= k * (w0 + w))
-            else:
-                opti.subject_to(opti.bounded(-w0, w, w0))
+            for w in (ph.v[act.idx_v, :-1], ph.v[act.idx_v, 1:]):  # both ends of the interval
+                if lim.torque_speed and act.tapered:
+                    k = act.peak_torque_nm / (w0 - act.full_torque_speed_rad_s)
+                    opti.subject_to(ph.tau[i, :] <= k * (w0 - w))
+                    opti.subject_to(-ph.tau[i, :] <= k * (w0 + w))
+                else:
+                    opti.subject_to(opti.bounded(-w0, w, w0))
         joints = list(range(f.base_nv, f.nv))
         if ph.spec.max_joint_accel is not None:
             acc = (ph.v[joints, 1:] - ph.v[joints, :-1]) / ph.step

@@ -1,0 +1,150 @@
+"""The contact-sequence OCP on free-flyer robots in 3D: the OLYMPUS quadruped on Mars, and the
+biped on a free-flyer base against its one-leg rail rig.
+
+Each case is solved with IPOPT, audited (motor work - losses = energy gained) and replayed in
+the simulator with feedforward + PD from the OCP's initial state, on the simulator's near-rigid
+paw (the OCP's own rigid contact) and on its default compliant paw. Writes
+results/ocp/sequence_study.md and .json, each case as soon as it is done (an interrupted run
+keeps the finished cases; `--only NAME` re-runs one and keeps the others).
+
+    python problems/quadruped_jumps.py [--only quadruped_vertical_mars]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from trajopt.model.olympus import OlympusParams, build_robot
+from trajopt.ocp.sequence.audit import energy_audit
+from trajopt.ocp.sequence.problems import forward_jump, vertical_jump
+from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
+from trajopt.ocp.sequence.solve import solve
+from trajopt.report import write_markdown_table
+from trajopt.robots.olympus import posture_term
+from trajopt.sim.losses import LossModel
+
+OUT = Path("results") / "ocp"
+NEAR_RIGID = LossModel().with_(
+    contact_stiffness_n_per_m=1e6,
+    contact_tangential_stiffness_n_per_m=1e6,
+    contact_tangential_damping_ns_per_m=2500.0,
+)
+
+
+def quadruped():
+    return build_robot(OlympusParams(legs=4, base="free_flyer", lock_hips=False, name="olympus_quadruped"))
+
+
+def biped(lock_hips: bool):
+    name = "olympus_biped_ff" + ("_locked_hips" if lock_hips else "")
+    return build_robot(OlympusParams(legs=2, base="free_flyer", lock_hips=lock_hips, name=name))
+
+
+def leg_rig():
+    return build_robot(OlympusParams(legs=1, base="rail", lock_hips=True, name="olympus_leg"))
+
+
+def _vertical(robot):
+    return vertical_jump(robot, "mars", terms=[posture_term(robot)])
+
+
+def _forward(robot):
+    return forward_jump(robot, "mars", takeoff_angle_deg=30.0, terms=[posture_term(robot)])
+
+
+CASES = {
+    "quadruped_vertical_mars": (quadruped, _vertical),
+    "quadruped_forward30_mars": (quadruped, _forward),
+    "leg_rig_vertical_mars": (leg_rig, _vertical),
+    "biped_ff_locked_hips_vertical_mars": (lambda: biped(True), _vertical),
+    "biped_ff_hips_free_vertical_mars": (lambda: biped(False), _vertical),
+}
+
+
+def run_case(name: str) -> dict:
+    make_robot, make_problem = CASES[name]
+    robot = make_robot()
+    problem = make_problem(robot)
+    result = solve(problem, max_iter=1000)
+    row = {
+        "case": name,
+        "robot": robot.name,
+        "status": result.status,
+        "success": result.success,
+        "iterations": result.iterations,
+        "solve_time_s": result.solve_time_s,
+    }
+    if not result.success:
+        return row
+    ocp = body_metrics(robot, to_trajectory(result), problem.heading_deg)
+    row.update({f"ocp_{k}": v for k, v in ocp.items()})
+    row.update(energy_audit(result).as_dict())
+    row.pop("phase_energy_residues_j")
+    for paw, loss in (("rigid", NEAR_RIGID), ("compliant", None)):
+        _, sim = replay(result, "ffpd", loss=loss)
+        row[f"sim_{paw}_apex_m"] = sim["apex_body_height_m"]
+        row[f"sim_{paw}_apex_error"] = sim["apex_body_height_m"] / ocp["apex_body_height_m"] - 1
+        if problem.name == "forward_jump":
+            row[f"sim_{paw}_distance_m"] = sim["distance_m"]
+            row[f"sim_{paw}_distance_error"] = sim["distance_m"] / ocp["distance_m"] - 1
+        for angle in ("roll", "pitch", "yaw"):
+            row[f"sim_{paw}_{angle}_end_deg"] = sim[f"{angle}_end_deg"]
+    return row
+
+
+COLUMNS = [
+    "case", "status", "iterations", "solve_time_s", "ocp_apex_body_height_m", "ocp_distance_m",
+    "energy_residue_relative", "sim_rigid_apex_error", "sim_rigid_distance_error",
+    "sim_rigid_roll_end_deg", "sim_rigid_pitch_end_deg", "sim_rigid_yaw_end_deg",
+    "sim_compliant_apex_error", "sim_compliant_distance_error",
+]  # fmt: skip
+
+
+def write(rows: dict[str, dict]) -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "sequence_study.json").write_text(json.dumps(rows, indent=1) + "\n")
+    consistency = ""
+    rail = rows.get("leg_rig_vertical_mars", {}).get("ocp_apex_body_height_m")
+    locked = rows.get("biped_ff_locked_hips_vertical_mars", {}).get("ocp_apex_body_height_m")
+    if rail and locked:
+        consistency = (
+            f" The biped on a free-flyer base with locked hips jumps {100 * (locked / rail - 1):+.3f} % "
+            "of its one-leg rail rig's apex (the same jump: a consistency check of the 3D formulation)."
+        )
+    write_markdown_table(
+        OUT / "sequence_study.md",
+        "Contact-sequence OCP: free-flyer jumps on Mars, replayed with feedforward + PD",
+        "problems/quadruped_jumps.py",
+        COLUMNS,
+        list(rows.values()),
+        note="Errors are simulator / OCP - 1; the rigid paw is the simulator's near-rigid "
+        "contact (1e6 N/m, the OCP's own contact model), the compliant one its default TPU "
+        "paw (2e4 N/m), which the rigid-contact OCP does not model; angles are the body's at "
+        "the end of the replay (the apex of a vertical jump, the touchdown of a forward one)."
+        + consistency,
+    )
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", choices=sorted(CASES), action="append")
+    args = parser.parse_args(argv)
+    path = OUT / "sequence_study.json"
+    rows = json.loads(path.read_text()) if path.exists() else {}
+    for name in args.only or list(CASES):
+        print(f"[{name}] solving ...", flush=True)
+        rows[name] = run_case(name)
+        print(f"[{name}] {rows[name]['status']} {rows[name].get('ocp_apex_body_height_m')}", flush=True)
+        write(rows)
+    failed = [n for n, r in rows.items() if not r["success"]]
+    if failed:
+        print(f"did not converge: {failed}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
