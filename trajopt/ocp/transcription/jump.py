@@ -111,7 +111,7 @@ from trajopt.model.convention import NOMINAL_THETA, posture_q
 from trajopt.model.olympus import build_robot
 from trajopt.model.parametric import ParametricModel
 from trajopt.model.robot import RobotModel
-from trajopt.ocp.phases import Flight, Landing, Stance
+from trajopt.ocp.phases import Landing
 from trajopt.ocp.problem import JumpProblem
 from trajopt.ocp.robot_functions import RobotFunctions, joint_losses
 
@@ -1266,4 +1266,4 @@ class JumpTranscription:
             self.opti.set_initial(self.opti.lam_g, values["lam_g"])
 
 
-__all__ = ["JumpTranscription", "PhaseVariables", "standing_q", "Stance", "Flight", "Landing"]
+__all__ = ["JumpTranscription", "PhaseVariables", "problem_robot", "standing_q"]
