@@ -9,8 +9,8 @@ writes the *same* vertical-jump NLP stage by stage: the duration T and the paw a
 states copied from stage to stage, and the values a stage needs from the one before (the
 previous chord for RATTLE's mid-knot velocity and acceleration, the previous torque for the
 smoothing term) are states too. The limits (posture, torque, torque-speed), friction cone, paw
-anchor, initial statics and closed-form flight are written by the transcription's own writers
-pointed at this module's Opti; the dynamics balances and closures by this module on the same
+anchor, initial statics and closed-form flight are written by the transcription's own builders
+(public functions of an `NlpContext`) into this module's Opti; the dynamics balances and closures by this module on the same
 `RobotFunctions`. The closures and paw anchor of knot k+1 are written in stage k, as functions
 of (x_k, u_k), so FATROP's Riccati recursion has no state-only equality to push back a stage.
 Tests compare the optima with `trajopt.ocp.solve.solve`.
@@ -61,6 +61,15 @@ from trajopt.codegen import generate as _generate
 from trajopt.ocp.problem import JumpProblem
 from trajopt.ocp.solve import ipopt_options
 from trajopt.ocp.transcription import JumpTranscription
+from trajopt.ocp.transcription.contact import (
+    contact_cone,
+    min_normal_force_n,
+    paw_anchor,
+    paw_plane_jacobian,
+    static_equilibrium,
+)
+from trajopt.ocp.transcription.flight import closed_form_flight
+from trajopt.ocp.transcription.limits import posture_limits, torque_limits
 
 BACKENDS = ("ipopt", "fatrop", "ipopt-codegen", "fatrop-codegen")
 OBJECTIVES = ("body-apex", "paw-clearance")
@@ -211,25 +220,12 @@ def _check_supported(problem: JumpProblem) -> None:
         )
 
 
-@contextmanager
-def _writing_into(tr: JumpTranscription, opti: ca.Opti):
-    """Let the transcription's constraint writers (`_bounds`, `_posture_limits`,
-    `_torque_limits`, `_contact_cone`, `_anchor`, `_static`, `_flight_closed_form`) write
-    into `opti` instead of the transcription's own NLP."""
-    own = tr.opti
-    tr.opti = opti
-    try:
-        yield
-    finally:
-        tr.opti = own
-
-
 class _StageWriter:
     """Declares the stage variables and writes each stage's rows (see the module docstring)."""
 
     def __init__(self, problem: JumpProblem) -> None:
         self.problem = problem
-        tr = self.tr = JumpTranscription(problem)  # robot, functions, guess, writers
+        tr = self.tr = JumpTranscription(problem)  # robot, functions, guess
         tr.set_initial_guess()
         stance, init = tr.phases[0], tr.opti.initial()
         value = lambda e: np.asarray(tr.opti.value(e, init), dtype=float)  # noqa: E731
@@ -247,6 +243,8 @@ class _StageWriter:
         else:
             self.guess["v"] = value(stance.v)
         self.opti = ca.Opti()
+        self.ctx = tr.ctx.with_opti(self.opti)  # the transcription's builders, into this NLP
+        self.expr = {}  # named expressions (the closed-form flight's)
         self.layout = StageLayout(self.opti)
         self.n = problem.stance.knots
         self.smoothing = 0  # sum of squared torque changes (in torque-limit units)
@@ -287,15 +285,12 @@ class _StageWriter:
 
     def statics(self, q0) -> None:
         """The transcription's initial static equilibrium; its variables belong to w_0."""
-        tr = self.tr
-        with (
-            self.layout.declaring(0, "u"),
-            self.layout.writing(0, "path"),
-            _writing_into(tr, self.opti),
+        with self.layout.declaring(0, "u"), self.layout.writing(0, "path"):
+            statics = static_equilibrium(self.ctx, q0)
+        for var, guess in zip(
+            (statics.tau, statics.lam, statics.force), self.guess["statics"], strict=True
         ):
-            tr._static(q0, "initial")
-        for s, guess in zip(("tau", "lam", "force"), self.guess["statics"], strict=True):
-            self.opti.set_initial(tr.expr[f"initial_{s}"], guess)
+            self.opti.set_initial(var, guess)
 
     def gap(self, k: int, x: dict, u: dict, nxt: dict, q_next) -> None:
         """x_{k+1} - F(x_k, u_k) = 0, row blocks in the order of x_{k+1}'s components."""
@@ -315,42 +310,40 @@ class _StageWriter:
         """Stage k's path rows: duration bounds at k = 0; closures, posture and paw anchor at
         the stage's knot q; with a force `u`: the dynamics residual `res`, torque limits at
         `v_knot`, the friction cone, the normal-force margin (or zero force at lift-off)."""
-        tr, f, p, opti = self.tr, self.tr.fns, self.problem, self.opti
-        with self.layout.writing(k, "path"), _writing_into(tr, opti):
+        ctx, f, p, opti = self.ctx, self.tr.fns, self.problem, self.opti
+        with self.layout.writing(k, "path"):
             if k == 0:
-                tr._bounds(p.stance.duration_s[0], x["T"], p.stance.duration_s[1])
+                ctx.bounds(p.stance.duration_s[0], x["T"], p.stance.duration_s[1])
             for q in on_manifold:
                 if f.nc:
                     opti.subject_to(f.closure(q) == 0)
-                tr._anchor(q, x["anchor"])
-            tr._posture_limits(x["q"])
+                paw_anchor(ctx, q, x["anchor"])
+            posture_limits(ctx, x["q"])
             if u is None:
                 return
             opti.subject_to(res / f.weight_n == 0)
-            tr._torque_limits(u["tau"], v_knot)
-            tr._contact_cone(u["f"])
+            torque_limits(ctx, u["tau"], v_knot)
+            contact_cone(ctx, u["f"])
             if lift_off:
                 opti.subject_to(u["f"][1::2] == 0)
             else:  # contact kept with a margin until lift-off
-                f_min = p.limits.min_normal_force_fraction * f.weight_n / f.n_paws
-                opti.subject_to(u["f"][1::2] >= f_min)
+                opti.subject_to(u["f"][1::2] >= min_normal_force_n(ctx))
         if "tau_prev" in x:
             self.smoothing = self.smoothing + ca.sumsqr(u["tau_raw"] - x["tau_prev"])
 
     def take_off(self, k: int, q_to, v_to, last_u: dict | None) -> None:
         """RATTLE's take-off projection (J_c v = 0, J_paw v = 0) and the closed-form flight."""
-        tr, f, opti = self.tr, self.tr.fns, self.opti
-        with self.layout.writing(k, "path"), _writing_into(tr, opti):
+        f, opti = self.tr.fns, self.opti
+        with self.layout.writing(k, "path"):
             if last_u is not None:
-                jp = f.paw_jacobian(q_to)
-                rows = [jp[r, :] for i in range(f.n_paws) for r in (3 * i, 3 * i + 2)]
-                opti.subject_to(ca.mtimes(ca.vertcat(*rows), v_to) == 0)
+                opti.subject_to(ca.mtimes(paw_plane_jacobian(f, q_to), v_to) == 0)
                 if f.nc:
                     opti.subject_to(ca.mtimes(f.closure_jacobian(q_to), v_to) == 0)
             with self.layout.declaring(k, "u"):  # a free apex posture's variables
-                tr._flight_closed_form(q_to, v_to)
-        if "q_apex_free" in tr.expr:  # the transcription's guess: the nominal posture
-            opti.set_initial(tr.expr["q_apex_free"], tr.q_nominal_rel)
+                q_start = self.first_state["q"]
+                self.expr.update(closed_form_flight(self.ctx, q_to, v_to, q_start))
+        if "q_apex_free" in self.expr:  # the transcription's guess: the nominal posture
+            opti.set_initial(self.expr["q_apex_free"], self.tr.q_nominal_rel)
 
     def manifold(self, k: int, x: dict, u: dict | None) -> list:
         """Knots whose closures and paw anchor stage k imposes: q_0 at stage 0, and every stage
@@ -422,7 +415,7 @@ def build_stagewise(problem: JumpProblem) -> JumpNlp:
         w.rattle()
     else:
         w.implicit_euler()
-    e = w.tr.expr
+    e = w.expr
     goal = -e["apex_body_height"] if problem.objective == "body-apex" else -e["paw_clearance"]
     objective = goal + problem.regularisation * w.smoothing / w.n
     w.opti.minimize(objective)

@@ -27,6 +27,9 @@ import numpy as np
 
 from trajopt.ocp.solve import OcpResult, ipopt_options, plugin_options, run_ipopt
 from trajopt.ocp.transcription import JumpTranscription
+from trajopt.ocp.transcription.flight import flight_ground, flight_touchdown
+from trajopt.ocp.transcription.schemes import rattle_dynamics
+from trajopt.ocp.transcription.variables import rattle_flight_variables
 
 PITCH_TARGET_TOL_RAD = 0.005  # the touchdown pitch's weight: 1 / tol^2 against the effort
 # The re-planned legs hold the nominal posture over the last fifth of the knots after the
@@ -65,8 +68,6 @@ class ReplannedFlight:
 class FlightTranscription(JumpTranscription):
     """The transcribed flight of `problem` alone, from the take-off state (q0, v0)."""
 
-    nominal_hold_share = REPLAN_HOLD_SHARE
-
     def __init__(self, problem, q0: np.ndarray, v0: np.ndarray, pitch_target_rad: float):
         if problem.flight.closed_form or problem.landing is not None:
             raise ValueError(
@@ -78,14 +79,18 @@ class FlightTranscription(JumpTranscription):
         super().__init__(problem)
 
     def _build(self) -> None:
-        p, f = self.problem, self.fns
-        self._apex_posture()  # the nominal posture the flight holds
-        flight = self._rattle_flight(p.flight, ca.DM(self.q0), ca.DM(self.v0))
+        ctx, p, f = self.ctx, self.problem, self.fns
+        flight = rattle_flight_variables(ctx, p.flight, ca.DM(self.q0), ca.DM(self.v0))
         self.phases.append(flight)
-        self._rattle_dynamics(flight)
-        self._flight_ground(flight)
-        self._flight_touchdown(flight, pitch_bound=False)  # a target, not a bound: the
-        # legs may not steer a take-off's extra spin all the way back; they come closest
+        rattle_dynamics(ctx, flight)
+        flight_ground(ctx, flight)
+        # the pitch a target, not a bound: the legs may not steer a take-off's extra spin all
+        # the way back; they come closest
+        self.expr.update(
+            flight_touchdown(
+                ctx, flight, flight.q[:, 0], hold_share=REPLAN_HOLD_SHARE, pitch_bound=False
+            )
+        )
         limit = self.torque_limit
         effort = ca.sum2(flight.knot_weights * ca.sum1(flight.tau**2)) / limit**2
         smooth = ca.sumsqr(flight.tau[:, 1:] - flight.tau[:, :-1]) / limit**2 / flight.knots
