@@ -32,6 +32,7 @@ from trajopt.ocp.transcription.context import (
     robot_functions,
     standing_q,
 )
+from trajopt.ocp.transcription.cost import objective
 from trajopt.ocp.transcription.flight import closed_form_flight, flight_ground, flight_touchdown
 from trajopt.ocp.transcription.landing import landing_phase
 from trajopt.ocp.transcription.schemes import implicit_euler_dynamics, rattle_dynamics
@@ -42,8 +43,6 @@ from trajopt.ocp.transcription.variables import (
     rattle_stance_variables,
 )
 
-POSITIVE_WORK_SMOOTHING_W = 1.0  # softplus width of the positive mechanical power (energy goal)
-COPPER_FACTOR = 1.5  # 3-phase PMSM, amplitude-invariant dq currents: P_cu = 1.5 R I_q^2
 LEAN_GUESS_S, PUSH_GUESS_S = 0.5, 0.1  # initial guess of a stance with a lean
 RELEASE_GUESS_S = 0.1  # initial guess of a transcribed flight's release (Flight.release_knots)
 LANDING_SQUAT_DEG = 60.0  # the landing guess squats to this (set_initial_guess, _seed_landing)
@@ -140,7 +139,7 @@ class JumpTranscription:
                 ph, rest = landing_phase(ctx, spec, self.phases[-1])
                 expr.update(rest.named("rest"), impact_impulse=ph.extras["impulse"])
             self.phases.append(ph)
-        self._objective()
+        objective(ctx, self.phases, expr)
 
     @property
     def design_only_x(self) -> list[int]:
@@ -178,61 +177,6 @@ class JumpTranscription:
     def contact_mode_rad_s(self, n_postures: int = 6) -> float:
         """Fastest natural frequency of the robot on its compliant paws (rad/s)."""
         return compliant.contact_mode_rad_s(self.ctx, n_postures)
-
-    # ------------------------------------------------------------------ objective
-    def _electrical_energy(self):
-        total = 0
-        for ph in self.phases:
-            if ph.extras.get("scheme") == "rattle":  # knot values, trapezoidal weights
-                w = ph.v
-                weights = np.ones(ph.knots + 1)
-                weights[[0, -1]] = 0.5
-            else:  # implicit Euler: interval values at the interval's end knot
-                w = ph.v[:, 1:]
-                weights = np.ones(ph.knots)
-            for i, act in enumerate(self.fns.actuators):
-                tau = ph.tau[i, :]
-                current = tau / act.torque_constant_nm_per_a
-                copper = COPPER_FACTOR * act.phase_resistance_ohm * current**2
-                power = tau * w[act.idx_v, :]
-                eps = POSITIVE_WORK_SMOOTHING_W
-                positive = eps * ca.log1p(ca.exp(power / eps))
-                if "steps" in ph.extras:  # a lean: two steps
-                    total = total + ca.sum2(ph.knot_weights * (copper + positive))
-                else:
-                    total = total + ph.step * ca.sum2(ca.DM(weights).T * (copper + positive))
-        return total
-
-    def _objective(self) -> None:
-        p, opti = self.problem, self.opti
-        e = self.expr
-        e["electrical_energy"] = self._electrical_energy()
-        reg = 0
-        for ph in self.phases:
-            du = ph.tau[:, 1:] - ph.tau[:, :-1]
-            reg = reg + ca.sumsqr(du) / (self.torque_limit**2)
-        e["regularisation"] = p.regularisation * reg / max(1, sum(ph.knots for ph in self.phases))
-        if p.landing_effort_weight > 0.0 and len(self.phases) > 1:
-            # After lift-off the torques do not change the apex: a small effort cost makes the
-            # flight and landing motion unique instead of a flat valley for IPOPT.
-            effort = sum(
-                ph.step * ca.sumsqr(ph.tau) / self.torque_limit**2 for ph in self.phases[1:]
-            )
-            e["regularisation"] = e["regularisation"] + p.landing_effort_weight * effort
-        if p.objective == "body-apex":
-            goal = -e["apex_body_height"]
-        elif p.objective == "paw-clearance":
-            goal = -e["paw_clearance"]
-        elif p.objective == "distance":
-            goal = -e["distance"]
-        else:  # energy, reaching a target
-            if p.target_height_m is not None:
-                opti.subject_to(e["apex_body_height"] >= p.target_height_m)
-            else:
-                opti.subject_to(e["distance"] >= p.target_distance_m)
-            goal = e["electrical_energy"] / 100.0
-        e["goal"] = goal
-        opti.minimize(goal + e["regularisation"])
 
     # ------------------------------------------------------------------ initial guess
     def set_initial_guess(self, duration_s: float | None = None) -> None:
