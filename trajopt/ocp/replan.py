@@ -5,8 +5,8 @@ push, leaves the ground in another state, and over a long flight a small error i
 momentum becomes a large one in the landing pitch: tracking the OCP's flight, the simulator
 lands the Mars 30 deg jump free in pitch at 30 deg where the OCP lands at its 20 deg bound. At
 lift-off the robot knows its state; `replan_flight` solves the same transcribed flight from it
-(the `JumpTranscription` pieces of the full problem: RATTLE for the legs, the momentum
-conserved exactly, the legs under their torque limits), at least effort with the OCP's
+(the transcription's flight builders, `trajopt.ocp.transcription`: RATTLE for the legs, the
+momentum conserved exactly, the legs under their torque limits), at least effort with the OCP's
 touchdown pitch as a target, PITCH_BOUND_MARGIN_DEG inside the landing-pitch bound (a target,
 not a bound: where the legs cannot steer all of a take-off's extra spin away they come
 closest), starting from the OCP's own flight. The legs hold the nominal posture over the last
@@ -26,8 +26,9 @@ import casadi as ca
 import numpy as np
 
 from trajopt.ocp.solve import OcpResult, ipopt_options, plugin_options, run_ipopt
-from trajopt.ocp.transcription import JumpTranscription
+from trajopt.ocp.transcription.context import new_context
 from trajopt.ocp.transcription.flight import flight_ground, flight_touchdown
+from trajopt.ocp.transcription.guess import set_flight_knots
 from trajopt.ocp.transcription.schemes import rattle_dynamics
 from trajopt.ocp.transcription.variables import rattle_flight_variables
 
@@ -65,8 +66,10 @@ class ReplannedFlight:
     pitch_touchdown_deg: float
 
 
-class FlightTranscription(JumpTranscription):
-    """The transcribed flight of `problem` alone, from the take-off state (q0, v0)."""
+class FlightTranscription:
+    """The transcribed flight of `problem` alone, from the take-off state (q0, v0): the
+    transcription's flight builders on a fresh NLP, at least effort with the touchdown pitch
+    as a target."""
 
     def __init__(self, problem, q0: np.ndarray, v0: np.ndarray, pitch_target_rad: float):
         if problem.flight.closed_form or problem.landing is not None:
@@ -76,25 +79,21 @@ class FlightTranscription(JumpTranscription):
             )
         self.q0, self.v0 = np.asarray(q0, dtype=float), np.asarray(v0, dtype=float)
         self.pitch_target_rad = float(pitch_target_rad)
-        super().__init__(problem)
-
-    def _build(self) -> None:
-        ctx, p, f = self.ctx, self.problem, self.fns
-        flight = rattle_flight_variables(ctx, p.flight, ca.DM(self.q0), ca.DM(self.v0))
-        self.phases.append(flight)
+        ctx = self.ctx = new_context(problem)
+        self.problem, self.opti, self.fns = problem, ctx.opti, ctx.fns
+        flight = rattle_flight_variables(ctx, problem.flight, ca.DM(self.q0), ca.DM(self.v0))
+        self.phases = [flight]
         rattle_dynamics(ctx, flight)
         flight_ground(ctx, flight)
         # the pitch a target, not a bound: the legs may not steer a take-off's extra spin all
         # the way back; they come closest
-        self.expr.update(
-            flight_touchdown(
-                ctx, flight, flight.q[:, 0], hold_share=REPLAN_HOLD_SHARE, pitch_bound=False
-            )
+        self.expr = flight_touchdown(
+            ctx, flight, flight.q[:, 0], hold_share=REPLAN_HOLD_SHARE, pitch_bound=False
         )
-        limit = self.torque_limit
+        limit = ctx.torque_limit
         effort = ca.sum2(flight.knot_weights * ca.sum1(flight.tau**2)) / limit**2
         smooth = ca.sumsqr(flight.tau[:, 1:] - flight.tau[:, :-1]) / limit**2 / flight.knots
-        pitch = f.body_pitch(flight.q[:, -1])
+        pitch = self.fns.body_pitch(flight.q[:, -1])
         miss = ((pitch - self.pitch_target_rad) / PITCH_TARGET_TOL_RAD) ** 2
         self.expr.update(goal=effort + smooth + miss, pitch_touchdown=pitch)
         self.opti.minimize(self.expr["goal"])
@@ -106,7 +105,7 @@ class FlightTranscription(JumpTranscription):
         offset = np.zeros(self.fns.nq)
         for i in self.fns.base_idx.values():
             offset[i] = self.q0[i] - q[0, i]
-        self._set_flight_knots(flight, t, (q + offset).T)
+        set_flight_knots(self.ctx, flight, t, (q + offset).T)
         self.opti.set_initial(flight.tau, (tau @ self.fns.selection.T).T)
 
 
