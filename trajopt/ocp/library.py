@@ -205,7 +205,7 @@ def jump_and_land(
     landing is rigid), where the rigid push's replay on its own paw rests within 0.2 mm: the
     rigid paw stays the default. (The cold compliant Mars solves that ended
     Infeasible_Problem_Detected at 30-80 knots stalled on the landing's rest knot, whose
-    position rows repeated knot N-1's: `JumpTranscription._dynamics(at_rest=True)`.)"""
+    position rows repeated knot N-1's: `transcription.schemes.implicit_euler_dynamics(at_rest=True)`.)"""
     return JumpProblem(
         name="jump_and_land",
         robot=leg_rig("rail", spring_n_per_m),
