@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from trajopt.ocp.phases import Landing
 from trajopt.ocp.transcription.contact import (
     Statics,
     contact_cone,
@@ -56,7 +57,9 @@ def plastic_impact(ctx: NlpContext, q_td, v_minus) -> Impact:
     return Impact(v_plus, impulse_c, impulse_p)
 
 
-def landing_phase(ctx: NlpContext, spec, flight: PhaseVariables) -> tuple[PhaseVariables, Statics]:
+def landing_phase(
+    ctx: NlpContext, spec: Landing, flight: PhaseVariables
+) -> tuple[PhaseVariables, Statics]:
     """The impact at the flight's last knot and the landing stance from it to rest (its paws
     where they touched down). Returns the landing and its rest statics."""
     q_td, v_minus = flight.q[:, -1], flight.v[:, -1]

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
+from trajopt.ocp.phases import Flight, Phase, Stance
 from trajopt.ocp.transcription.context import NlpContext
 
 MIN_PUSH_S = 0.01  # shortest push after a lean (s): keeps its steps away from zero
@@ -33,7 +34,7 @@ class PhaseVariables:
     lam: ca.MX  # nc x N
     force: ca.MX | None  # 2 n_paws x N (world f_x, f_z), None in flight
     extras: dict = field(default_factory=dict)
-    spec: object = None  # the phase's `Stance`, `Flight` or `Landing`
+    spec: Phase | None = None  # the phase's `Stance`, `Flight` or `Landing`
 
     @property
     def step(self) -> ca.MX:
@@ -56,7 +57,9 @@ class PhaseVariables:
         return 0.5 * (ca.horzcat(h, 0) + ca.horzcat(0, h))
 
 
-def implicit_euler_variables(ctx: NlpContext, spec, kind: str, q0=None, v0=None) -> PhaseVariables:
+def implicit_euler_variables(
+    ctx: NlpContext, spec: Phase, kind: str, q0=None, v0=None
+) -> PhaseVariables:
     """Variables of an implicit-Euler phase: knots and knot velocities (`q0`, `v0` shared with
     the previous phase), torques, closure and (not in flight) paw forces on the N intervals."""
     f, opti = ctx.fns, ctx.opti
@@ -89,7 +92,7 @@ def _two_grids(ctx: NlpContext, first_knots: int, first_s, rest_knots: int, rest
     return first, rest, steps
 
 
-def rattle_stance_variables(ctx: NlpContext, spec) -> PhaseVariables:
+def rattle_stance_variables(ctx: NlpContext, spec: Stance) -> PhaseVariables:
     """Stance variables for the RATTLE scheme: knots q_k, chord velocities u_k between
     knots, the take-off velocity v_end; forces and torques at every knot (N + 1). With
     `Stance.lean_knots` two grids: the lean's steps (its own duration), then the push's."""
@@ -109,7 +112,7 @@ def rattle_stance_variables(ctx: NlpContext, spec) -> PhaseVariables:
     return ph
 
 
-def rattle_flight_variables(ctx: NlpContext, spec, q0, v0) -> PhaseVariables:
+def rattle_flight_variables(ctx: NlpContext, spec: Flight, q0, v0) -> PhaseVariables:
     """Flight variables for the RATTLE scheme, from the take-off knot q0 and velocity v0
     (shared, not repeated) to touchdown: the new knots, chords, the touchdown velocity;
     torques and closure forces at every knot. With `Flight.release_knots` two grids: the
@@ -131,7 +134,7 @@ def rattle_flight_variables(ctx: NlpContext, spec, q0, v0) -> PhaseVariables:
 
 
 def rattle_variables(
-    ctx: NlpContext, spec, kind, duration, steps, q0=None, v0=None
+    ctx: NlpContext, spec: Phase, kind: str, duration, steps, q0=None, v0=None
 ) -> PhaseVariables:
     """Knots (q0 shared with the previous phase if given), chords, end velocity, and the
     knot torques, closure forces and (stance) paw forces of a RATTLE phase. The knot
