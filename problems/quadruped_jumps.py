@@ -24,14 +24,8 @@ from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
 from trajopt.ocp.sequence.solve import solve
 from trajopt.report import write_markdown_table
 from trajopt.robots.olympus import posture_term
-from trajopt.sim.losses import LossModel
 
 OUT = Path("results") / "ocp"
-NEAR_RIGID = LossModel().with_(
-    contact_stiffness_n_per_m=1e6,
-    contact_tangential_stiffness_n_per_m=1e6,
-    contact_tangential_damping_ns_per_m=2500.0,
-)
 
 
 def quadruped():
@@ -83,8 +77,8 @@ def run_case(name: str) -> dict:
     row.update({f"ocp_{k}": v for k, v in ocp.items()})
     row.update(energy_audit(result).as_dict())
     row.pop("phase_energy_residues_j")
-    for paw, loss in (("rigid", NEAR_RIGID), ("compliant", None)):
-        _, sim = replay(result, "ffpd", loss=loss)
+    for paw in ("rigid", "compliant"):
+        _, sim = replay(result, "ffpd", paw=paw)
         row[f"sim_{paw}_apex_m"] = sim["apex_body_height_m"]
         row[f"sim_{paw}_apex_error"] = sim["apex_body_height_m"] / ocp["apex_body_height_m"] - 1
         if problem.name == "forward_jump":

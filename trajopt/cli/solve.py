@@ -19,8 +19,9 @@ import sys
 from pathlib import Path
 
 from trajopt.cli import UsageError
+from trajopt.cli.solve_sequence import add_sequence_arguments, run_sequence, wants_sequence
 
-HELP = "solve a jump OCP (vertical-jump, forward-jump, jump-and-land or problems/*.py)"
+HELP = "solve a jump OCP (vertical-jump, forward-jump, jump-and-land, hops, bound or problems/*.py; --robot ROBOT for any robot)"
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_OUT_DIR = ROOT / "results" / "ocp"
 SCRIPTS = {
@@ -36,9 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--torque-limit",
         type=float,
-        default=24.8,
+        default=None,
         metavar="NM",
-        help="motor torque limit in Nm (0, 24.8]",
+        help="motor torque limit in Nm (default: each actuator's peak; OLYMPUS (0, 24.8])",
     )
     parser.add_argument(
         "--squat-deg",
@@ -165,6 +166,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--html", default=None, metavar="OUT.html", help="write a replay page (OCP vs simulator)"
     )
     parser.add_argument("--verbose", action="store_true", help="IPOPT output")
+    add_sequence_arguments(parser)
 
 
 def load_problem_module(name: str):
@@ -236,6 +238,10 @@ def run(args: argparse.Namespace) -> int:
     from trajopt.ocp.solve import load_warm_start, solve, solve_continuation
     from trajopt.units import gravity_m_s2
 
+    if wants_sequence(args):
+        return run_sequence(args)
+    if args.torque_limit is None:
+        args.torque_limit = 24.8  # the AK70-10's peak, the OLYMPUS problems' default
     if not (0.0 < args.torque_limit <= 24.8):
         raise UsageError(f"--torque-limit must be in (0, 24.8] Nm, got {args.torque_limit}")
     if not (17.5 < args.squat_deg <= 150.0):

@@ -19,6 +19,33 @@ from trajopt.cli import UsageError
 PROBLEMS = ("vertical-jump", "forward-jump", "jump-and-land", "hops", "bound")
 
 
+DEFAULT_ROBOTS = {"hops": "olympus_biped.urdf", "bound": "olympus_quadruped.urdf"}
+
+
+def add_sequence_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of the any-robot path (`--robot`, and the hops and bound problems)."""
+    parser.add_argument(
+        "--robot",
+        default=None,
+        metavar="ROBOT",
+        help="solve the contact-sequence OCP for this robot (.urdf, .yaml side file or .xml MJCF); "
+        "hops default to urdf/olympus_biped.urdf, bound to urdf/olympus_quadruped.urdf",
+    )
+    parser.add_argument("--heading-deg", type=float, default=0.0, help="--robot forward jump: direction from +x, deg")
+    parser.add_argument("--hops", type=int, default=3, help="hops: number of consecutive hops (1-10)")
+    parser.add_argument("--min-apex", type=float, default=1.0, metavar="M", help="hops: least body apex of each hop, m")
+    parser.add_argument("--strides", type=int, default=2, help="bound: number of strides (1-6)")
+    parser.add_argument("--cost", action="append", metavar="NAME:WEIGHT", help="--robot: add a built-in cost term")
+    parser.add_argument(
+        "--constraint", action="append", metavar="NAME:LOWER:UPPER",
+        help="--robot: add a built-in constraint term (an empty bound is none)",
+    )
+
+
+def wants_sequence(args: argparse.Namespace) -> bool:
+    return args.robot is not None or args.problem in DEFAULT_ROBOTS
+
+
 def parse_term(text: str, kind: str):
     """`NAME:WEIGHT` (a cost) or `NAME:LOWER:UPPER` (a constraint; an empty bound is none)."""
     from trajopt.ocp.sequence.terms import BUILTIN_TERMS, Term
@@ -75,6 +102,14 @@ def run_sequence(args: argparse.Namespace) -> int:
     from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
     from trajopt.ocp.sequence.solve import solve
 
+    if args.robot is None:
+        args.robot = str(Path(__file__).resolve().parents[2] / "urdf" / DEFAULT_ROBOTS[args.problem])
+    if not 1 <= args.hops <= 10:
+        raise UsageError(f"--hops must be in [1, 10], got {args.hops}")
+    if not 1 <= args.strides <= 6:
+        raise UsageError(f"--strides must be in [1, 6], got {args.strides}")
+    if args.torque_limit is not None and not args.torque_limit > 0.0:
+        raise UsageError(f"--torque-limit must be > 0 Nm, got {args.torque_limit}")
     robot = load_robot(args.robot)
     for warning in robot.warnings:
         print(f"warning: {warning}", file=sys.stderr)
@@ -100,13 +135,14 @@ def run_sequence(args: argparse.Namespace) -> int:
     out.update({f"term_{k}": v for k, v in result.terms.items()})
     out.update(energy_audit(result).as_dict())
     plan.metrics.update({k: v for k, v in out.items() if isinstance(v, float)})
-    if not args.no_sim:
-        run, sim = replay(result, "ffpd")
-        for k, v in sim.items():
-            out[f"sim_pd_{k}"] = v
-        out["sim_pd_apex_relative_error"] = sim["apex_body_height_m"] / ocp["apex_body_height_m"] - 1
-        if problem.name == "forward_jump":
-            out["sim_pd_distance_relative_error"] = sim["distance_m"] / ocp["distance_m"] - 1
+    if not args.no_sim:  # the simulator's own paw, then its near-rigid one (the OCP's contact)
+        for paw, prefix in (("compliant", "sim_pd"), ("rigid", "sim_pd_rigid_paw")):
+            _, sim = replay(result, "ffpd", paw=paw)
+            for k, v in sim.items():
+                out[f"{prefix}_{k}"] = v
+            out[f"{prefix}_apex_relative_error"] = sim["apex_body_height_m"] / ocp["apex_body_height_m"] - 1
+            if abs(ocp["distance_m"]) > 0.05:
+                out[f"{prefix}_distance_relative_error"] = sim["distance_m"] / ocp["distance_m"] - 1
     path = Path(args.out) if args.out else Path("results") / "ocp" / f"{problem.name}_{robot.name}_{_gname(args.gravity)}.npz"
     plan.metrics.update({k: v for k, v in out.items() if isinstance(v, float)})
     out["result_file"] = str(plan.save(path))

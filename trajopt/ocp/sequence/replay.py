@@ -72,12 +72,23 @@ def body_metrics(robot, traj: Trajectory, heading_deg: float = 0.0) -> dict[str,
     }
 
 
-def replay(result, mode: str = "ffpd", gains=None, loss=None, settle_s: float = 0.0):
+PAWS = ("compliant", "rigid")
+
+
+def replay(result, mode: str = "ffpd", gains=None, paw: str = "compliant", settle_s: float = 0.0):
     """Simulate the OCP's torques from its initial state: `mode` "ffpd" (feedforward + PD on
-    the actuated joints) or "open-loop"; returns (simulated Trajectory, body metrics), the run
-    ending at the OCP's final time (plus `settle_s`)."""
+    the actuated joints) or "open-loop", on the simulator's default compliant paw or its
+    near-rigid one (`paw="rigid"`: the rigid-contact OCP's own contact model); returns
+    (simulated Trajectory, body metrics), the run ending at the OCP's final time (plus
+    `settle_s`)."""
+    from trajopt.ocp.validate import near_rigid_paw
     from trajopt.sim.controllers import FeedforwardPD, Gains, TorqueReplay
+    from trajopt.sim.losses import LossModel
     from trajopt.sim.simulator import Simulator
+
+    if paw not in PAWS:
+        raise ValueError(f"paw must be one of {PAWS}, got {paw!r}")
+    loss = near_rigid_paw(LossModel()) if paw == "rigid" else None
 
     p = result.problem
     plan = to_trajectory(result)

@@ -163,16 +163,19 @@ def _quat_matrix(quat: np.ndarray) -> np.ndarray:
 
 
 def ipopt_options(max_iter: int, verbose: bool) -> tuple[dict, dict]:
-    plugin = {"expand": True, "print_time": verbose, "record_time": True}
+    # Variables' bounds (torques, joint ranges) go to IPOPT as bounds, not as general rows.
+    plugin = {"expand": True, "print_time": verbose, "record_time": True,
+              "detect_simple_bounds": True}
     solver = {
         "max_iter": max_iter,
         "print_level": 5 if verbose else 0,
         "sb": "yes",
         "tol": 1e-6,
         "acceptable_tol": 1e-4,
-        "acceptable_iter": 10,
+        "acceptable_iter": 0,  # no early stop at a merely acceptable point: it can be no jump
         "mu_strategy": "adaptive",
         "linear_solver": "mumps",
+        "mumps_pivot_order": 2,  # AMF
         "nlp_scaling_method": "gradient-based",
     }
     return plugin, solver

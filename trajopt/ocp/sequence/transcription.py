@@ -281,9 +281,8 @@ class SequenceTranscription:
 
     def _limits(self, ph: PhaseVariables) -> None:
         f, opti, lim = self.fns, self.opti, self.limits
-        bound = ca.DM(self.torque_bounds)
-        opti.subject_to(ca.vec(ph.tau - ca.repmat(bound, 1, ph.knots)) <= 0)
-        opti.subject_to(ca.vec(-ph.tau - ca.repmat(bound, 1, ph.knots)) <= 0)
+        bound = ca.repmat(ca.DM(self.torque_bounds), 1, ph.knots)
+        opti.subject_to(opti.bounded(-ca.vec(bound), ca.vec(ph.tau), ca.vec(bound)))
         for i, act in enumerate(f.actuators):
             w0 = act.no_load_speed_rad_s
             for w in (ph.v[act.idx_v, :-1], ph.v[act.idx_v, 1:]):  # both ends of the interval
