@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from trajopt.paths import trajectory_files
+
 FORMAT_VERSION = "1.0"
 REQUIRED_ARRAYS = ("t", "q", "v")
 
@@ -69,16 +71,15 @@ class Trajectory:
         return None
 
     def save(self, path: str | Path) -> Path:
-        """Write `path.npz` and `path.json` (the suffix of `path` is ignored); returns the npz."""
-        base = Path(path)
-        base = base.with_suffix("") if base.suffix in (".npz", ".json") else base
-        base.parent.mkdir(parents=True, exist_ok=True)
+        """Write `NAME.npz` and `NAME.json` (`path`: NAME, NAME.npz or NAME.json; other dots
+        are part of NAME); returns the npz."""
+        npz, side = trajectory_files(path)
+        npz.parent.mkdir(parents=True, exist_ok=True)
         arrays = {"t": self.t, "q": self.q, "v": self.v}
         for name, arr in self.series.items():
             if name in arrays:
                 raise TrajectoryFormatError(f"series name {name!r} is reserved")
             arrays[f"series/{name}"] = np.asarray(arr)
-        npz = base.with_suffix(".npz")
         tmp = npz.with_name(npz.stem + ".tmp.npz")
         np.savez_compressed(tmp, **arrays)
         tmp.replace(npz)
@@ -90,42 +91,105 @@ class Trajectory:
             "metrics": _jsonable(self.metrics),
             "metadata": _jsonable(self.metadata),
         }
-        base.with_suffix(".json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        tmp_side = side.with_name(side.name + ".tmp")
+        tmp_side.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        tmp_side.replace(side)
         return npz
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
-        base = Path(path)
-        base = base.with_suffix("") if base.suffix in (".npz", ".json") else base
-        npz, side = base.with_suffix(".npz"), base.with_suffix(".json")
+        """Read NAME.npz + NAME.json, validated (`check_samples`): any defect raises
+        TrajectoryFormatError naming the file. Pickled arrays are never loaded."""
+        npz, side = trajectory_files(path)
         for f in (npz, side):
+            if f.is_dir():
+                raise TrajectoryFormatError(f"{f}: is a directory, not a trajectory file")
             if not f.is_file():
                 raise TrajectoryFormatError(f"{f}: no such trajectory file")
         try:
-            meta = json.loads(side.read_text())
+            meta = json.loads(side.read_text(encoding="utf-8"))
         except json.JSONDecodeError as exc:
             raise TrajectoryFormatError(f"{side}: not valid JSON ({exc})") from None
+        except UnicodeDecodeError:
+            raise TrajectoryFormatError(f"{side}: not a UTF-8 text file") from None
+        if not isinstance(meta, dict):
+            raise TrajectoryFormatError(
+                f"{side}: must hold a JSON object, got a {type(meta).__name__}"
+            )
         version = str(meta.get("format_version", "0"))
         if version.split(".")[0] != FORMAT_VERSION.split(".")[0]:
             raise TrajectoryFormatError(
                 f"{side}: format_version {version} cannot be read by this trajopt "
                 f"(reads {FORMAT_VERSION.split('.')[0]}.x)"
             )
-        with np.load(npz) as data:
-            missing = [k for k in REQUIRED_ARRAYS if k not in data]
-            if missing:
-                raise TrajectoryFormatError(f"{npz}: missing arrays {missing}")
-            series = {k[len("series/") :]: data[k] for k in data.files if k.startswith("series/")}
-            t, q, v = data["t"], data["q"], data["v"]
-        return cls(
-            t=t,
-            q=q,
-            v=v,
-            series=series,
-            phases=[(n, a, b) for n, a, b in meta.get("phases", [])],
-            events=dict(meta.get("events", {})),
-            metrics=dict(meta.get("metrics", {})),
-            metadata=dict(meta.get("metadata", {})),
+        for key, kind in (("phases", list), ("events", dict), ("metrics", dict), ("metadata", dict)):
+            if not isinstance(meta.get(key, kind()), kind):
+                raise TrajectoryFormatError(f"{side}: {key!r} must be a JSON {kind.__name__}")
+        try:
+            with np.load(npz, allow_pickle=False) as data:
+                missing = [k for k in REQUIRED_ARRAYS if k not in data]
+                if missing:
+                    raise TrajectoryFormatError(f"{npz}: missing arrays {missing}")
+                series = {
+                    k[len("series/") :]: data[k] for k in data.files if k.startswith("series/")
+                }
+                t, q, v = data["t"], data["q"], data["v"]
+        except TrajectoryFormatError:
+            raise
+        except Exception as exc:  # a truncated zip, a text file, pickled objects: not ours
+            raise TrajectoryFormatError(
+                f"{npz}: not a readable trajectory .npz ({type(exc).__name__}: "
+                f"{str(exc).splitlines()[0] if str(exc) else 'unreadable'})"
+            ) from None
+        check_samples(t, q, v, str(npz))
+        try:
+            phases = [(str(n), float(a), float(b)) for n, a, b in meta.get("phases", [])]
+            events = {str(k): float(x) for k, x in meta.get("events", {}).items()}
+        except (TypeError, ValueError):
+            raise TrajectoryFormatError(
+                f"{side}: phases must be [name, start, end] and events name: time"
+            ) from None
+        try:
+            return cls(
+                t=t,
+                q=q,
+                v=v,
+                series=series,
+                phases=phases,
+                events=events,
+                metrics=dict(meta.get("metrics", {})),
+                metadata=dict(meta.get("metadata", {})),
+            )
+        except TrajectoryFormatError as exc:
+            raise TrajectoryFormatError(f"{npz}: {exc}") from None
+
+
+def check_samples(t: np.ndarray, q: np.ndarray, v: np.ndarray, source: str) -> None:
+    """A loaded trajectory's samples are usable: t of shape (N,) with N >= 1, finite and not
+    decreasing (equal times at a phase boundary are allowed, to rounding); q (N, nq) and
+    v (N, nv) finite. Raises TrajectoryFormatError naming `source` and the first bad sample."""
+    t, q, v = np.asarray(t), np.asarray(q), np.asarray(v)
+    if t.ndim != 1 or t.size == 0:
+        raise TrajectoryFormatError(f"{source}: t must be a non-empty 1-d array, got shape {t.shape}")
+    for name, arr in (("t", t), ("q", q), ("v", v)):
+        if not np.issubdtype(arr.dtype, np.number):
+            raise TrajectoryFormatError(f"{source}: {name} is not numeric (dtype {arr.dtype})")
+    for name, arr in (("q", q), ("v", v)):
+        if arr.ndim != 2 or arr.shape[0] != t.size:
+            raise TrajectoryFormatError(
+                f"{source}: {name} must have shape ({t.size}, n), got {arr.shape}"
+            )
+    for name, arr in (("t", t), ("q", q), ("v", v)):
+        bad = ~np.isfinite(arr) if arr.ndim == 1 else ~np.all(np.isfinite(arr), axis=1)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise TrajectoryFormatError(f"{source}: {name} is not finite at sample {k}")
+    tol = 1e-9 * max(1.0, float(np.max(np.abs(t))))
+    back = np.flatnonzero(np.diff(t) < -tol)
+    if back.size:
+        k = int(back[0]) + 1
+        raise TrajectoryFormatError(
+            f"{source}: time goes backwards at sample {k} (t = {t[k]:.6g} s after {t[k - 1]:.6g} s)"
         )
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from trajopt.iteration import capped
 from trajopt.model.fivebar import FiveBar
 from trajopt.model.robot import LoopClosure, RobotModel
 
@@ -178,7 +179,13 @@ def _gauss_newton(
     """Damped Gauss-Newton on the passive joints from q (residual r, Jacobian J at q);
     returns the closed q with its residual and Jacobian, or raises ClosureError."""
     vp = _passive_v(robot)
-    for _ in range(max_iter):
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(r))):
+        raise ClosureError(f"cannot close the loops from a non-finite configuration q = {q}")
+
+    def stuck(n: int) -> ClosureError:
+        return ClosureError(f"{_open_message(robot, r, tol)} after {n} Gauss-Newton iterations")
+
+    for _ in capped(max_iter, stuck):
         if r.size == 0 or np.max(np.abs(r)) < tol:
             return q, r, J
         step = np.zeros(robot.nv)

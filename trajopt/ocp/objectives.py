@@ -22,9 +22,11 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import brentq, minimize_scalar
 
+from trajopt.iteration import bounded_step, capped
 from trajopt.model.closure import passive_joints, project_closure, project_velocity
 
 FLIGHT_RATE_HZ = 200.0  # sampling rate of the interpolated closed-form flight
+MAX_FLIGHT_SAMPLES = 5000  # at most: a longer flight is sampled coarser (25 s at 200 Hz)
 # Min-jerk blend of the legs to the apex posture (at most the time to apex): about as fast as
 # the simulator's PD hold (kp 85, kd 2) brings the motors to rest after lift-off (~0.04 s).
 FLIGHT_BLEND_S = 0.05
@@ -195,8 +197,11 @@ def ballistic_flight(
     def clearance(tau: float) -> float:
         return heights(state(tau)[0])[1]
 
-    step = 1.0 / rate_hz
     horizon = t_apex + math.sqrt(2.0 * (float(c0[2]) + vc0[2] ** 2 / (2 * g) + 1.0) / g) + 1.0
+    # a bounded sample count: a long flight (low gravity, a wild iterate) is sampled coarser
+    step = bounded_step(horizon, 1.0 / rate_hz, MAX_FLIGHT_SAMPLES)
+    if step > 1.0 / rate_hz:
+        rate_hz = 1.0 / step
     lo = t_apex
     touchdown = None
     at_apex = clearance(lo)
@@ -207,7 +212,9 @@ def ballistic_flight(
         )
     if at_apex <= 0.0:  # the NLP's apex clearance >= 0 is active: touchdown at the apex
         touchdown = lo
-    while touchdown is None and lo < horizon:
+    for _ in capped(MAX_FLIGHT_SAMPLES + 2, "the interpolated flight's touchdown search"):
+        if touchdown is not None or lo >= horizon:
+            break
         hi = lo + step
         if clearance(hi) <= 0.0:
             touchdown = brentq(clearance, lo, hi, xtol=1e-12, rtol=1e-12)

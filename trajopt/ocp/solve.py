@@ -32,6 +32,7 @@ from trajopt.model.convention import NOMINAL_THETA
 from trajopt.model.olympus import params_dict
 from trajopt.ocp.problem import JumpProblem
 from trajopt.ocp.transcription import JumpTranscription, standing_q
+from trajopt.paths import trajectory_base
 from trajopt.trajectory import Trajectory, provenance
 
 SCHEMES = {
@@ -190,16 +191,23 @@ class OcpResult:
 
 
 def load_warm_start(path: str | Path) -> dict[str, np.ndarray]:
-    """Raw NLP values saved next to a result (`NAME.warm.npz`)."""
-    path = Path(path)
-    base = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+    """Raw NLP values saved next to a result (`NAME.warm.npz`), finite (a NaN or inf start
+    is refused here, naming the file, before CasADi sees it)."""
+    base = trajectory_base(path)
     if base.name.endswith(".warm"):
         base = base.with_name(base.name[: -len(".warm")])
     warm = base.with_name(base.name + ".warm.npz")
     if not warm.is_file():
         raise FileNotFoundError(f"{warm}: no warm-start file next to {path}")
-    with np.load(warm) as data:
-        return {k: data[k] for k in data.files}
+    try:
+        with np.load(warm, allow_pickle=False) as data:
+            raw = {k: data[k] for k in data.files}
+    except Exception as exc:  # a truncated zip, a text file, pickled objects
+        raise ValueError(f"{warm}: not a readable warm-start .npz ({type(exc).__name__})") from None
+    for k, arr in raw.items():
+        if not np.issubdtype(arr.dtype, np.number) or not np.all(np.isfinite(arr)):
+            raise ValueError(f"{warm}: warm-start array {k!r} is not finite numbers")
+    return raw
 
 
 def fixed_design_warm_start(raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
