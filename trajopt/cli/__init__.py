@@ -1,21 +1,35 @@
 """The `trajopt` command line: one module per subcommand in this package.
 
 Each subcommand module defines `HELP` (one line), `add_arguments(parser)` and
-`run(args) -> int`. Bad input exits with status 2 and one line on stderr.
+`run(args) -> int`. Exit status: 0 done, 1 the work failed (a solver that did not converge, a
+simulation that diverged or ended before its event), 2 bad input; either failure prints one
+line on stderr (`TRAJOPT_TRACEBACK=1` shows the traceback of a failed run).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import sys
 
+EXIT_WORK_FAILED = 1
 EXIT_BAD_INPUT = 2
 
 
 class UsageError(Exception):
     """Bad command-line input: reported as one line, exit status 2."""
+
+
+class WorkFailed(Exception):
+    """The work was attempted and failed: reported as one line, exit status 1."""
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    return " ".join(lines) if len(lines) <= 3 else lines[0]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -53,8 +67,14 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError("trajopt: a COMMAND is required (trajopt --help lists them)")
         return int(args._run(args) or 0)
     except (UsageError, RobotDescriptionError, ValueError, FileNotFoundError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except (WorkFailed, RuntimeError, ArithmeticError, MemoryError, OSError) as exc:
+        if os.environ.get("TRAJOPT_TRACEBACK"):
+            raise
+        kind = "" if isinstance(exc, WorkFailed) else f"{type(exc).__name__}: "
+        print(f"error: {kind}{_one_line(exc) or 'no details'}", file=sys.stderr)
+        return EXIT_WORK_FAILED
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -18,10 +18,12 @@ import math
 import sys
 from pathlib import Path
 
-from trajopt.cli import UsageError
+from trajopt.cli import UsageError, WorkFailed
+from trajopt.paths import exclusive, output_path, trajectory_output
 
 HELP = "solve a jump OCP (vertical-jump, forward-jump, jump-and-land or problems/*.py)"
 ROOT = Path(__file__).resolve().parents[2]
+MAX_KNOTS = 500  # per phase grid (the studies use up to 160): more is refused, not run for hours
 DEFAULT_OUT_DIR = ROOT / "results" / "ocp"
 SCRIPTS = {
     "vertical-jump": "vertical_jump.py",
@@ -177,8 +179,11 @@ def load_problem_module(name: str):
         )
     spec = importlib.util.spec_from_file_location(f"trajopt_problem_{path.stem}", path)
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    if not hasattr(module, "build_problem"):
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:  # the script's own error, in one line
+        raise UsageError(f"trajopt solve: {path} fails to import: {type(exc).__name__}: {exc}") from None
+    if not callable(getattr(module, "build_problem", None)):
         raise UsageError(f"trajopt solve: {path} does not define build_problem(**options)")
     return module
 
@@ -232,8 +237,7 @@ def _finite(x):
 
 
 def run(args: argparse.Namespace) -> int:
-    from trajopt.ocp.library import continuation
-    from trajopt.ocp.solve import load_warm_start, solve, solve_continuation
+    from trajopt.ocp.solve import load_warm_start
     from trajopt.units import gravity_m_s2
 
     if not (0.0 < args.torque_limit <= 24.8):
@@ -244,8 +248,20 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--spring must be in [0, 1e5] N/m, got {args.spring}")
     if args.max_iter < 1:
         raise UsageError(f"--max-iter must be >= 1, got {args.max_iter}")
-    gravity_m_s2(args.gravity)  # clear error for a bad gravity
+    _check_options(args)
+    try:
+        gravity_m_s2(args.gravity)  # clear error for a bad gravity
+    except ValueError as exc:
+        raise UsageError(f"--gravity: {exc}") from None
+    out_path = None
+    if args.out is not None:
+        out_path = trajectory_output(args.out, "--out", (".warm.npz",))
+    if args.html:
+        output_path(args.html, "--html", (".html", ".htm"))
+    if args.warm_start:
+        warm = load_warm_start(args.warm_start)
     from trajopt.ocp.library import BUILDERS, build_problem
+    from trajopt.ocp.problem import JumpProblem
 
     if args.problem in BUILDERS:  # the package's own problems: no dependency on problems/
         problem = build_problem(args.problem, **problem_options(args))
@@ -255,6 +271,70 @@ def run(args: argparse.Namespace) -> int:
             problem = module.build_problem(**problem_options(args))
         except TypeError as exc:
             raise UsageError(f"trajopt solve {args.problem}: {exc}") from None
+        if not isinstance(problem, JumpProblem):
+            raise UsageError(
+                f"trajopt solve: {args.problem}: build_problem returned "
+                f"{type(problem).__name__}, not a JumpProblem"
+            )
+    if args.target_height is not None:
+        standing = standing_body_height_m(problem)
+        if not args.target_height > standing:
+            raise UsageError(
+                f"--target-height must be above the standing body height {standing:.3f} m "
+                f"(a lower target is no jump), got {args.target_height}"
+            )
+    if out_path is None:
+        out_path = trajectory_output(
+            DEFAULT_OUT_DIR / f"{problem.name}_{_gname(args.gravity)}.npz", "--out", (".warm.npz",)
+        )
+    with exclusive(out_path, "--out"):
+        return _solve(args, problem, warm if args.warm_start else None, out_path)
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """Ranges of the numeric options (before any work)."""
+    for name in ("target_height", "target_distance", "lean_max_s"):
+        value = getattr(args, name)
+        if value is not None and not math.isfinite(value):
+            raise UsageError(f"--{name.replace('_', '-')} must be a finite number, got {value}")
+    for name in ("target_height", "target_distance"):
+        if getattr(args, name) is not None and args.objective != "energy":
+            raise UsageError(
+                f"--{name.replace('_', '-')} is the energy objective's target: add "
+                "--objective energy (otherwise it would be ignored)"
+            )
+    if args.target_distance is not None and not args.target_distance > 0.0:
+        raise UsageError(f"--target-distance must be > 0 m, got {args.target_distance}")
+    for name, lo in (("knots", 4), ("lean_knots", 0), ("flight_knots", 0)):
+        value = getattr(args, name)
+        if value is not None and not (lo <= value <= MAX_KNOTS):
+            raise UsageError(
+                f"--{name.replace('_', '-')} must be in [{lo}, {MAX_KNOTS}], got {value}"
+            )
+
+
+def standing_body_height_m(problem) -> float:
+    """Body height above the ground of the problem's robot standing at the nominal posture
+    (the apex of no jump)."""
+    import pinocchio as pin
+
+    from trajopt.model.closure import project_closure
+    from trajopt.model.convention import NOMINAL_THETA, posture_q
+    from trajopt.model.extent import lowest_paw_z
+    from trajopt.ocp.transcription import problem_robot
+
+    robot = problem_robot(problem)
+    q = project_closure(robot, posture_q(robot, NOMINAL_THETA))
+    pin.framesForwardKinematics(robot.model, robot.data, q)
+    body = float(robot.data.oMf[robot.frame_id("body")].translation[2])
+    return body - lowest_paw_z(robot, q)
+
+
+def _solve(args: argparse.Namespace, problem, warm: dict | None, path: Path) -> int:
+    """Solve, validate, save to `path` (checked, locked) and print."""
+    from trajopt.ocp.library import continuation
+    from trajopt.ocp.solve import solve, solve_continuation
+
     if args.rigid_paw:
         problem = problem.with_(paw_contact="rigid")
     if args.compliant_paw:
@@ -270,12 +350,17 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             hint = " (set the start with --spring)" if "k_n_per_m" in str(exc) else ""
             raise UsageError(f"--codesign: start design: {exc}{hint}") from None
-    if args.warm_start:
-        warm = load_warm_start(args.warm_start)
-        result = solve(problem, warm_start=warm, max_iter=args.max_iter, verbose=args.verbose)
-    else:  # a problem that needs a continuation (trajopt.ocp.library.continuation) gets it
-        stages = continuation(problem)
-        result = solve_continuation(stages, max_iter=args.max_iter, verbose=args.verbose)
+    try:
+        if warm is not None:
+            result = solve(problem, warm_start=warm, max_iter=args.max_iter, verbose=args.verbose)
+        else:  # a problem that needs a continuation (trajopt.ocp.library.continuation) gets it
+            stages = continuation(problem)
+            result = solve_continuation(stages, max_iter=args.max_iter, verbose=args.verbose)
+    except MemoryError:
+        raise WorkFailed(
+            f"trajopt solve {args.problem}: out of memory building or solving the NLP "
+            "(fewer --knots)"
+        ) from None
     problem = result.problem  # with --codesign: the problem at the optimal design
     out = {
         "problem": problem.name,
@@ -324,6 +409,7 @@ def run(args: argparse.Namespace) -> int:
                 "longer, raise --knots (or --rigid-paw)"
             )
         _print(out, args.json)
+        print(f"error: {out['message']}", file=sys.stderr)
         return 1
     from trajopt.ocp.transcription import JumpTranscription
     from trajopt.ocp.validate import energy_audit, residuals
@@ -390,11 +476,6 @@ def run(args: argparse.Namespace) -> int:
                 name = "sim_rigid_paw_" + k.removeprefix("sim_")
                 result.trajectory.metrics[name] = rigid[k]
                 out[name] = rigid[k]
-    path = (
-        Path(args.out)
-        if args.out
-        else DEFAULT_OUT_DIR / f"{problem.name}_{_gname(args.gravity)}.npz"
-    )
     npz = result.save(path)
     out["result_file"] = str(npz)
     if args.html:

@@ -247,9 +247,15 @@ def run_ipopt(opti: ca.Opti):
     IPOPT's return status; success, which only a converged status is)."""
     try:
         sol = opti.solve()
-    except RuntimeError:
-        sol = opti.debug
-    stats = opti.stats()
+    except RuntimeError as exc:
+        sol, failure = opti.debug, exc
+    else:
+        failure = None
+    try:
+        stats = opti.stats()
+    except RuntimeError:  # IPOPT never ran: the reason is the solve's own error
+        why = str(failure).strip().splitlines()[-1] if failure else "no statistics"
+        raise RuntimeError(f"IPOPT did not start: {why}") from None
     status = str(stats.get("return_status", "unknown"))
     success = bool(stats.get("success", False)) and status in (
         "Solve_Succeeded",
