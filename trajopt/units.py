@@ -5,6 +5,9 @@ from __future__ import annotations
 import math
 
 GRAVITY_M_S2 = {"earth": 9.81, "mars": 3.71, "moon": 1.62}
+# The gravities trajopt models: from small moons (Enceladus 0.11 m/s^2) to beyond Jupiter
+# (24.8); below, a jump's flight lasts minutes (samples, simulated time), above, no leg lifts.
+GRAVITY_RANGE_M_S2 = (0.1, 30.0)
 
 
 def deg(x: float) -> float:
@@ -22,7 +25,7 @@ def rpm_to_rad_s(rpm: float) -> float:
 
 
 def gravity_m_s2(gravity: str | float) -> float:
-    """Resolve `earth`, `mars`, `moon` or a positive number (m/s^2) to a magnitude."""
+    """Resolve `earth`, `mars`, `moon` or a number in GRAVITY_RANGE_M_S2 (m/s^2) to a magnitude."""
     if isinstance(gravity, str):
         key = gravity.strip().lower()
         if key in GRAVITY_M_S2:
@@ -35,6 +38,7 @@ def gravity_m_s2(gravity: str | float) -> float:
             ) from None
     else:
         value = float(gravity)
-    if not (0.0 < value < 1000.0) or math.isnan(value):
-        raise ValueError(f"gravity must be in (0, 1000) m/s^2, got {value}")
+    lo, hi = GRAVITY_RANGE_M_S2
+    if not (lo <= value <= hi):  # NaN fails too
+        raise ValueError(f"gravity must be in [{lo:g}, {hi:g}] m/s^2, got {value}")
     return value

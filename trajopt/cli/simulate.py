@@ -12,7 +12,8 @@ import json
 import math
 import sys
 
-from trajopt.cli import UsageError
+from trajopt.cli import UsageError, WorkFailed
+from trajopt.paths import exclusive, output_path, trajectory_output
 
 HELP = "simulate one jump (paper protocol or max-effort) and print its metrics"
 
@@ -98,6 +99,17 @@ def _check(args) -> float:
 
 def run(args: argparse.Namespace) -> int:
     g = _check(args)
+    out_path = None if args.out is None else trajectory_output(args.out, "--out")
+    if args.html is not None:
+        output_path(args.html, "--html", (".html", ".htm"))
+    if out_path is None:
+        return _simulate(args, g, None)
+    with exclusive(out_path, "--out"):
+        return _simulate(args, g, out_path)
+
+
+def _simulate(args: argparse.Namespace, g: float, out_path) -> int:
+    """Simulate, check that the jump's events happened within the run, save and print."""
     from trajopt.sim.losses import LossModel
     from trajopt.sim.protocol import paper_params, simulate_jump
 
@@ -128,6 +140,14 @@ def run(args: argparse.Namespace) -> int:
         f"{args.protocol} {args.torque_limit:g} Nm {args.squat_deg:g} deg k {args.spring:g}"
     )
     m = traj.metrics
+    if m["lifted_off"] and not m["apex_reached"]:
+        z, t = traj.series["body_height_m"], traj.t
+        rise = (z[-1] - z[-2]) / (t[-1] - t[-2]) if len(t) > 1 else float("nan")
+        raise WorkFailed(
+            f"the simulation ended at t = {t[-1]:.2f} s before the apex (body at "
+            f"{z[-1]:.2f} m, still rising at {rise:.2f} m/s): at {g:g} m/s^2 the flight outlasts "
+            "the run; nothing saved"
+        )
     out = {k: m.get(k) for k in JSON_KEYS}
     for key in ("distance_m", "apogee_m"):
         if key in m:
@@ -146,8 +166,8 @@ def run(args: argparse.Namespace) -> int:
             "forward_deg": args.forward_deg,
         }
     )
-    if args.out:
-        out["trajectory"] = str(traj.save(args.out))
+    if out_path is not None:
+        out["trajectory"] = str(traj.save(out_path))
     if args.html:
         try:
             from trajopt.viz.replay import write_html

@@ -63,7 +63,10 @@ def detect_events(traj: Trajectory, jump_time_s: float | None = None) -> dict[st
     if end < n:
         events["touchdown"] = float(t[end])
     z = traj.series["body_height_m"]
-    events["apex"] = _vertex(t, z, k + int(np.argmax(z[k:end])))[0]
+    top = k + int(np.argmax(z[k:end]))
+    if end == n and top == n - 1:  # the run ended with the body still rising: no apex yet
+        return events
+    events["apex"] = _vertex(t, z, top)[0]
     return events
 
 
@@ -90,16 +93,18 @@ def jump_metrics(traj: Trajectory, sim) -> dict:
     }
     for key in ("apex_body_height_m", "paw_clearance_m", "liftoff_time_s", "liftoff_velocity_m_s"):
         out[key] = None
+    out["apex_reached"] = "apex" in ev
     if "liftoff" not in ev:
         return out
     k0 = int(np.searchsorted(t, ev["liftoff"]))
     k1 = int(np.searchsorted(t, ev["touchdown"])) if "touchdown" in ev else len(t)
-    ka = k0 + int(np.argmax(z[k0:k1]))
-    out["apex_body_height_m"] = _vertex(t, z, ka)[1]
-    kp = k0 + int(np.argmax(paw[k0:k1]))
-    out["paw_clearance_m"] = _vertex(t, paw, kp)[1]
+    if "apex" in ev:  # else the run ended before the apex: its last sample is no apex
+        ka = k0 + int(np.argmax(z[k0:k1]))
+        out["apex_body_height_m"] = _vertex(t, z, ka)[1]
+        kp = k0 + int(np.argmax(paw[k0:k1]))
+        out["paw_clearance_m"] = _vertex(t, paw, kp)[1]
     out["liftoff_time_s"] = float(t[k0])
-    out["apex_time_s"] = ev["apex"]
+    out["apex_time_s"] = ev.get("apex")
     out["flight_time_s"] = float(t[k1 - 1] - t[k0]) if "touchdown" in ev else None
     m, d = sim.model, sim.data
     q, v = traj.q[k0], traj.v[k0]
@@ -115,7 +120,7 @@ def jump_metrics(traj: Trajectory, sim) -> dict:
         2.0 * sim.gravity_m_s2
     )
     body = traj.series["body_position_m"]
-    if sim.robot.base_type in ("planar", "free_flyer"):
+    if sim.robot.base_type in ("planar", "free_flyer") and "apex" in ev:
         out["apogee_m"] = out["apex_body_height_m"]
         out["distance_m"] = float(body[k1, 0] - body[k0, 0]) if "touchdown" in ev else None
     return out
