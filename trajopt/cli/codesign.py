@@ -19,6 +19,7 @@ from trajopt.cli import UsageError
 from trajopt.design.evaluate import JumpProtocol
 from trajopt.design.space import make_design
 from trajopt.design.store import read_grid_csv
+from trajopt.paths import output_path
 
 HELP = "co-design link lengths and spring with the optimal jump (one NLP, multistart)"
 SHORT_NAMES = {
@@ -106,6 +107,11 @@ def run(args: argparse.Namespace) -> int:
     variables = parse_design_variables(args.variables, args.bound)
     if args.method == "nested" and variables.names != ("l1_m", "l3_m", "k_n_per_m"):
         raise UsageError("--method nested varies l1,l3,k only")
+    if args.grid is not None and not args.grid.is_file():
+        raise UsageError(f"--grid {args.grid}: no such grid CSV")
+    path = output_path(
+        args.out or Path("results") / f"codesign_{protocol.gravity_name}.json", "--out", (".json",)
+    )
     grid = args.grid or Path("results") / f"grid_{protocol.gravity_name}_ocp.csv"
     best_grid, starts = None, [make_design(0.18, 0.30, 800.0)]  # the paper's design first
     if grid.exists():
@@ -141,7 +147,6 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_validate:
         out["validation"] = validate(result, protocol)
     out["history"] = result.history
-    path = args.out or Path("results") / f"codesign_{protocol.gravity_name}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=2) + "\n")
     if args.json:

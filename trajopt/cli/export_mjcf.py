@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from trajopt.cli import UsageError
+from trajopt.paths import output_path
 
 HELP = "export a robot URDF to MuJoCo MJCF (same bodies, inertias, closures, springs, motors)"
 DEFAULT_URDF = Path(__file__).resolve().parents[2] / "urdf" / "olympus_biped.urdf"
@@ -38,12 +39,11 @@ def run(args: argparse.Namespace) -> int:
     from trajopt.model.load import load_robot
     from trajopt.model.mjcf import MjcfContact, MjcfOptions, to_mjcf
 
-    if not args.out.endswith(".xml"):
-        raise UsageError(f"--out must name an .xml file, got {args.out!r}")
+    out = output_path(args.out, "--out", (".xml",))
     if not (0.0 < args.timestep <= 0.05):
         raise UsageError(f"--timestep must be in (0, 0.05] s, got {args.timestep}")
-    if args.friction < 0.0:
-        raise UsageError(f"--friction must be >= 0, got {args.friction}")
+    if not (0.0 <= args.friction <= 10.0):  # NaN fails too
+        raise UsageError(f"--friction must be in [0, 10], got {args.friction}")
     if not (0.0 < args.contact_timeconst <= 1.0):
         raise UsageError(f"--contact-timeconst must be in (0, 1] s, got {args.contact_timeconst}")
     robot = load_robot(args.urdf)
@@ -54,7 +54,6 @@ def run(args: argparse.Namespace) -> int:
         ground=not args.no_ground,
     )
     text = to_mjcf(robot, options)
-    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     summary = {

@@ -54,12 +54,12 @@ def _window(text: str | None, n_results: int):
 
 
 def run(args: argparse.Namespace) -> int:
+    from trajopt.paths import output_path
     from trajopt.trajectory import Trajectory
     from trajopt.viz.plots import comparison_figure, jump_figure, save_png
     from trajopt.viz.source import MissingRobotError
 
-    if not args.out.lower().endswith(".png"):
-        raise UsageError(f"--out must name a .png file, got {args.out!r}")
+    output_path(args.out, "--out", (".png",))
     if not 50 <= args.dpi <= 400:
         raise UsageError(f"--dpi must be in [50, 400], got {args.dpi}")
     labels = None
@@ -89,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
                 trajs, names, robots, align=args.align, title=args.title, window=window
             )
     except MissingRobotError as exc:
-        raise UsageError(f"{exc}; pass --robot URDF") from None
+        hint = "" if args.robot else "; pass --robot URDF"  # given: it is the wrong one
+        raise UsageError(f"{exc}{hint}") from None
     path = save_png(fig, args.out, dpi=args.dpi)
     notes = list(getattr(fig, "trajopt_notes", []))
     if args.json:

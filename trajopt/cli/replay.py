@@ -59,6 +59,10 @@ def run(args: argparse.Namespace) -> int:
     from trajopt.viz.scene import ReplayOptions
     from trajopt.viz.source import MissingRobotError
 
+    if args.html is not None:
+        from trajopt.paths import output_path
+
+        output_path(args.html, "--html", (".html", ".htm"))
     if args.serve_seconds is not None and not args.serve_seconds > 0.0:
         raise UsageError(f"--serve-seconds must be > 0, got {args.serve_seconds}")
     options = ReplayOptions(speed=args.speed, fps=args.fps, layout=args.layout, align=args.align)
@@ -70,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         results = shown_results(args.result, args.compare, labels, robots)
     except MissingRobotError as exc:
-        raise UsageError(f"{exc}; pass --robot URDF") from None
+        hint = "" if args.robot else "; pass --robot URDF"  # given: it is the wrong one
+        raise UsageError(f"{exc}{hint}") from None
     out = {}
     if args.html:
         page = write_html(
