@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from trajopt.jsonfile import JsonFileError, read_json
 from trajopt.paths import trajectory_files
 
 FORMAT_VERSION = "1.0"
@@ -107,15 +108,9 @@ class Trajectory:
             if not f.is_file():
                 raise TrajectoryFormatError(f"{f}: no such trajectory file")
         try:
-            meta = json.loads(side.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise TrajectoryFormatError(f"{side}: not valid JSON ({exc})") from None
-        except UnicodeDecodeError:
-            raise TrajectoryFormatError(f"{side}: not a UTF-8 text file") from None
-        if not isinstance(meta, dict):
-            raise TrajectoryFormatError(
-                f"{side}: must hold a JSON object, got a {type(meta).__name__}"
-            )
+            meta = read_json(side)
+        except JsonFileError as exc:
+            raise TrajectoryFormatError(str(exc)) from None
         version = str(meta.get("format_version", "0"))
         if version.split(".")[0] != FORMAT_VERSION.split(".")[0]:
             raise TrajectoryFormatError(
@@ -125,6 +120,9 @@ class Trajectory:
         for key, kind in (("phases", list), ("events", dict), ("metrics", dict), ("metadata", dict)):
             if not isinstance(meta.get(key, kind()), kind):
                 raise TrajectoryFormatError(f"{side}: {key!r} must be a JSON {kind.__name__}")
+        with open(npz, "rb") as f:
+            if f.read(4) != b"PK\x03\x04":  # numpy would try it as a pickle
+                raise TrajectoryFormatError(f"{npz}: not an .npz file (no zip archive)")
         try:
             with np.load(npz, allow_pickle=False) as data:
                 missing = [k for k in REQUIRED_ARRAYS if k not in data]
@@ -136,10 +134,10 @@ class Trajectory:
                 t, q, v = data["t"], data["q"], data["v"]
         except TrajectoryFormatError:
             raise
-        except Exception as exc:  # a truncated zip, a text file, pickled objects: not ours
+        except Exception as exc:  # a truncated zip, pickled objects (never loaded): not ours
+            why = "it holds pickled objects, never loaded" if "pickle" in str(exc) else exc
             raise TrajectoryFormatError(
-                f"{npz}: not a readable trajectory .npz ({type(exc).__name__}: "
-                f"{str(exc).splitlines()[0] if str(exc) else 'unreadable'})"
+                f"{npz}: not a readable trajectory .npz ({type(exc).__name__}: {why})"
             ) from None
         check_samples(t, q, v, str(npz))
         try:

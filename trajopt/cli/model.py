@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -45,7 +46,7 @@ def describe(urdf: str) -> dict:
         "nv": robot.nv,
         "legs": len(robot.legs),
         "total_mass_kg": robot.total_mass_kg,
-        "standing_height_m": standing_height(robot, q),
+        "standing_height_m": standing_height(robot, q) if robot.legs else None,
         "loop_closures": len(robot.closures),
         "actuated_joints": [a.joint for a in robot.actuators],
         "springs": len(robot.springs),
@@ -54,11 +55,15 @@ def describe(urdf: str) -> dict:
         "knee_distance_at_nominal_m": knees[0] if knees else None,
         "nominal_theta_deg": float(np.degrees(NOMINAL_THETA)),
         "closure_residual_m": float(np.max(np.abs(residual))) if residual.size else 0.0,
+        "warnings": list(robot.warnings)
+        + ([] if robot.legs else [f"robot {robot.name!r} has no <paw>: no legs to stand or jump on"]),
     }
 
 
 def run(args: argparse.Namespace) -> int:
     facts = describe(args.urdf)
+    for warning in facts["warnings"]:
+        print(f"warning: {warning}", file=sys.stderr)
     if args.json:
         print(json.dumps(facts))
         return 0

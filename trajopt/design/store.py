@@ -24,6 +24,7 @@ from pathlib import Path
 
 from trajopt.design.evaluate import EXTRAS, FLAGS, METRICS
 from trajopt.design.space import KEY_COLUMNS, Design, design_key
+from trajopt.jsonfile import read_json
 
 COLUMNS = (*KEY_COLUMNS, *METRICS, "jump_height_m", *FLAGS, *EXTRAS, "status")
 WALL_COLUMNS = (*KEY_COLUMNS, "wall_time_s")
@@ -167,7 +168,7 @@ class GridStore:
                 p.unlink(missing_ok=True)
         meta = {**meta, "code": [code_version()]}
         if self.meta_path.exists():
-            old = json.loads(self.meta_path.read_text())
+            old = read_json(self.meta_path)
             diff = _differences(old, meta)
             if diff:
                 raise StoreError(
@@ -201,8 +202,8 @@ class GridStore:
         grid may differ: a coarse grid's rows seed a finer one). Returns the rows copied.
         """
         other = Path(other)
-        meta_other = json.loads(sidecar(other, ".meta.json").read_text())
-        meta_here = json.loads(self.meta_path.read_text())
+        meta_other = read_json(sidecar(other, ".meta.json"))
+        meta_here = read_json(self.meta_path)
         diff = [k for k in _differences(meta_here, meta_other) if k != "grid"]
         if diff:
             raise StoreError(f"cannot reuse {other}: another study (differs in {', '.join(diff)})")

@@ -26,7 +26,7 @@ def _top_and_bottom(shape, placement: pin.SE3) -> tuple[float, float]:
 
 def visual_top_z(robot: RobotModel, q: np.ndarray) -> float:
     """Highest world z of any visual geometry at configuration q."""
-    if robot.visual_model is None:
+    if robot.visual_model is None or not robot.visual_model.geometryObjects:
         raise ValueError(f"robot {robot.name!r} has no visual geometry")
     data = pin.GeometryData(robot.visual_model)
     pin.forwardKinematics(robot.model, robot.data, q)
@@ -39,6 +39,8 @@ def visual_top_z(robot: RobotModel, q: np.ndarray) -> float:
 
 def lowest_paw_z(robot: RobotModel, q: np.ndarray) -> float:
     """World z of the lowest point of any paw sphere at configuration q."""
+    if not robot.legs:
+        raise ValueError(f"robot {robot.name!r} has no <paw>: it has no lowest paw point")
     pin.framesForwardKinematics(robot.model, robot.data, q)
     return min(
         robot.data.oMf[robot.frame_id(leg["paw_frame"])].translation[2] - leg["paw_radius_m"]

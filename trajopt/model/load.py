@@ -243,6 +243,26 @@ class _Assembler:
         return posture
 
 
+MAX_LINKS = 1000  # OLYMPUS has 19; larger files are refused before Pinocchio parses them
+MAX_GEOMETRIES = 1000  # <visual> + <collision> (19 here); Pinocchio's time grows superlinearly
+
+
+def _check_size(src: str, root) -> None:
+    links = root.findall("link")
+    if len(links) > MAX_LINKS:
+        raise RobotDescriptionError(
+            src, "<robot>", f"{len(links)} links, more than the {MAX_LINKS} trajopt loads"
+        )
+    geometries = sum(len(link.findall("visual")) + len(link.findall("collision")) for link in links)
+    if geometries > MAX_GEOMETRIES:
+        raise RobotDescriptionError(
+            src,
+            "<robot>",
+            f"{geometries} <visual>/<collision> elements, more than the {MAX_GEOMETRIES} "
+            "trajopt loads",
+        )
+
+
 def _build_tree(desc: RobotDescription, warnings: list[str], repair_tolerance: float):
     """Pinocchio model and visual geometry of the description's URDF (checked, repaired)."""
     from trajopt.model.geometry import build_visuals
@@ -250,6 +270,7 @@ def _build_tree(desc: RobotDescription, warnings: list[str], repair_tolerance: f
     src = desc.source
     tree_src = str(desc.tree_path) if desc.tree_path is not None else src
     root = parse_urdf(tree_src, desc.tree_text)
+    _check_size(tree_src, root)
     if desc.side_file is None:
         from_urdf_elements(desc, root)
     text = check_tree(tree_src, root, warnings, repair_tolerance)

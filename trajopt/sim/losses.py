@@ -13,10 +13,10 @@ lower speeds it acts as viscous damping tau_c / v_eps.
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+from trajopt.jsonfile import read_json
 from trajopt.sim.contact import ContactModel
 
 RESULTS_DIR = Path(__file__).resolve().parents[2] / "results"
@@ -87,7 +87,7 @@ class LossModel:
                 f"{path}: no calibrated loss model; run `python problems/paper_reproduction.py "
                 "--fit` to produce it"
             )
-        data = json.loads(path.read_text())
+        data = read_json(path)
         if "loss_model" not in data:
             raise ValueError(f"{path}: no 'loss_model' entry")
         return cls.from_dict(data["loss_model"])
