@@ -22,6 +22,7 @@ from trajopt.design.ocp_grid import run_ocp_grid
 from trajopt.design.space import LAYOUTS, GridSpec, Sweep
 from trajopt.design.store import StoreError, read_grid_csv, read_wall_times, sidecar
 from trajopt.design.summary import markdown, summarize
+from trajopt.paths import output_path
 
 HELP = "grid search of link lengths and spring stiffness (paper protocol), resumable"
 
@@ -72,6 +73,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
+def check_scheduler(address: str, timeout_s: float = 5.0) -> None:
+    """A Dask scheduler address tcp://HOST:PORT that accepts connections (checked before the
+    sweep writes anything; Dask itself would wait 20 s and raise OSError)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    try:
+        parts = urlsplit(address)
+        scheme, host, port = parts.scheme, parts.hostname, parts.port
+    except ValueError:
+        scheme = host = port = None
+    if scheme != "tcp" or not host or not port:
+        raise UsageError(f"--scheduler {address!r}: expected tcp://HOST:PORT")
+    try:
+        socket.create_connection((host, port), timeout=timeout_s).close()
+    except OSError as exc:
+        raise UsageError(f"--scheduler {address}: cannot connect ({exc})") from None
+
+
 def output_paths(out: Path) -> dict[str, Path]:
     """Heatmap and summary files that go with the CSV `out`."""
     stem = out.stem
@@ -103,6 +123,14 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--max-designs must be >= 0, got {args.max_designs}")
     suffix = "" if args.layout == "symmetric" else f"_{args.layout}"
     out = args.out or Path("results") / f"grid_{protocol.gravity_name}{suffix}.csv"
+    for path in (out, sidecar(out, ".meta.json"), sidecar(out, ".wall_time.csv"),
+                 *output_paths(out).values()):  # fmt: skip
+        output_path(path, "--out")
+    for other in args.reuse:
+        if not Path(other).is_file():
+            raise UsageError(f"--reuse {other}: no such grid CSV")
+    if args.scheduler:
+        check_scheduler(args.scheduler)
     try:
         if args.evaluator == "ocp" and not args.scheduler and args.max_designs is None:
             # Optimal jumps: sequential, each design warm-started from its grid neighbour.

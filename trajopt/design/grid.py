@@ -89,6 +89,7 @@ def run_grid(
     designs = spec.designs()
     store = GridStore(out, grid_meta(spec, protocol, evaluator), restart=restart)
     keys = {d.key for d in designs}
+    store.check_on_grid(keys)
     for other in reuse:
         store.adopt(other, keys)
     done = store.done

@@ -140,6 +140,7 @@ def run_ocp_grid(
     t0 = time.perf_counter()
     designs = spec.designs()
     store = GridStore(out, grid_meta(spec, protocol, OCP_EVALUATOR), restart=restart)
+    store.check_on_grid({d.key for d in designs})
     done = store.done
     run = GridRun(Path(out), len(designs), 0, sum(d.key in done for d in designs))
     bar = tqdm(

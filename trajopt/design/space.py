@@ -28,6 +28,8 @@ from dataclasses import asdict, dataclass
 from trajopt.model.olympus import LegGeometry, OlympusParams, SpringModel
 
 LAYOUTS = ("symmetric", "parallel")
+MAX_SWEEP_VALUES = 1000  # per sweep (the paper's: 41, 61, 5)
+MAX_DESIGNS = 100_000  # per grid (the paper's 12,505): larger grids are refused, not run for days
 
 
 @dataclass(frozen=True)
@@ -94,6 +96,11 @@ class Sweep:
         if self.step <= 0.0:
             raise ValueError(f"{name}: step must be > 0, got {self.step}")
         n = (self.stop - self.start) / self.step
+        if n + 1 > MAX_SWEEP_VALUES:
+            raise ValueError(
+                f"{name}: {self.start}..{self.stop} in steps of {self.step} has {n + 1:.0f} "
+                f"values, more than {MAX_SWEEP_VALUES} (a larger step)"
+            )
         if abs(n - round(n)) > 1e-6:
             raise ValueError(
                 f"{name}: stop {self.stop} is not start {self.start} plus a whole number of"
@@ -133,6 +140,9 @@ class GridSpec:
                 raise ValueError(
                     f"{name} range must lie in [{lo}, {hi}], got {vals[0]}..{vals[-1]}"
                 )
+        n_designs = math.prod(self.shape())
+        if n_designs > MAX_DESIGNS:
+            raise ValueError(f"the grid has {n_designs} designs, more than {MAX_DESIGNS}")
 
     def designs(self) -> list[Design]:
         """All designs, l1 outermost, k innermost (the order of the result files)."""

@@ -81,12 +81,14 @@ class _Stream:
     def __init__(self, path: Path, header: tuple[str, ...]):
         self.path, self.header = path, header
         self.rows: dict[tuple[str, ...], list[str]] = {}
+        self.lines: dict[tuple[str, ...], int] = {}  # the file's line of each row read
         if path.exists() and path.stat().st_size > 0:
             rows, valid_len = _read_valid(path, header)
             with open(path, "r+b") as f:
                 f.truncate(valid_len)
-            for r in rows:
+            for line, r in enumerate(rows, start=2):
                 self.rows[tuple(r[:N_KEY])] = r
+                self.lines.setdefault(tuple(r[:N_KEY]), line)
             if valid_len == 0:
                 path.write_text(",".join(header) + "\n")
         else:
@@ -191,6 +193,18 @@ class GridStore:
     def done(self) -> set[tuple[str, ...]]:
         return set(self.main.rows)
 
+    def check_on_grid(self, keys: set[tuple[str, ...]]) -> None:
+        """Raise StoreError naming the first row of the file that is no design of `keys`
+        (an edited or foreign line: it would keep the sweep from ever completing)."""
+        foreign = [k for k in self.main.rows if k not in keys]
+        if foreign:
+            self.close()
+            line = self.main.lines.get(foreign[0], "?")
+            raise StoreError(
+                f"{self.path}: line {line} ({','.join(foreign[0])}) is not a design of this grid"
+                f" ({len(foreign)} such rows): remove it or pass --restart"
+            )
+
     def append(self, design: Design, record: dict, wall_time_s: float) -> None:
         self.main.append(format_row(design, record))
         self.wall.append(",".join((*design_key(design), f"{wall_time_s:.4f}")) + "\n")
@@ -240,10 +254,13 @@ def read_grid_csv(path: str | Path) -> list[dict]:
     """Rows of a result file as dicts: numbers as floats (NaN where empty), flags as bools."""
     rows, _ = _read_valid(Path(path), COLUMNS)
     out = []
-    for r in rows:
+    for line, r in enumerate(rows, start=2):
         d: dict = dict(zip(COLUMNS, r, strict=True))
         for c in COLUMNS[1:N_KEY] + (*METRICS, "jump_height_m", *EXTRAS):
-            d[c] = float(d[c]) if d[c] != "" else math.nan
+            try:
+                d[c] = float(d[c]) if d[c] != "" else math.nan
+            except ValueError:
+                raise StoreError(f"{path}: line {line}: {c} {d[c]!r} is not a number") from None
         for f in FLAGS:
             d[f] = d[f] == "1"
         out.append(d)
