@@ -29,9 +29,14 @@ def _check_hash(robot: RobotModel, meta: dict, origin: str) -> None:
         return
     actual = hashlib.sha256(robot.urdf_text.encode()).hexdigest()
     if actual != expected:
+        why = (
+            "it is not the robot the result was computed on"
+            if origin.startswith("the given robot")
+            else "the generator changed since the result was saved"
+        )
         raise MissingRobotError(
             f"the robot rebuilt from {origin} has sha256 {actual[:12]}..., the trajectory was "
-            f"computed on {expected[:12]}...: the generator changed since the result was saved"
+            f"computed on {expected[:12]}...: {why}"
         )
 
 
