@@ -63,9 +63,7 @@ def output_path(text: str | Path, option: str, suffixes: tuple[str, ...] = ()) -
         raise OutputPathError(f"{option}: empty path (name a file)")
     path = Path(raw).expanduser()
     if suffixes and path.suffix.lower() not in suffixes:
-        raise OutputPathError(
-            f"{option} {raw!r}: must name a {' or '.join(suffixes)} file"
-        )
+        raise OutputPathError(f"{option} must name a {' or '.join(suffixes)} file, got {raw!r}")
     if path.is_dir():
         raise OutputPathError(f"{option} {raw!r}: is a directory, not a file")
     anchor = _nearest_existing(path.parent if str(path.parent) else Path("."))

@@ -104,7 +104,8 @@ def jump_metrics(traj: Trajectory, sim) -> dict:
         kp = k0 + int(np.argmax(paw[k0:k1]))
         out["paw_clearance_m"] = _vertex(t, paw, kp)[1]
     out["liftoff_time_s"] = float(t[k0])
-    out["apex_time_s"] = ev.get("apex")
+    if "apex" in ev:
+        out["apex_time_s"] = ev["apex"]
     out["flight_time_s"] = float(t[k1 - 1] - t[k0]) if "touchdown" in ev else None
     m, d = sim.model, sim.data
     q, v = traj.q[k0], traj.v[k0]
