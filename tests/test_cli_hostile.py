@@ -283,7 +283,7 @@ def test_leg_without_its_closure_is_a_warning(tmp_path):
     assert proc.returncode == 0, proc.stderr
     facts = json.loads(proc.stdout)
     assert facts["loop_closures"] == 0
-    assert len(facts["warnings"]) == 1 and "no <loop_closure> closes" in facts["warnings"][0]
+    assert len(facts["warnings"]) == 1 and "no loop closure at it" in facts["warnings"][0]
     assert proc.stderr.strip() == f"warning: {facts['warnings'][0]}"
     closed = json.loads(trajopt("model", str(LEG_URDF), "--json", cwd=tmp_path).stdout)
     assert closed["loop_closures"] == 1 and closed["warnings"] == []
@@ -459,8 +459,8 @@ def test_pendulum_urdf_is_described_with_a_warning(tmp_path):
 def test_unreadable_urdfs_name_the_file(tmp_path):
     (tmp_path / "bin.urdf").write_bytes(bytes(range(256)) * 8)
     (tmp_path / "folder.urdf").mkdir()
-    refused(tmp_path, 2, "model", "bin.urdf", names=("bin.urdf", "not UTF-8"))
-    refused(tmp_path, 2, "model", "folder.urdf", names=("folder.urdf", "is a directory"))
+    refused(tmp_path, 2, "model", "bin.urdf", names=("bin.urdf", "not UTF-8"))  # fmt: skip
+    refused(tmp_path, 2, "model", "folder.urdf", names=("folder.urdf", "is a folder"))
     refused(tmp_path, 2, "export-mjcf", "bin.urdf", "--out", "x.xml", names=("bin.urdf",))
 
 
