@@ -145,7 +145,8 @@ def test_velocities_are_the_derivative_of_q(solved):
     _, problem, result, fns = solved
     q_to, v_to, _, _ = _takeoff(problem, result, fns)
     q_apex = np.asarray(result.trajectory.metadata["q_apex"])
-    fl = ballistic_flight(fns, q_to, v_to, q_apex, rate_hz=5000.0)
+    # 5 kHz over the search horizon (up to ~4 s) is more than the default sample cap
+    fl = ballistic_flight(fns, q_to, v_to, q_apex, rate_hz=5000.0, max_samples=50_000)
     dt = np.diff(fl.t)[:, None]
     fd = np.diff(fl.q, axis=0) / dt
     mid = 0.5 * (fl.v[1:] + fl.v[:-1])

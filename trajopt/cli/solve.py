@@ -258,8 +258,7 @@ def run(args: argparse.Namespace) -> int:
         out_path = trajectory_output(args.out, "--out", (".warm.npz",))
     if args.html:
         output_path(args.html, "--html", (".html", ".htm"))
-    if args.warm_start:
-        warm = load_warm_start(args.warm_start)
+    warm = load_warm_start(args.warm_start) if args.warm_start else None
     from trajopt.ocp.library import BUILDERS, build_problem
     from trajopt.ocp.problem import JumpProblem
 
@@ -288,7 +287,7 @@ def run(args: argparse.Namespace) -> int:
             DEFAULT_OUT_DIR / f"{problem.name}_{_gname(args.gravity)}.npz", "--out", (".warm.npz",)
         )
     with exclusive(out_path, "--out"):
-        return _solve(args, problem, warm if args.warm_start else None, out_path)
+        return _solve(args, problem, warm, out_path)
 
 
 def _check_options(args: argparse.Namespace) -> None:

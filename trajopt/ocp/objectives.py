@@ -131,6 +131,7 @@ def ballistic_flight(
     q_apex: np.ndarray,
     rate_hz: float = FLIGHT_RATE_HZ,
     blend_s: float = FLIGHT_BLEND_S,
+    max_samples: int = MAX_FLIGHT_SAMPLES,
 ) -> FlightSamples:
     """Sample the flight of a closed-form solution from lift-off to touchdown.
 
@@ -145,6 +146,8 @@ def ballistic_flight(
     J_com v equals the ballistic COM velocity). The legs' relative velocity jumps at lift-off
     from the OCP's take-off velocity to the blend's zero (the COM velocity is continuous).
     After the apex the apex posture is held until the lowest paw point reaches the ground.
+    At most `max_samples` steps cover the touchdown search's horizon: a longer flight (low
+    gravity, a wild iterate) is sampled coarser, at the rate the metadata's rule states.
     """
     if not (rate_hz > 0.0 and blend_s > 0.0):
         raise ValueError(f"rate_hz and blend_s must be > 0, got {rate_hz}, {blend_s}")
@@ -199,7 +202,7 @@ def ballistic_flight(
 
     horizon = t_apex + math.sqrt(2.0 * (float(c0[2]) + vc0[2] ** 2 / (2 * g) + 1.0) / g) + 1.0
     # a bounded sample count: a long flight (low gravity, a wild iterate) is sampled coarser
-    step = bounded_step(horizon, 1.0 / rate_hz, MAX_FLIGHT_SAMPLES)
+    step = bounded_step(horizon, 1.0 / rate_hz, max_samples)
     if step > 1.0 / rate_hz:
         rate_hz = 1.0 / step
     lo = t_apex
@@ -212,7 +215,7 @@ def ballistic_flight(
         )
     if at_apex <= 0.0:  # the NLP's apex clearance >= 0 is active: touchdown at the apex
         touchdown = lo
-    for _ in capped(MAX_FLIGHT_SAMPLES + 2, "the interpolated flight's touchdown search"):
+    for _ in capped(max_samples + 2, "the interpolated flight's touchdown search"):
         if touchdown is not None or lo >= horizon:
             break
         hi = lo + step
