@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from trajopt.cli import UsageError
+from trajopt.paths import exclusive, trajectory_output
 
 PROBLEMS = ("vertical-jump", "forward-jump", "jump-and-land", "hops", "bound")
 
@@ -96,11 +97,9 @@ def build_problem(args: argparse.Namespace, robot):
     raise UsageError(f"problem {name!r} is not one of {', '.join(PROBLEMS)} for --robot")
 
 
-def run_sequence(args: argparse.Namespace) -> int:
+def run_sequence(args: argparse.Namespace, out_path: Path | None = None) -> int:
+    """Solve, audit, replay and save (`out_path`: the checked --out, None: the default)."""
     from trajopt.model.load import load_robot
-    from trajopt.ocp.sequence.audit import energy_audit
-    from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
-    from trajopt.ocp.sequence.solve import solve
 
     if args.robot is None:
         args.robot = str(Path(__file__).resolve().parents[2] / "urdf" / DEFAULT_ROBOTS[args.problem])
@@ -114,6 +113,19 @@ def run_sequence(args: argparse.Namespace) -> int:
     for warning in robot.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     problem = build_problem(args, robot)
+    if out_path is None:
+        out_path = trajectory_output(
+            Path("results") / "ocp" / f"{problem.name}_{robot.name}_{_gname(args.gravity)}.npz", "--out"
+        )
+    with exclusive(out_path, "--out"):
+        return _solve(args, robot, problem, out_path)
+
+
+def _solve(args: argparse.Namespace, robot, problem, out_path: Path) -> int:
+    from trajopt.ocp.sequence.audit import energy_audit
+    from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
+    from trajopt.ocp.sequence.solve import solve
+
     result = solve(problem, max_iter=args.max_iter, verbose=args.verbose)
     out = {
         "status": result.status,
@@ -143,9 +155,8 @@ def run_sequence(args: argparse.Namespace) -> int:
             out[f"{prefix}_apex_relative_error"] = sim["apex_body_height_m"] / ocp["apex_body_height_m"] - 1
             if abs(ocp["distance_m"]) > 0.05:
                 out[f"{prefix}_distance_relative_error"] = sim["distance_m"] / ocp["distance_m"] - 1
-    path = Path(args.out) if args.out else Path("results") / "ocp" / f"{problem.name}_{robot.name}_{_gname(args.gravity)}.npz"
     plan.metrics.update({k: v for k, v in out.items() if isinstance(v, float)})
-    out["result_file"] = str(plan.save(path))
+    out["result_file"] = str(plan.save(out_path))
     _print(out, args.json)
     return 0
 

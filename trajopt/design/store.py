@@ -24,6 +24,7 @@ from pathlib import Path
 
 from trajopt.design.evaluate import EXTRAS, FLAGS, METRICS
 from trajopt.design.space import KEY_COLUMNS, Design, design_key
+from trajopt.jsonfile import read_json
 
 COLUMNS = (*KEY_COLUMNS, *METRICS, "jump_height_m", *FLAGS, *EXTRAS, "status")
 WALL_COLUMNS = (*KEY_COLUMNS, "wall_time_s")
@@ -80,12 +81,14 @@ class _Stream:
     def __init__(self, path: Path, header: tuple[str, ...]):
         self.path, self.header = path, header
         self.rows: dict[tuple[str, ...], list[str]] = {}
+        self.lines: dict[tuple[str, ...], int] = {}  # the file's line of each row read
         if path.exists() and path.stat().st_size > 0:
             rows, valid_len = _read_valid(path, header)
             with open(path, "r+b") as f:
                 f.truncate(valid_len)
-            for r in rows:
+            for line, r in enumerate(rows, start=2):
                 self.rows[tuple(r[:N_KEY])] = r
+                self.lines.setdefault(tuple(r[:N_KEY]), line)
             if valid_len == 0:
                 path.write_text(",".join(header) + "\n")
         else:
@@ -167,7 +170,7 @@ class GridStore:
                 p.unlink(missing_ok=True)
         meta = {**meta, "code": [code_version()]}
         if self.meta_path.exists():
-            old = json.loads(self.meta_path.read_text())
+            old = read_json(self.meta_path)
             diff = _differences(old, meta)
             if diff:
                 raise StoreError(
@@ -190,6 +193,18 @@ class GridStore:
     def done(self) -> set[tuple[str, ...]]:
         return set(self.main.rows)
 
+    def check_on_grid(self, keys: set[tuple[str, ...]]) -> None:
+        """Raise StoreError naming the first row of the file that is no design of `keys`
+        (an edited or foreign line: it would keep the sweep from ever completing)."""
+        foreign = [k for k in self.main.rows if k not in keys]
+        if foreign:
+            self.close()
+            line = self.main.lines.get(foreign[0], "?")
+            raise StoreError(
+                f"{self.path}: line {line} ({','.join(foreign[0])}) is not a design of this grid"
+                f" ({len(foreign)} such rows): remove it or pass --restart"
+            )
+
     def append(self, design: Design, record: dict, wall_time_s: float) -> None:
         self.main.append(format_row(design, record))
         self.wall.append(",".join((*design_key(design), f"{wall_time_s:.4f}")) + "\n")
@@ -201,8 +216,8 @@ class GridStore:
         grid may differ: a coarse grid's rows seed a finer one). Returns the rows copied.
         """
         other = Path(other)
-        meta_other = json.loads(sidecar(other, ".meta.json").read_text())
-        meta_here = json.loads(self.meta_path.read_text())
+        meta_other = read_json(sidecar(other, ".meta.json"))
+        meta_here = read_json(self.meta_path)
         diff = [k for k in _differences(meta_here, meta_other) if k != "grid"]
         if diff:
             raise StoreError(f"cannot reuse {other}: another study (differs in {', '.join(diff)})")
@@ -239,10 +254,13 @@ def read_grid_csv(path: str | Path) -> list[dict]:
     """Rows of a result file as dicts: numbers as floats (NaN where empty), flags as bools."""
     rows, _ = _read_valid(Path(path), COLUMNS)
     out = []
-    for r in rows:
+    for line, r in enumerate(rows, start=2):
         d: dict = dict(zip(COLUMNS, r, strict=True))
         for c in COLUMNS[1:N_KEY] + (*METRICS, "jump_height_m", *EXTRAS):
-            d[c] = float(d[c]) if d[c] != "" else math.nan
+            try:
+                d[c] = float(d[c]) if d[c] != "" else math.nan
+            except ValueError:
+                raise StoreError(f"{path}: line {line}: {c} {d[c]!r} is not a number") from None
         for f in FLAGS:
             d[f] = d[f] == "1"
         out.append(d)
