@@ -106,7 +106,9 @@ class RobotDescription:
     tree_text: str
     base_type: str = "fixed"
     base_type_where: str = "base"
+    base_type_declared: bool = False  # the description says the base type (else: default)
     base_frame: str | None = None  # None: the first link with mass from the root
+    base_frame_where: str = "base.frame"
     elements: list[Element] = field(default_factory=list)
     nominal_posture: dict[str, Any] = field(default_factory=dict)
     nominal_where: str = "nominal_posture"
@@ -130,7 +132,9 @@ def from_urdf_elements(description: RobotDescription, root) -> RobotDescription:
     if base is not None:
         description.base_type = base.get("type", "fixed")
         description.base_type_where = xml_where(base)
+        description.base_type_declared = base.get("type") is not None
         description.base_frame = base.get("frame") or description.base_frame
+        description.base_frame_where = xml_where(base)
     for kind, (_key, tag, _allowed) in ELEMENT_KEYS.items():
         for el in root.findall(tag):
             description.elements.append(Element(kind, dict(el.attrib), xml_where(el)))
@@ -199,29 +203,72 @@ def read_side_file(path: str | Path) -> RobotDescription:
     if isinstance(dirs, str) or not isinstance(dirs, list):
         raise RobotDescriptionError(src, "package_dirs", f"must be a list of folders, got {dirs!r}")
     desc.package_dirs = [(path.parent / str(d)).resolve() for d in dirs]
-    if "base" in data:
-        base = _mapping(src, "base", data["base"])
-        extra = sorted(set(base) - {"type", "frame"})
-        if extra:
-            raise RobotDescriptionError(
-                src, f"base.{extra[0]}", "unknown key (allowed: type, frame)"
-            )
-        desc.base_type = base.get("type", "fixed")
-        desc.base_type_where = "base.type"
-        desc.base_frame = base.get("frame")
+    desc.elements = side_elements(src, data)
+    apply_base_and_posture(desc, src, data)
+    return desc
+
+
+def side_elements(src: str, data: dict, where_prefix: str = "") -> list[Element]:
+    """The closures, springs, actuators and contacts of a side-file mapping (keys checked)."""
+    elements = []
     for kind, (list_key, _tag, allowed) in ELEMENT_KEYS.items():
         items = data.get(list_key, [])
         if not isinstance(items, list):
-            raise RobotDescriptionError(src, list_key, f"must be a list, got {items!r}")
+            raise RobotDescriptionError(
+                src, where_prefix + list_key, f"must be a list, got {items!r}"
+            )
         for i, item in enumerate(items):
-            where = f"{list_key}[{i}]"
+            where = f"{where_prefix}{list_key}[{i}]"
             item = _mapping(src, where, item)
             extra = sorted(set(item) - set(allowed))
             if extra:
                 raise RobotDescriptionError(
                     src, f"{where}.{extra[0]}", f"unknown key (allowed: {', '.join(allowed)})"
                 )
-            desc.elements.append(Element(kind, dict(item), where))
+            elements.append(Element(kind, dict(item), where))
+    return elements
+
+
+def apply_base_and_posture(
+    desc: RobotDescription, src: str, data: dict, where_prefix: str = ""
+) -> None:
+    """Set `desc`'s base (type, frame) and nominal posture from a side-file mapping."""
+    if "base" in data:
+        base = _mapping(src, where_prefix + "base", data["base"])
+        extra = sorted(set(base) - {"type", "frame"})
+        if extra:
+            raise RobotDescriptionError(
+                src, f"{where_prefix}base.{extra[0]}", "unknown key (allowed: type, frame)"
+            )
+        if "type" in base:
+            desc.base_type = base["type"]
+            desc.base_type_where = where_prefix + "base.type"
+            desc.base_type_declared = True
+        if base.get("frame") is not None:
+            desc.base_frame = base["frame"]
+            desc.base_frame_where = where_prefix + "base.frame"
     if "nominal_posture" in data:
-        desc.nominal_posture = dict(_mapping(src, "nominal_posture", data["nominal_posture"]))
-    return desc
+        where = where_prefix + "nominal_posture"
+        desc.nominal_posture.update(_mapping(src, where, data["nominal_posture"]))
+        desc.nominal_where = where
+
+
+def merge_elements(base: list[Element], over: list[Element]) -> list[Element]:
+    """`base` elements with `over`'s merged in: an element of the same kind and key (the
+    joint of an actuator, the frame of a contact, else the name) takes over's values over
+    base's; others append."""
+    by = {"actuator": "joint", "contact": "frame"}
+
+    def key(el: Element):
+        return (el.kind, el.attrs.get(by.get(el.kind, "name")))
+
+    out = list(base)
+    index = {key(el): i for i, el in enumerate(out) if key(el)[1] is not None}
+    for el in over:
+        k = key(el)
+        if k[1] is not None and k in index:
+            old = out[index[k]]
+            out[index[k]] = Element(el.kind, {**old.attrs, **el.attrs}, el.where)
+        else:
+            out.append(el)
+    return out

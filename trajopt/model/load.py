@@ -64,6 +64,15 @@ def _flag(src: str, el: Element, key: str, default: bool) -> bool:
     raise RobotDescriptionError(src, el.where, f"{key}={raw!r} is not true or false")
 
 
+def frame_id(model: pin.Model, name: str) -> int:
+    """Id of the frame `name`; the first one where several share it (an MJCF joint named like
+    its body: both frames sit at the joint)."""
+    try:
+        return model.getFrameId(name)
+    except ValueError:
+        return next(i for i, f in enumerate(model.frames) if f.name == name)
+
+
 class _Assembler:
     """Turns a description's elements into validated model objects (names checked against
     the Pinocchio model)."""
@@ -81,7 +90,7 @@ class _Assembler:
             raise RobotDescriptionError(
                 self.src, el.where, f"{key}={name!r} names no frame of the robot"
             )
-        return self.model.getFrameId(name)
+        return frame_id(self.model, name)
 
     def joint(self, el: Element, key: str) -> int:
         name = el.attrs.get(key)
@@ -339,7 +348,7 @@ def assemble(
     if desc.base_frame is None or not model.existFrame(desc.base_frame):
         raise RobotDescriptionError(
             src,
-            desc.base_type_where.replace(".type", ".frame"),
+            desc.base_frame_where,
             f"base frame {desc.base_frame!r} names no frame of the robot",
         )
     posture = a.nominal_posture()

@@ -19,8 +19,13 @@ and armature. What URDF cannot say is exported from the RobotModel's own element
 - actuators: one `<motor>` per actuated joint, `ctrlrange` = +-peak torque. MuJoCo has no
   torque-speed envelope; a replay applies `Actuator.torque_bound(speed)` itself before writing
   `ctrl` (see `trajopt.crosscheck.mujoco_replay`);
-- paws: a sphere of the paw radius at the paw frame, the only colliding geometry, against a
-  ground plane at z = 0, with contact softness from :class:`MjcfContact`.
+- contacts (`RobotModel.contacts`, the paws): a sphere of the contact's radius at its frame,
+  named after the contact, the only colliding geometry, against a ground plane at z = 0, with
+  contact softness from :class:`MjcfContact`;
+- what MJCF cannot say (torque-speed envelopes, gear ratios and rotor inertias, closure planes,
+  the base frame, the nominal posture): side-file data as JSON in
+  `<custom><text name="trajopt_description">`, which :mod:`trajopt.model.mjcf_load` reads
+  back, so an export loads back as the same robot.
 
 Base types map to MuJoCo joints: rail = slide z, planar = slide x, slide z, hinge y in one body
 (Pinocchio's massless intermediate base links are merged), free flyer = freejoint. Coordinates
@@ -31,13 +36,16 @@ friends.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from lxml import etree
 
+from trajopt.model.mjcf_load import EMBEDDED_TEXT
 from trajopt.model.robot import RobotModel
+from trajopt.model.side_file import description_data
 
 GROUND_GEOM = "ground"
 
@@ -153,7 +161,7 @@ def _site_frames(robot: RobotModel) -> set[str]:
         names |= {c.frame1, c.frame2}
     for s in robot.springs:
         names |= {s.frame1, s.frame2}
-    names |= {leg["paw_frame"] for leg in robot.legs}
+    names |= {c.frame for c in robot.contacts}
     names.discard("universe")
     return names
 
@@ -180,7 +188,7 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
             )
     kids = _children(model)
     sites = _site_frames(robot)
-    paw_radius = {leg["paw_frame"]: leg["paw_radius_m"] for leg in robot.legs}
+    contacts = {c.frame: c for c in robot.contacts}
 
     root = etree.Element("mujoco", model=robot.name)
     root.append(
@@ -190,6 +198,8 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
         )
     )
     etree.SubElement(root, "compiler", angle="radian", inertiafromgeom="false")
+    custom = etree.SubElement(root, "custom")
+    etree.SubElement(custom, "text", name=EMBEDDED_TEXT, data=json.dumps(description_data(robot)))
     g = np.asarray(model.gravity.linear)
     etree.SubElement(
         root, "option", timestep=_fmt(opt.timestep_s), gravity=_vec(g), integrator=opt.integrator
@@ -207,6 +217,7 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
         solimp=_vec(c.impedance),
     )
     world = etree.SubElement(root, "worldbody")
+    drawn: set[str] = set()
     if opt.ground:
         etree.SubElement(
             world,
@@ -226,13 +237,14 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
         for f in model.frames:  # joint frames (knees) named as sites for springs/closures
             if f.parentJoint in joint_ids and f.name in sites and f.type == pin.FrameType.JOINT:
                 _site(parent_el, f)
-            if f.parentJoint in joint_ids and f.name in paw_radius:
+            if f.parentJoint in joint_ids and f.name in contacts and f.name not in drawn:
+                drawn.add(f.name)  # once: a frame name may be a joint's and a link's
                 geom = etree.SubElement(
                     parent_el,
                     "geom",
-                    name=f"{f.name}_sphere",
+                    name=contacts[f.name].name,
                     type="sphere",
-                    size=_fmt(paw_radius[f.name]),
+                    size=_fmt(max(contacts[f.name].radius_m, 1e-4)),
                     contype="2",
                     conaffinity="1",
                     rgba="0.2 0.7 0.3 1",
