@@ -134,10 +134,33 @@ def closure_residual(robot: RobotModel, q: np.ndarray) -> np.ndarray:
     return closure_terms(robot, q)[0]
 
 
-def closed_form_guess(robot: RobotModel, q: np.ndarray, branch: int = 1) -> np.ndarray:
-    """q with every 5-bar leg's knees set by the closed form from its motor angles."""
-    q = np.array(q, dtype=float, copy=True)
+FIVEBAR_ROLES = ("motor_front", "motor_rear", "knee_front", "knee_rear")
+
+
+def closed_form_legs(robot: RobotModel) -> list[dict]:
+    """The 5-bar legs (`robot.legs`) whose motor and knee joints turn about +y of their frames,
+    the convention of the closed form; a leg with another axis (a mirrored CAD part) is left
+    to the Gauss-Newton iteration. Cached on the robot."""
+    key = tuple(id(leg) for leg in robot.legs)
+    cached = getattr(robot, "_closed_form_legs_cache", None)
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, pin.neutral(robot.model))
+    legs = []
     for leg in robot.legs:
+        axes = [np.asarray(data.joints[robot.joint_id(leg[r])].S).ravel() for r in FIVEBAR_ROLES]
+        if all(np.allclose(s, [0, 0, 0, 0, 1, 0], atol=1e-12) for s in axes):
+            legs.append(leg)
+    robot._closed_form_legs_cache = (key, legs)
+    return legs
+
+
+def closed_form_guess(robot: RobotModel, q: np.ndarray, branch: int = 1) -> np.ndarray:
+    """q with every 5-bar leg's knees set by the closed form from its motor angles (the legs
+    of :func:`closed_form_legs`; the others keep q's knees)."""
+    q = np.array(q, dtype=float, copy=True)
+    for leg in closed_form_legs(robot):
         g = FiveBar.from_leg(leg)
         q_front, q_rear = q[robot.idx_q(leg["motor_front"])], q[robot.idx_q(leg["motor_rear"])]
         try:

@@ -359,8 +359,13 @@ MOTOR_DRAWN_RADIUS_M = 0.015
 BODY_TOP_ABOVE_AXES_M = 0.015
 
 
-def generate_urdf(p: OlympusParams | None = None) -> str:
-    """Build the URDF text of an OLYMPUS robot described by `p` (defaults: the paper's biped)."""
+def generate_urdf(p: OlympusParams | None = None, mirror_right_axes: bool = False) -> str:
+    """Build the URDF text of an OLYMPUS robot described by `p` (defaults: the paper's biped).
+
+    `mirror_right_axes`: the right legs' 5-bar motor and knee joints turn about -y (their
+    angles, ranges and nominal posture negated: the same robot), as CAD exports of mirrored
+    parts do. Their paws are then plain `<contact>`s: the closed-form `<paw>` metadata is for
+    the +y convention."""
     p = p or OlympusParams()
     if p.base not in BASE_TYPES:
         raise ValueError(f"base must be one of {BASE_TYPES}, got {p.base!r}")
@@ -446,7 +451,7 @@ def generate_urdf(p: OlympusParams | None = None) -> str:
     for leg, (name, _fx, fy) in zip(hip_xy, legs, strict=True):
         hx, hy = leg
         side = 1.0 if fy >= 0.0 else -1.0
-        _leg(u, p, name, hx, hy, side, masses, rest_length)
+        _leg(u, p, name, hx, hy, side, masses, rest_length, mirror_right_axes and side < 0)
 
     # Motors: one <actuator> per driven joint.
     for name, _fx, _fy in legs:
@@ -476,8 +481,14 @@ def _leg(
     side: float,
     masses: LinkMasses,
     rest_length: float,
+    mirrored: bool = False,
 ) -> None:
     g, mo, mm, r = p.geometry, p.motor, p.mass, p.ranges
+    sign = -1.0 if mirrored else 1.0  # the 5-bar joints' axis: +y, or -y when mirrored
+
+    def signed_range(lo: float, hi: float) -> tuple[float, float]:
+        return (lo, hi) if not mirrored else (-hi, -lo)
+
     rad = mm.link_radius_m
     # Hip housing: the two 5-bar motors and their bracket; rotates with abduction about x.
     bracket = masses.housing - 2.0 * mo.mass_kg
@@ -562,14 +573,14 @@ def _leg(
                 }
             ],
         )
-        lo, hi = (deg(a) for a in rng)
+        lo, hi = signed_range(*(deg(a) for a in rng))
         u.joint(
             f"{name}_motor_{end}",
             "revolute",
             f"{name}_hip_link",
             thigh,
             xyz=(x0, 0.0, 0.0),
-            axis=(0, 1, 0),
+            axis=(0, sign, 0),
             limit={"lower": lo, "upper": hi, "effort": effort, "velocity": speed},
             dynamics=motor_dyn,
         )
@@ -603,14 +614,14 @@ def _leg(
             visuals.append({"kind": "sphere", "xyz": (0, 0, -lc), "radius": p.paw_radius_m, **PAW})
             collisions.append({"kind": "sphere", "xyz": (0, 0, -lc), "radius": p.paw_radius_m})
         u.link(calf, mc_total, cc, ic, visuals=visuals, collisions=collisions)
-        klo, khi = (deg(a) for a in r.knee_deg)
+        klo, khi = signed_range(*(deg(a) for a in r.knee_deg))
         u.joint(
             f"{name}_knee_{end}",
             "revolute",
             thigh,
             calf,
             xyz=(0, 0, -lt),
-            axis=(0, 1, 0),
+            axis=(0, sign, 0),
             limit={"lower": klo, "upper": khi, "effort": 0.0, "velocity": 100.0},
             dynamics=knee_dyn,
         )
@@ -635,25 +646,28 @@ def _leg(
         damping_ns_per_m=p.spring.damping_ns_per_m,
         tension_only="true",
     )
-    u.custom(
-        "paw",
-        name=f"{name}_paw",
-        frame=f"{name}_paw_front",
-        radius_m=p.paw_radius_m,
-        leg=name,
-        hip_joint="" if p.lock_hips else f"{name}_hip",
-        motor_front=f"{name}_motor_front",
-        motor_rear=f"{name}_motor_rear",
-        knee_front=f"{name}_knee_front",
-        knee_rear=f"{name}_knee_rear",
-        l0=g.l0,
-        l1=g.l1,
-        l2=g.l2,
-        l3=g.l3,
-        l4=g.l4,
-    )
+    if mirrored:
+        u.custom("contact", name=name, frame=f"{name}_paw_front", radius_m=p.paw_radius_m)
+    else:
+        u.custom(
+            "paw",
+            name=f"{name}_paw",
+            frame=f"{name}_paw_front",
+            radius_m=p.paw_radius_m,
+            leg=name,
+            hip_joint="" if p.lock_hips else f"{name}_hip",
+            motor_front=f"{name}_motor_front",
+            motor_rear=f"{name}_motor_rear",
+            knee_front=f"{name}_knee_front",
+            knee_rear=f"{name}_knee_rear",
+            l0=g.l0,
+            l1=g.l1,
+            l2=g.l2,
+            l3=g.l3,
+            l4=g.l4,
+        )
     for joint, value in nominal_leg_posture(p, name).items():
-        u.custom("nominal_posture", joint=joint, position_rad=value)
+        u.custom("nominal_posture", joint=joint, position_rad=sign * value)
 
 
 NOMINAL_THETA_DEG = 17.5  # paper: the stance and flight setpoint, where the spring engages
@@ -735,3 +749,34 @@ def build_robot(p: OlympusParams | None = None):
     robot = load_robot(f"<generated {p.name}>", text=generate_urdf(p))
     robot.parameters = params_dict(p)
     return robot
+
+
+DESCRIPTION_FORMS = ("elements", "side_file")
+
+
+def write_description(
+    p: OlympusParams | None = None,
+    directory: str | Path = "urdf",
+    form: str = "elements",
+    mirror_right_axes: bool = False,
+) -> Path:
+    """Write the robot's description into `directory` and return the file to load.
+
+    `form` "elements": NAME.urdf with trajopt's custom elements; "side_file": a plain
+    NAME.urdf (no custom elements, what a CAD exporter writes) and NAME.yaml, the side file
+    naming it. `mirror_right_axes`: see :func:`generate_urdf`."""
+    from trajopt.model.load import load_robot
+    from trajopt.model.side_file import write_side_file
+
+    p = p or OlympusParams()
+    if form not in DESCRIPTION_FORMS:
+        raise ValueError(f"form must be one of {DESCRIPTION_FORMS}, got {form!r}")
+    text = generate_urdf(p, mirror_right_axes=mirror_right_axes)
+    directory = Path(directory)
+    if form == "elements":
+        directory.mkdir(parents=True, exist_ok=True)
+        path = directory / f"{p.name}.urdf"
+        path.write_text(text)
+        return path
+    robot = load_robot(f"<generated {p.name}>", text=text)
+    return write_side_file(robot, text, directory, p.name)[1]
