@@ -173,7 +173,9 @@ def test_actuators_and_joint_properties():
     for name, lim in robot.joint_limits.items():
         j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
         np.testing.assert_allclose(m.jnt_range[j], [lim.lower, lim.upper], atol=1e-9)
-    assert m.ngeom == 1 + len(robot.legs)  # ground + one paw sphere per leg
+    colliding = (m.geom_contype != 0) | (m.geom_conaffinity != 0)
+    assert colliding.sum() == 1 + len(robot.contacts)  # ground + one paw sphere per contact
+    assert m.ngeom > colliding.sum()  # and the visual geometry, which does not collide
 
 
 def test_spring_damping_is_refused_unless_accepted():

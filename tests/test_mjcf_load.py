@@ -7,6 +7,7 @@ import pinocchio as pin
 import pytest
 
 from trajopt.model.closure import closure_residual
+from trajopt.model.extent import standing_height
 from trajopt.model.load import load_robot
 from trajopt.model.mjcf import to_mjcf
 from trajopt.model.olympus import OlympusParams, build_robot
@@ -92,6 +93,9 @@ def test_export_loads_back_with_the_same_elements(which, tmp_path):
     assert np.abs(closure_residual(back, q)).max() < 1e-10
     assert np.abs(closure_residual(robot, q)).max() < 1e-10
     np.testing.assert_allclose(q, nominal_configuration(robot), atol=1e-9)
+    # the visual geometry is exported too: the same standing height (0.485 m for the biped)
+    assert standing_height(back, q) == pytest.approx(standing_height(robot, q), abs=1e-12)
+    assert len(back.visual_model.geometryObjects) == len(robot.visual_model.geometryObjects)
 
 
 FOUR_BAR = """<mujoco model="four_bar">

@@ -1,4 +1,4 @@
-"""Export a robot URDF to MJCF for MuJoCo (closures as site connects, knee springs as tendons)."""
+"""Export a robot to MJCF for MuJoCo (closures as site connects, knee springs as tendons)."""
 
 from __future__ import annotations
 
@@ -8,13 +8,24 @@ from pathlib import Path
 
 from trajopt.cli import UsageError
 
-HELP = "export a robot URDF to MuJoCo MJCF (same bodies, inertias, closures, springs, motors)"
+HELP = (
+    "export a robot (.urdf, .yaml, .xml) to MuJoCo MJCF (same bodies, inertias, closures, motors)"
+)
 DEFAULT_URDF = Path(__file__).resolve().parents[2] / "urdf" / "olympus_biped.urdf"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "urdf", nargs="?", default=str(DEFAULT_URDF), help="robot URDF (default: the biped)"
+        "urdf",
+        nargs="?",
+        default=None,
+        metavar="ROBOT",
+        help="robot file, as --robot (default: the biped)",
+    )
+    parser.add_argument(
+        "--robot",
+        default=None,
+        help="robot file: URDF with custom elements, YAML side file or MJCF (default: the biped)",
     )
     parser.add_argument("--out", required=True, help="MJCF file to write (FILE.xml)")
     parser.add_argument("--timestep", type=float, default=5e-4, help="MuJoCo time step in s")
@@ -46,7 +57,10 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--friction must be >= 0, got {args.friction}")
     if not (0.0 < args.contact_timeconst <= 1.0):
         raise UsageError(f"--contact-timeconst must be in (0, 1] s, got {args.contact_timeconst}")
-    robot = load_robot(args.urdf)
+    if args.urdf is not None and args.robot is not None and args.urdf != args.robot:
+        raise UsageError(f"give the robot once: {args.urdf!r} and --robot {args.robot!r}")
+    robot_file = args.robot or args.urdf or str(DEFAULT_URDF)
+    robot = load_robot(robot_file)
     options = MjcfOptions(
         timestep_s=args.timestep,
         integrator=args.integrator,
@@ -59,13 +73,16 @@ def run(args: argparse.Namespace) -> int:
     out.write_text(text)
     summary = {
         "robot": robot.name,
-        "urdf": str(args.urdf),
+        "urdf": str(robot_file),
+        "robot_file": str(robot_file),
         "mjcf": str(out),
         "base_type": robot.base_type,
         "total_mass_kg": robot.total_mass_kg,
         "closures": [c.name for c in robot.closures],
         "springs": [s.name for s in robot.springs],
         "actuators": [a.name for a in robot.actuators],
+        "contacts": [c.name for c in robot.contacts],
+        "warnings": robot.warnings,
     }
     if args.json:
         print(json.dumps(summary))

@@ -1,15 +1,20 @@
-"""Vertical extent of the robot's visual geometry: how tall it stands, where its paws are."""
+"""Vertical extent of the robot's visual geometry: how tall it stands above its contacts.
+
+Primitives (box, cylinder, capsule, sphere) are bounded exactly; meshes (Pinocchio loads them
+as BVH models, or convex hulls) by their vertices.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
 
+from trajopt.model.posture import lowest_contact_z
 from trajopt.model.robot import RobotModel
 
 
 def _top_and_bottom(shape, placement: pin.SE3) -> tuple[float, float]:
-    """Exact highest and lowest world z of a box, cylinder or sphere at `placement`."""
+    """Highest and lowest world z of a geometry at `placement` (exact for these shapes)."""
     R, c = placement.rotation, placement.translation
     kind = type(shape).__name__
     if kind == "Sphere":
@@ -19,6 +24,13 @@ def _top_and_bottom(shape, placement: pin.SE3) -> tuple[float, float]:
     elif kind == "Cylinder":
         axial = abs(R[2, 2])
         half = axial * shape.halfLength + shape.radius * np.sqrt(max(0.0, 1.0 - axial**2))
+    elif kind == "Capsule":
+        half = abs(R[2, 2]) * shape.halfLength + shape.radius
+    elif hasattr(shape, "vertices"):  # BVHModelOBBRSS (a mesh) or a convex hull
+        z = np.asarray(shape.vertices()) @ R[2] + c[2]
+        if z.size == 0:
+            raise ValueError(f"vertical extent: {kind} has no vertices")
+        return float(z.max()), float(z.min())
     else:
         raise ValueError(f"vertical extent: geometry type {kind} is not supported")
     return c[2] + half, c[2] - half
@@ -26,7 +38,7 @@ def _top_and_bottom(shape, placement: pin.SE3) -> tuple[float, float]:
 
 def visual_top_z(robot: RobotModel, q: np.ndarray) -> float:
     """Highest world z of any visual geometry at configuration q."""
-    if robot.visual_model is None:
+    if robot.visual_model is None or not robot.visual_model.geometryObjects:
         raise ValueError(f"robot {robot.name!r} has no visual geometry")
     data = pin.GeometryData(robot.visual_model)
     pin.forwardKinematics(robot.model, robot.data, q)
@@ -37,15 +49,6 @@ def visual_top_z(robot: RobotModel, q: np.ndarray) -> float:
     )
 
 
-def lowest_paw_z(robot: RobotModel, q: np.ndarray) -> float:
-    """World z of the lowest point of any paw sphere at configuration q."""
-    pin.framesForwardKinematics(robot.model, robot.data, q)
-    return min(
-        robot.data.oMf[robot.frame_id(leg["paw_frame"])].translation[2] - leg["paw_radius_m"]
-        for leg in robot.legs
-    )
-
-
 def standing_height(robot: RobotModel, q: np.ndarray) -> float:
-    """Ground (under the lowest paw) to the robot's highest point, at configuration q."""
-    return visual_top_z(robot, q) - lowest_paw_z(robot, q)
+    """Ground (under the lowest contact sphere) to the robot's highest point, at q."""
+    return visual_top_z(robot, q) - lowest_contact_z(robot, q)

@@ -216,6 +216,7 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
         solref=_vec(c.solref()),
         solimp=_vec(c.impedance),
     )
+    assets = etree.SubElement(root, "asset")
     world = etree.SubElement(root, "worldbody")
     drawn: set[str] = set()
     if opt.ground:
@@ -260,8 +261,10 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
         static = etree.SubElement(world, "body", name=f"{robot.name}_static")
         _inertial(static, model.inertias[0])
         add_sites(static, [0])
+        _visuals(static, robot, 0, assets)
     else:
         add_sites(world, [0])
+        _visuals(world, robot, 0, assets)
 
     def emit(parent_el, i: int) -> None:
         chain = [i]
@@ -274,6 +277,7 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
         for j in chain:
             _joint(body, j)
         add_sites(body, [last])
+        _visuals(body, robot, last, assets)
         for k in kids[last]:
             emit(body, k)
 
@@ -343,7 +347,45 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
                 ctrllimited="true",
                 ctrlrange=f"{_fmt(-a.peak_torque_nm)} {_fmt(a.peak_torque_nm)}",
             )
+    if not len(assets):
+        root.remove(assets)
     return etree.tostring(root, pretty_print=True, encoding="unicode")
+
+
+MESH_SUFFIXES = (".stl", ".obj", ".msh")
+
+
+def _visuals(body, robot: RobotModel, joint: int, assets) -> None:
+    """The visual geometry on `joint` as non-colliding geoms (massless: inertiafromgeom is
+    off), so an export is drawn, and stands as tall, as the robot."""
+    if robot.visual_model is None:
+        return
+    contact_names = {c.name for c in robot.contacts}
+    for obj in robot.visual_model.geometryObjects:
+        if obj.parentJoint != joint:
+            continue
+        g = obj.geometry
+        kind = type(g).__name__
+        attrs = {}
+        if kind == "Box":
+            attrs = {"type": "box", "size": _vec(g.halfSide)}
+        elif kind == "Sphere":
+            attrs = {"type": "sphere", "size": _fmt(g.radius)}
+        elif kind in ("Cylinder", "Capsule"):
+            attrs = {"type": kind.lower(), "size": f"{_fmt(g.radius)} {_fmt(g.halfLength)}"}
+        elif obj.meshPath and obj.meshPath.lower().endswith(MESH_SUFFIXES):
+            mesh = f"{obj.name}_mesh"
+            etree.SubElement(
+                assets, "mesh", name=mesh, file=obj.meshPath, scale=_vec(obj.meshScale)
+            )
+            attrs = {"type": "mesh", "mesh": mesh}
+        else:
+            body.append(etree.Comment(f" visual {obj.name!r} ({kind}) not exported "))
+            continue
+        name = obj.name if obj.name not in contact_names else f"{obj.name}_visual"
+        geom = etree.SubElement(body, "geom", name=name, **attrs)
+        geom.set("rgba", _vec(obj.meshColor))
+        _placement(geom, obj.placement)
 
 
 def _inertial(body, inertia: pin.Inertia) -> None:
