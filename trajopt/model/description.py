@@ -150,10 +150,16 @@ def from_urdf_elements(description: RobotDescription, root) -> RobotDescription:
     return description
 
 
+def _short(value: Any, limit: int = 60) -> str:
+    """repr of a value for a one-line message, cut to `limit` characters."""
+    text = repr(value).replace("\n", " ")
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _mapping(src: str, key: str, value: Any) -> dict:
     if not isinstance(value, dict):
         raise RobotDescriptionError(
-            src, key, f"must be a mapping, got {type(value).__name__} {value!r}"
+            src, key, f"must be a mapping, got {type(value).__name__} {_short(value)}"
         )
     return value
 
@@ -181,7 +187,9 @@ def read_side_file(path: str | Path) -> RobotDescription:
     unknown = sorted(set(data) - set(SIDE_FILE_KEYS))
     if unknown:
         raise RobotDescriptionError(
-            src, unknown[0], f"unknown key (allowed: {', '.join(SIDE_FILE_KEYS)})"
+            src,
+            unknown[0],
+            f"unknown key, value {_short(data[unknown[0]])} (allowed: {', '.join(SIDE_FILE_KEYS)})",
         )
     forms = [k for k in ("urdf", "mjcf") if k in data]
     if len(forms) != 1:
@@ -223,7 +231,9 @@ def side_elements(src: str, data: dict, where_prefix: str = "") -> list[Element]
             extra = sorted(set(item) - set(allowed))
             if extra:
                 raise RobotDescriptionError(
-                    src, f"{where}.{extra[0]}", f"unknown key (allowed: {', '.join(allowed)})"
+                    src,
+                    f"{where}.{extra[0]}",
+                    f"unknown key, value {_short(item[extra[0]])} (allowed: {', '.join(allowed)})",
                 )
             elements.append(Element(kind, dict(item), where))
     return elements
@@ -238,7 +248,9 @@ def apply_base_and_posture(
         extra = sorted(set(base) - {"type", "frame"})
         if extra:
             raise RobotDescriptionError(
-                src, f"{where_prefix}base.{extra[0]}", "unknown key (allowed: type, frame)"
+                src,
+                f"{where_prefix}base.{extra[0]}",
+                f"unknown key, value {_short(base[extra[0]])} (allowed: type, frame)",
             )
         if "type" in base:
             desc.base_type = base["type"]
