@@ -196,3 +196,16 @@ def test_bad_side_files_exit_2_with_one_line(case, tmp_path):
 def test_a_missing_robot_file_exits_2(tmp_path):
     _one_error_line(trajopt("model", str(tmp_path / "nope.yaml")), "nope.yaml", "no such file")
     _one_error_line(trajopt("model", str(tmp_path / "nope.xml")), "nope.xml", "no such file")
+
+
+def test_a_bad_mjcf_exits_2_naming_the_element(tmp_path):
+    bad = tmp_path / "bad.xml"
+    bad.write_text(
+        "<mujoco model='m'><worldbody><body name='a'>"
+        "<inertial pos='0 0 0' mass='1' diaginertia='1 1 1'/><joint name='j'/>"
+        "<site name='s'/></body></worldbody>\n"
+        "<equality><connect name='loop' site1='s' site2='nope'/></equality></mujoco>"
+    )
+    _one_error_line(
+        trajopt("model", str(bad)), "bad.xml", "<connect name='loop'> (line 2)", "'nope'"
+    )

@@ -95,7 +95,9 @@ def test_export_loads_back_with_the_same_elements(which, tmp_path):
     np.testing.assert_allclose(q, nominal_configuration(robot), atol=1e-9)
     # the visual geometry is exported too: the same standing height (0.485 m for the biped)
     assert standing_height(back, q) == pytest.approx(standing_height(robot, q), abs=1e-12)
-    assert len(back.visual_model.geometryObjects) == len(robot.visual_model.geometryObjects)
+    # MJCF draws every geom: the robot's visuals plus the contact spheres
+    n_visual = len(robot.visual_model.geometryObjects) + len(robot.contacts)
+    assert len(back.visual_model.geometryObjects) == n_visual
 
 
 FOUR_BAR = """<mujoco model="four_bar">

@@ -20,10 +20,8 @@ comes from a `<custom><text name="trajopt_description">` JSON mapping with side-
 the exporter writes) and from a YAML side file, merged in that order over the MJCF's own
 elements (by joint for actuators, frame for contacts, name otherwise).
 
-Pinocchio reads only the first body under `<worldbody>` and makes one composite joint of a body
-with several joints; before it sees the file, several top bodies are wrapped in one static body
-and a body with several joints is split into a chain of bodies with one joint each (same
-kinematics and inertia, one named joint per coordinate as in a URDF).
+Pinocchio reads a rewritten copy of the file (:mod:`trajopt.model.mjcf_prepare`: its MJCF
+parser drops all but the first top body, among other things).
 """
 
 from __future__ import annotations
@@ -45,37 +43,19 @@ from trajopt.model.description import (
     side_elements,
     xml_where,
 )
+from trajopt.model.mjcf_prepare import floats, is_free, joints_of, prepare_for_pinocchio
+from trajopt.model.urdf_checks import parse_xml
 
 EMBEDDED_TEXT = "trajopt_description"
-WRAPPER_BODY = "trajopt_world"
 GROUND_TYPES = ("Halfspace", "Plane")
-
-
-def _floats(raw: str | None, default: list[float]) -> list[float]:
-    return [float(x) for x in raw.split()] if raw else list(default)
 
 
 def parse_mjcf(src: str, text: str):
     """The lxml root of an MJCF text; errors name the file and line."""
-    try:
-        root = etree.fromstring(text.encode())
-    except etree.XMLSyntaxError as exc:
-        raise RobotDescriptionError(
-            src, f"XML (line {exc.lineno})", f"malformed: {exc.msg}"
-        ) from None
-    if root.tag != "mujoco":
-        raise RobotDescriptionError(src, f"<{root.tag}>", "the root element of MJCF is <mujoco>")
+    root = parse_xml(src, text, "mujoco")
     if root.find("worldbody") is None or root.find("worldbody").find("body") is None:
         raise RobotDescriptionError(src, "<worldbody>", "has no <body>")
     return root
-
-
-def _joints(body) -> list:
-    return [el for el in body if el.tag in ("joint", "freejoint")]
-
-
-def _is_free(el) -> bool:
-    return el.tag == "freejoint" or el.get("type") == "free"
 
 
 def detected_base_type(root) -> str:
@@ -83,12 +63,12 @@ def detected_base_type(root) -> str:
     tops = root.find("worldbody").findall("body")
     if len(tops) != 1:
         return "fixed"
-    joints = _joints(tops[0])
-    if len(joints) == 1 and _is_free(joints[0]):
+    joints = joints_of(tops[0])
+    if len(joints) == 1 and is_free(joints[0]):
         return "free_flyer"
     kinds = []
     for j in joints:
-        axis = np.array(_floats(j.get("axis"), [0.0, 0.0, 1.0]))
+        axis = np.array(floats(j.get("axis"), [0.0, 0.0, 1.0]))
         axis = axis / np.linalg.norm(axis)
         k = int(np.argmax(np.abs(axis)))
         if not np.isclose(abs(axis[k]), 1.0) or axis[k] < 0:
@@ -99,89 +79,6 @@ def detected_base_type(root) -> str:
     if kinds == [("slide", "x"), ("slide", "z"), ("hinge", "y")]:
         return "planar"
     return "fixed"
-
-
-def _absolute_paths(root, folder: Path) -> None:
-    """Make the file references relative to the MJCF's folder absolute (the file Pinocchio
-    reads is a rewritten copy elsewhere)."""
-    compiler = root.find("compiler")
-    if compiler is None:
-        compiler = etree.Element("compiler")
-        root.insert(0, compiler)
-    for attr in ("meshdir", "texturedir"):
-        base = compiler.get(attr) or compiler.get("assetdir") or ""
-        compiler.set(attr, str((folder / base).resolve()))
-    for el in root.iter("include"):
-        if el.get("file") and not Path(el.get("file")).is_absolute():
-            el.set("file", str((folder / el.get("file")).resolve()))
-
-
-def _massless(body) -> None:
-    """An explicit zero inertia: Pinocchio refuses a body with neither inertia nor geoms."""
-    etree.SubElement(body, "inertial", pos="0 0 0", mass="0", diaginertia="0 0 0")
-
-
-def _wrap_top_bodies(root) -> None:
-    world = root.find("worldbody")
-    tops = world.findall("body")
-    if len(tops) <= 1:
-        return
-    wrapper = etree.Element("body", name=WRAPPER_BODY)
-    _massless(wrapper)
-    world.insert(list(world).index(tops[0]), wrapper)
-    for body in tops:
-        wrapper.append(body)
-
-
-def _split_multi_joint_bodies(src: str, root) -> None:
-    """A body with n > 1 joints -> n nested bodies with one joint each; the innermost keeps the
-    body's name and content, the outer ones (named BODY__JOINT) are massless."""
-    for body in list(root.iter("body")):
-        joints = _joints(body)
-        if len(joints) <= 1:
-            continue
-        if any(_is_free(j) for j in joints):
-            raise RobotDescriptionError(
-                src, xml_where(body), "a free joint must be a body's only joint"
-            )
-        if any(np.linalg.norm(_floats(j.get("pos"), [0.0, 0.0, 0.0])) > 0.0 for j in joints):
-            raise RobotDescriptionError(
-                src, xml_where(body), "several joints in one body with a joint pos: not supported"
-            )
-        name = body.get("name")
-        outer = etree.Element("body", name=f"{name}__{joints[0].get('name')}")
-        for attr in ("pos", "quat", "euler", "axisangle", "xyaxes", "zaxis", "childclass"):
-            if body.get(attr) is not None:
-                outer.set(attr, body.get(attr))
-                del body.attrib[attr]
-        body.getparent().replace(body, outer)
-        outer.append(joints[0])
-        _massless(outer)
-        chain = outer
-        for j in joints[1:-1]:
-            chain = etree.SubElement(chain, "body", name=f"{name}__{j.get('name')}")
-            chain.append(j)
-            _massless(chain)
-        chain.append(body)
-        body.insert(0, joints[-1])
-
-
-def _rename_colliding_sites(root) -> dict[str, str]:
-    """Sites named like a body or joint get a `__site` suffix in Pinocchio's copy (it would
-    make two frames of one name); returns {original: new} and rewrites the references."""
-    taken = {el.get("name") for el in root.iter("body", "joint", "freejoint")}
-    renamed = {}
-    for site in root.iter("site"):
-        if site.get("name") in taken:
-            renamed[site.get("name")] = f"{site.get('name')}__site"
-            site.set("name", renamed[site.get("name")])
-    for el in root.iter():
-        for attr in ("site", "site1", "site2"):
-            if el.get(attr) in renamed and el.tag != "site":
-                el.set(attr, renamed[el.get(attr)])
-        if el.tag == "site" and el.getparent().tag == "spatial" and el.get("site") in renamed:
-            el.set("site", renamed[el.get("site")])
-    return renamed
 
 
 def _site_names(model: pin.Model, renamed: dict[str, str]) -> dict[str, str]:
@@ -323,14 +220,14 @@ def _actuator_elements(src, root, model, warnings) -> list[Element]:
             )
         if not model.existJointName(joint):
             raise RobotDescriptionError(src, xml_where(el), f"joint={joint!r} names no joint")
-        gear = abs(_floats(el.get("gear"), [1.0])[0])
+        gear = abs(floats(el.get("gear"), [1.0])[0])
         if gear == 0.0:
             raise RobotDescriptionError(src, xml_where(el), "gear must not be 0")
         limits = []
         if el.get("forcerange") and el.get("forcelimited", "auto") != "false":
-            limits.append(max(abs(x) for x in _floats(el.get("forcerange"), [])))
+            limits.append(max(abs(x) for x in floats(el.get("forcerange"), [])))
         if el.get("ctrlrange") and el.get("ctrllimited", "auto") != "false":
-            limits.append(gear * max(abs(x) for x in _floats(el.get("ctrlrange"), [])))
+            limits.append(gear * max(abs(x) for x in floats(el.get("ctrlrange"), [])))
         jm = model.joints[model.getJointId(joint)]
         attrs = {
             "name": el.get("name") or joint,
@@ -358,7 +255,7 @@ def _spring_elements(src, root, aliases, warnings) -> list[Element]:
         if len(sites) != 2 or len(el) != 2:
             warnings.append(f"{src}: {xml_where(el)}: only two-site spring tendons are loaded")
             continue
-        lengths = _floats(el.get("springlength"), [])
+        lengths = floats(el.get("springlength"), [])
         if len(lengths) == 2 and lengths[0] <= 0.0:
             natural, tension_only = lengths[1], True
         elif len(lengths) == 1 and lengths[0] >= 0.0:
@@ -480,10 +377,7 @@ def build_mjcf_tree(desc: RobotDescription, warnings: list[str]):
     desc.nominal_posture = {**emb.nominal_posture, **desc.nominal_posture}
 
     connects = _connects(src, root)
-    _absolute_paths(root, folder)
-    _wrap_top_bodies(root)
-    _split_multi_joint_bodies(src, root)
-    renamed = _rename_colliding_sites(root)
+    renamed = prepare_for_pinocchio(src, root, folder)
     with tempfile.TemporaryDirectory(prefix="trajopt_mjcf_") as tmp:
         path = Path(tmp) / "model.xml"
         path.write_bytes(etree.tostring(root))
@@ -505,6 +399,9 @@ def build_mjcf_tree(desc: RobotDescription, warnings: list[str]):
     derived += _actuator_elements(src, root, model, warnings)
     derived += _spring_elements(src, root, aliases, warnings)
     derived += _contact_elements(src, model, collision, aliases, warnings)
+    if desc.side_file is not None:  # errors name the side file: say where in the MJCF
+        name = Path(src).name
+        derived = [Element(el.kind, el.attrs, f"{name} {el.where}") for el in derived]
     layers = merge_elements(derived, side_elements(src, embedded, f"{EMBEDDED_TEXT}."))
     desc.elements = merge_elements(layers, desc.elements)
     for el in desc.of_kind("actuator"):

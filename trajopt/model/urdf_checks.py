@@ -18,17 +18,22 @@ from trajopt.model.description import RobotDescriptionError, xml_where
 INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 
 
-def parse_urdf(src: str, text: str):
-    """The lxml root of a URDF text; errors name the file and line."""
+def parse_xml(src: str, text: str, root_tag: str):
+    """The lxml root of an XML text whose root must be `root_tag`; errors name file and line."""
     try:
         root = etree.fromstring(text.encode())
     except etree.XMLSyntaxError as exc:
         raise RobotDescriptionError(
             src, f"XML (line {exc.lineno})", f"malformed: {exc.msg}"
         ) from None
-    if root.tag != "robot":
-        raise RobotDescriptionError(src, f"<{root.tag}>", "the root element must be <robot>")
+    if root.tag != root_tag:
+        raise RobotDescriptionError(src, f"<{root.tag}>", f"the root element must be <{root_tag}>")
     return root
+
+
+def parse_urdf(src: str, text: str):
+    """The lxml root of a URDF text; errors name the file and line."""
+    return parse_xml(src, text, "robot")
 
 
 def _float(src: str, el, attr: str) -> float:
