@@ -209,3 +209,17 @@ def test_a_bad_mjcf_exits_2_naming_the_element(tmp_path):
     _one_error_line(
         trajopt("model", str(bad)), "bad.xml", "<connect name='loop'> (line 2)", "'nope'"
     )
+
+
+def test_describing_a_non_olympus_robot_imports_no_olympus_module(tmp_path):
+    side = _hopper(tmp_path)
+    code = (
+        "import sys; from trajopt.cli.model import describe; describe(sys.argv[1]); "
+        "print(sorted(m for m in sys.modules if m in "
+        "('trajopt.model.convention', 'trajopt.model.olympus', 'trajopt.model.fivebar')))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(side)], capture_output=True, text=True, cwd=ROOT
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"

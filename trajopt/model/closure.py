@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from trajopt.model.fivebar import FiveBar
 from trajopt.model.robot import LoopClosure, RobotModel
 
 
@@ -160,7 +159,10 @@ def closed_form_guess(robot: RobotModel, q: np.ndarray, branch: int = 1) -> np.n
     """q with every 5-bar leg's knees set by the closed form from its motor angles (the legs
     of :func:`closed_form_legs`; the others keep q's knees)."""
     q = np.array(q, dtype=float, copy=True)
-    for leg in closed_form_legs(robot):
+    legs = closed_form_legs(robot)
+    if legs:  # the 5-bar closed form (imported only for robots that have such legs)
+        from trajopt.model.fivebar import FiveBar
+    for leg in legs:
         g = FiveBar.from_leg(leg)
         q_front, q_rear = q[robot.idx_q(leg["motor_front"])], q[robot.idx_q(leg["motor_rear"])]
         try:

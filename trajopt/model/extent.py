@@ -49,6 +49,12 @@ def visual_top_z(robot: RobotModel, q: np.ndarray) -> float:
     )
 
 
+def lowest_paw_z(robot: RobotModel, q: np.ndarray) -> float:
+    """World z of the lowest point of any contact sphere (the paws) at q; the name callers
+    outside the model layer use (see :func:`trajopt.model.posture.lowest_contact_z`)."""
+    return lowest_contact_z(robot, q)
+
+
 def standing_height(robot: RobotModel, q: np.ndarray) -> float:
     """Ground (under the lowest contact sphere) to the robot's highest point, at q."""
     return visual_top_z(robot, q) - lowest_contact_z(robot, q)
