@@ -205,3 +205,54 @@ def test_mjcf_anchor_form_and_bad_connect(tmp_path):
     (tmp_path / "bad.xml").write_text(bad)
     with pytest.raises(RobotDescriptionError, match="site2='no_such_site' names no <site>"):
         load_robot(tmp_path / "bad.xml")
+
+
+def test_side_file_base_type_over_an_mjcf(tmp_path):
+    from trajopt.model.description import RobotDescriptionError
+
+    (tmp_path / "four_bar.xml").write_text(FOUR_BAR)
+    side = "mjcf: four_bar.xml\nactuators: [{joint: crank_joint, no_load_speed_rad_s: 30.0}]\n"
+    (tmp_path / "free.yaml").write_text(side + "base: {type: free_flyer, frame: crank}\n")
+    robot = load_robot(tmp_path / "free.yaml")
+    assert robot.base_type == "free_flyer" and (robot.nq, robot.nv) == (10, 9)
+    assert robot.model.joints[1].shortname() == "JointModelFreeFlyer"
+    (tmp_path / "rail.yaml").write_text(side + "base: {type: rail}\n")
+    with pytest.raises(RobotDescriptionError, match="rail.yaml: base.type: base type 'rail'"):
+        load_robot(tmp_path / "rail.yaml")
+
+
+def test_meshes_are_exported_and_stand_as_tall(tmp_path):
+    """A URDF with an STL mesh: the MJCF export references the mesh, and the loaded export
+    stands as tall as the URDF robot (vertices in single precision)."""
+    trimesh = pytest.importorskip("trimesh")
+    tower = trimesh.creation.box(extents=(0.1, 0.1, 0.2))
+    tower.apply_translation((0.0, 0.0, 0.1))
+    tower.export(tmp_path / "tower.stl")
+    (tmp_path / "tower.urdf").write_text(
+        """<robot name="tower">
+  <trajopt_base type="free_flyer" frame="base"/>
+  <link name="base"><inertial><mass value="1"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+    <visual><origin xyz="0 0 0.05"/><geometry><mesh filename="tower.stl" scale="1 1 1.5"/></geometry></visual>
+  </link>
+  <link name="leg"><inertial><origin xyz="0 0 -0.1"/><mass value="0.2"/>
+    <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.0001"/></inertial></link>
+  <link name="foot"/>
+  <joint name="hip" type="revolute"><parent link="base"/><child link="leg"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="1" effort="3" velocity="10"/></joint>
+  <joint name="ankle" type="fixed"><origin xyz="0 0 -0.2"/><parent link="leg"/><child link="foot"/></joint>
+  <contact name="foot" frame="foot" radius_m="0.01"/>
+  <actuator joint="hip"/>
+</robot>
+"""
+    )
+    robot = load_robot(tmp_path / "tower.urdf")
+    (tmp_path / "tower.xml").write_text(to_mjcf(robot))
+    back = load_robot(tmp_path / "tower.xml")
+    assert {type(o.geometry).__name__ for o in back.visual_model.geometryObjects} >= {
+        "BVHModelOBBRSS"
+    }
+    q = nominal_configuration(robot)
+    expected = 0.01 + 0.2 + 0.05 + 0.2 * 1.5  # foot radius, leg, mesh origin, scaled tower
+    assert standing_height(robot, q) == pytest.approx(expected, abs=1e-6)
+    assert standing_height(back, nominal_configuration(back)) == pytest.approx(expected, abs=1e-6)
