@@ -101,7 +101,7 @@ def test_mirrored_nominal_posture_closes_with_every_paw_below_the_body(forms):
     body_z = mirrored.data.oMf[mirrored.base_frame_id].translation[2]
     for c in mirrored.contacts:
         paw = mirrored.data.oMf[c.frame_id].translation
-        assert paw[2] < body_z - 0.3, c.name  # ~0.39 m below the motor axes at 17.5 deg
+        assert paw[2] < body_z - 0.3, c.name  # 0.455 m below the motor axes at 17.5 deg
         assert paw[2] - c.radius_m == pytest.approx(0.0, abs=1e-9), c.name  # all four stand
 
 
