@@ -453,7 +453,8 @@ def test_pendulum_urdf_is_described_with_a_warning(tmp_path):
     assert proc.returncode == 0, proc.stderr
     facts = json.loads(proc.stdout)
     assert facts["legs"] == 0 and facts["standing_height_m"] is None and facts["nq"] == 1
-    assert facts["warnings"] == ["robot 'pendulum' has no <paw>: no legs to stand or jump on"]
+    assert len(facts["warnings"]) == 1 and "pend.urdf: no standing height" in facts["warnings"][0]
+    assert "no contacts" in facts["warnings"][0]
 
 
 def test_unreadable_urdfs_name_the_file(tmp_path):

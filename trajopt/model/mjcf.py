@@ -19,8 +19,13 @@ and armature. What URDF cannot say is exported from the RobotModel's own element
 - actuators: one `<motor>` per actuated joint, `ctrlrange` = +-peak torque. MuJoCo has no
   torque-speed envelope; a replay applies `Actuator.torque_bound(speed)` itself before writing
   `ctrl` (see `trajopt.crosscheck.mujoco_replay`);
-- paws: a sphere of the paw radius at the paw frame, the only colliding geometry, against a
-  ground plane at z = 0, with contact softness from :class:`MjcfContact`.
+- contacts (`RobotModel.contacts`, the paws): a sphere of the contact's radius at its frame,
+  named after the contact, the only colliding geometry, against a ground plane at z = 0, with
+  contact softness from :class:`MjcfContact`;
+- what MJCF cannot say (torque-speed envelopes, gear ratios and rotor inertias, closure planes,
+  the base frame, the nominal posture): side-file data as JSON in
+  `<custom><text name="trajopt_description">`, which :mod:`trajopt.model.mjcf_load` reads
+  back, so an export loads back as the same robot.
 
 Base types map to MuJoCo joints: rail = slide z, planar = slide x, slide z, hinge y in one body
 (Pinocchio's massless intermediate base links are merged), free flyer = freejoint. Coordinates
@@ -31,13 +36,16 @@ friends.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from lxml import etree
 
+from trajopt.model.mjcf_load import EMBEDDED_TEXT
 from trajopt.model.robot import RobotModel
+from trajopt.model.side_file import description_data
 
 GROUND_GEOM = "ground"
 
@@ -153,7 +161,7 @@ def _site_frames(robot: RobotModel) -> set[str]:
         names |= {c.frame1, c.frame2}
     for s in robot.springs:
         names |= {s.frame1, s.frame2}
-    names |= {leg["paw_frame"] for leg in robot.legs}
+    names |= {c.frame for c in robot.contacts}
     names.discard("universe")
     return names
 
@@ -180,7 +188,7 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
             )
     kids = _children(model)
     sites = _site_frames(robot)
-    paw_radius = {leg["paw_frame"]: leg["paw_radius_m"] for leg in robot.legs}
+    contacts = {c.frame: c for c in robot.contacts}
 
     root = etree.Element("mujoco", model=robot.name)
     root.append(
@@ -190,6 +198,8 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
         )
     )
     etree.SubElement(root, "compiler", angle="radian", inertiafromgeom="false")
+    custom = etree.SubElement(root, "custom")
+    etree.SubElement(custom, "text", name=EMBEDDED_TEXT, data=json.dumps(description_data(robot)))
     g = np.asarray(model.gravity.linear)
     etree.SubElement(
         root, "option", timestep=_fmt(opt.timestep_s), gravity=_vec(g), integrator=opt.integrator
@@ -206,7 +216,9 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
         solref=_vec(c.solref()),
         solimp=_vec(c.impedance),
     )
+    assets = etree.SubElement(root, "asset")
     world = etree.SubElement(root, "worldbody")
+    drawn: set[str] = set()
     if opt.ground:
         etree.SubElement(
             world,
@@ -226,13 +238,14 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
         for f in model.frames:  # joint frames (knees) named as sites for springs/closures
             if f.parentJoint in joint_ids and f.name in sites and f.type == pin.FrameType.JOINT:
                 _site(parent_el, f)
-            if f.parentJoint in joint_ids and f.name in paw_radius:
+            if f.parentJoint in joint_ids and f.name in contacts and f.name not in drawn:
+                drawn.add(f.name)  # once: a frame name may be a joint's and a link's
                 geom = etree.SubElement(
                     parent_el,
                     "geom",
-                    name=f"{f.name}_sphere",
+                    name=contacts[f.name].name,
                     type="sphere",
-                    size=_fmt(paw_radius[f.name]),
+                    size=_fmt(max(contacts[f.name].radius_m, 1e-4)),
                     contype="2",
                     conaffinity="1",
                     rgba="0.2 0.7 0.3 1",
@@ -248,8 +261,10 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
         static = etree.SubElement(world, "body", name=f"{robot.name}_static")
         _inertial(static, model.inertias[0])
         add_sites(static, [0])
+        _visuals(static, robot, 0, assets)
     else:
         add_sites(world, [0])
+        _visuals(world, robot, 0, assets)
 
     def emit(parent_el, i: int) -> None:
         chain = [i]
@@ -262,6 +277,7 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
         for j in chain:
             _joint(body, j)
         add_sites(body, [last])
+        _visuals(body, robot, last, assets)
         for k in kids[last]:
             emit(body, k)
 
@@ -331,7 +347,45 @@ def to_mjcf(robot: RobotModel, options: MjcfOptions | None = None) -> str:
                 ctrllimited="true",
                 ctrlrange=f"{_fmt(-a.peak_torque_nm)} {_fmt(a.peak_torque_nm)}",
             )
+    if not len(assets):
+        root.remove(assets)
     return etree.tostring(root, pretty_print=True, encoding="unicode")
+
+
+MESH_SUFFIXES = (".stl", ".obj", ".msh")
+
+
+def _visuals(body, robot: RobotModel, joint: int, assets) -> None:
+    """The visual geometry on `joint` as non-colliding geoms (massless: inertiafromgeom is
+    off), so an export is drawn, and stands as tall, as the robot."""
+    if robot.visual_model is None:
+        return
+    contact_names = {c.name for c in robot.contacts}
+    for obj in robot.visual_model.geometryObjects:
+        if obj.parentJoint != joint:
+            continue
+        g = obj.geometry
+        kind = type(g).__name__
+        attrs = {}
+        if kind == "Box":
+            attrs = {"type": "box", "size": _vec(g.halfSide)}
+        elif kind == "Sphere":
+            attrs = {"type": "sphere", "size": _fmt(g.radius)}
+        elif kind in ("Cylinder", "Capsule"):
+            attrs = {"type": kind.lower(), "size": f"{_fmt(g.radius)} {_fmt(g.halfLength)}"}
+        elif obj.meshPath and obj.meshPath.lower().endswith(MESH_SUFFIXES):
+            mesh = f"{obj.name}_mesh"
+            etree.SubElement(
+                assets, "mesh", name=mesh, file=obj.meshPath, scale=_vec(obj.meshScale)
+            )
+            attrs = {"type": "mesh", "mesh": mesh}
+        else:
+            body.append(etree.Comment(f" visual {obj.name!r} ({kind}) not exported "))
+            continue
+        name = obj.name if obj.name not in contact_names else f"{obj.name}_visual"
+        geom = etree.SubElement(body, "geom", name=name, **attrs)
+        geom.set("rgba", _vec(obj.meshColor))
+        _placement(geom, obj.placement)
 
 
 def _inertial(body, inertia: pin.Inertia) -> None:
