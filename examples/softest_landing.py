@@ -8,7 +8,7 @@ expression of the contact force at every knot of the landing, makes the landing 
 import sys
 
 from trajopt.model.olympus import OlympusParams, build_robot
-from trajopt.ocp.sequence.problems import PushGrid, jump_and_land
+from trajopt.ocp.sequence.problems import jump_and_land
 from trajopt.ocp.sequence.solve import solve
 from trajopt.ocp.sequence.terms import Term
 from trajopt.robots.olympus import posture_term
@@ -22,9 +22,9 @@ def landing_force(knot):  # squared normal force over the weight, at one knot of
     return (knot.force("leg")[2] / weight) ** 2
 
 
-problem = jump_and_land(robot, "mars", grid=PushGrid(squat_knots=10, push_knots=25, flight_knots=10, release_knots=6),
-                        terms=[posture_term(robot), Term("soft", weight=1.0, phase="landing", function=landing_force)])
+problem = jump_and_land(robot, "mars", terms=[posture_term(robot), Term("soft", weight=1e-2, phase="landing", function=landing_force)])
 problem.terms[0] = Term("body_apex", lower=APEX_M, phase="rise")  # reach the apex, don't maximise it
+problem.takeoff_speed_guess_m_s = (2 * 3.71 * APEX_M) ** 0.5  # the initial guess's flight
 result = solve(problem)
 peak = max(abs(f[0, 2]) for f in result.phase("landing").force) / weight
 print(f"{result.status}: apex {result.terms['body_apex']:.3f} m, landing cost {result.terms['soft']:.2f}, "

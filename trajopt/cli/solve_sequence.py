@@ -147,9 +147,11 @@ def _solve(args: argparse.Namespace, robot, problem, out_path: Path) -> int:
     out.update({f"term_{k}": v for k, v in result.terms.items()})
     out.update(energy_audit(result).as_dict())
     plan.metrics.update({k: v for k, v in out.items() if isinstance(v, float)})
+    sim_traj = None
     if not args.no_sim:  # the simulator's own paw, then its near-rigid one (the OCP's contact)
         for paw, prefix in (("compliant", "sim_pd"), ("rigid", "sim_pd_rigid_paw")):
-            _, sim = replay(result, "ffpd", paw=paw)
+            run, sim = replay(result, "ffpd", paw=paw)
+            sim_traj = sim_traj or run
             for k, v in sim.items():
                 out[f"{prefix}_{k}"] = v
             out[f"{prefix}_apex_relative_error"] = sim["apex_body_height_m"] / ocp["apex_body_height_m"] - 1
@@ -157,6 +159,14 @@ def _solve(args: argparse.Namespace, robot, problem, out_path: Path) -> int:
                 out[f"{prefix}_distance_relative_error"] = sim["distance_m"] / ocp["distance_m"] - 1
     plan.metrics.update({k: v for k, v in out.items() if isinstance(v, float)})
     out["result_file"] = str(plan.save(out_path))
+    if args.html:
+        from trajopt.viz.replay import write_html
+
+        plan.metadata["label"] = "OCP"
+        robots = (robot,) if sim_traj is None else (robot, robot)
+        if sim_traj is not None:
+            sim_traj.metadata["label"] = "simulator (FF+PD)"
+        out["html_file"] = str(write_html(plan, args.html, compare=sim_traj, robots=robots))
     _print(out, args.json)
     return 0
 

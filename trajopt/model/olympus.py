@@ -721,11 +721,16 @@ def params_from_dict(data: dict, cls: type = OlympusParams):
 
 BIPED = OlympusParams()
 LEG_RIG = OlympusParams(name="olympus_leg", legs=1, base="rail")
-COMMITTED = {"olympus_biped.urdf": BIPED, "olympus_leg.urdf": LEG_RIG}
+QUADRUPED = OlympusParams(name="olympus_quadruped", legs=4, base="free_flyer", lock_hips=False)
+COMMITTED = {
+    "olympus_biped.urdf": BIPED,
+    "olympus_leg.urdf": LEG_RIG,
+    "olympus_quadruped.urdf": QUADRUPED,
+}
 
 
 def write_committed(directory: str | Path = "urdf") -> list[Path]:
-    """Regenerate the committed URDF files (the biped and the one-leg rail rig)."""
+    """Regenerate the committed URDF files (the biped, the one-leg rail rig, the quadruped)."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     written = []

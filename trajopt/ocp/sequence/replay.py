@@ -42,6 +42,8 @@ def to_trajectory(result) -> Trajectory:
             problem=p.name,
             robot=robot.name,
             robot_file=str(robot.description_file) if robot.description_file else None,
+            description_file=str(robot.description_file) if robot.description_file else None,
+            **({"robot_params": robot.parameters} if robot.parameters else {}),
             gravity_m_s2=p.gravity_m_s2,
             status=result.status,
             success=result.success,

@@ -304,18 +304,19 @@ def evaluate(tr: SequenceTranscription, term: Term) -> ca.MX:
 
 
 def add_terms(tr: SequenceTranscription, terms: list[Term]) -> dict[str, ca.MX]:
-    """Add the terms' costs and constraints to the NLP; returns each term's expression."""
+    """Add the terms' costs and constraints to the NLP; returns each term's expression (a
+    cost's summed over its knots; a constraint's rows, whose smallest value is reported)."""
     exprs, objective = {}, 0
     for term in terms:
         if term.key in exprs:
             raise ValueError(f"two terms are labelled {term.key!r}: give one a label")
         expr = evaluate(tr, term)
-        exprs[term.key] = expr
         if term.is_cost:
             if expr.numel() != 1:
                 expr = ca.sum1(expr)
             objective = objective + term.weight * expr
-        else:
+        exprs[term.key] = expr  # a cost's value is what it adds (over its weight)
+        if not term.is_cost:
             if term.lower is not None:
                 tr.opti.subject_to(ca.vec(expr) >= term.lower)
             if term.upper is not None:
