@@ -22,11 +22,10 @@ def landing_force(knot):  # squared normal force over the weight, at one knot of
     return (knot.force("leg")[2] / weight) ** 2
 
 
-problem = jump_and_land(robot, "mars", terms=[posture_term(robot), Term("soft", weight=1e-2, phase="landing", function=landing_force)])
-problem.terms[0] = Term("body_apex", lower=APEX_M, phase="rise")  # reach the apex, don't maximise it
-problem.takeoff_speed_guess_m_s = (2 * 3.71 * APEX_M) ** 0.5  # the initial guess's flight
-result = solve(problem)
+highest = jump_and_land(robot, "mars", terms=[posture_term(robot)])  # first the highest jump
+soft = jump_and_land(robot, "mars", terms=[posture_term(robot), Term("soft", weight=1e-2, phase="landing", function=landing_force)])
+soft.terms[0] = Term("body_apex", lower=APEX_M, phase="rise")  # reach the apex, don't maximise it
+result = solve(soft, warm_start=solve(highest))  # from the highest jump's knots
 peak = max(abs(f[0, 2]) for f in result.phase("landing").force) / weight
-print(f"{result.status}: apex {result.terms['body_apex']:.3f} m, landing cost {result.terms['soft']:.2f}, "
-      f"peak landing force {peak:.2f} x weight")
+print(f"{result.status}: apex {result.terms['body_apex']:.3f} m, peak landing force {peak:.2f} x weight")
 sys.exit(0 if result.success else 1)

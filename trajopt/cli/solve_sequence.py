@@ -122,8 +122,8 @@ def run_sequence(args: argparse.Namespace, out_path: Path | None = None) -> int:
 
 
 def _solve(args: argparse.Namespace, robot, problem, out_path: Path) -> int:
-    from trajopt.ocp.sequence.audit import energy_audit
-    from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
+    from trajopt.ocp.sequence.audit import energy_audit, hop_report
+    from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory, window_apex
     from trajopt.ocp.sequence.solve import solve
 
     result = solve(problem, max_iter=args.max_iter, verbose=args.verbose)
@@ -147,16 +147,21 @@ def _solve(args: argparse.Namespace, robot, problem, out_path: Path) -> int:
     out.update({f"term_{k}": v for k, v in result.terms.items()})
     out.update(energy_audit(result).as_dict())
     plan.metrics.update({k: v for k, v in out.items() if isinstance(v, float)})
+    hops = hop_report(result) if problem.name.startswith("hops") else None
     sim_traj = None
     if not args.no_sim:  # the simulator's own paw, then its near-rigid one (the OCP's contact)
         for paw, prefix in (("compliant", "sim_pd"), ("rigid", "sim_pd_rigid_paw")):
             run, sim = replay(result, "ffpd", paw=paw)
             sim_traj = sim_traj or run
+            for hop in hops or []:
+                hop[f"{prefix}_apex_body_height_m"] = window_apex(robot, run, hop["takeoff_time_s"], hop["touchdown_time_s"])
             for k, v in sim.items():
                 out[f"{prefix}_{k}"] = v
             out[f"{prefix}_apex_relative_error"] = sim["apex_body_height_m"] / ocp["apex_body_height_m"] - 1
             if abs(ocp["distance_m"]) > 0.05:
                 out[f"{prefix}_distance_relative_error"] = sim["distance_m"] / ocp["distance_m"] - 1
+    if hops is not None:
+        out["hops"] = hops
     plan.metrics.update({k: v for k, v in out.items() if isinstance(v, float)})
     out["result_file"] = str(plan.save(out_path))
     if args.html:
@@ -175,8 +180,18 @@ def _gname(gravity: str) -> str:
     return str(gravity).strip().lower().replace(".", "p")
 
 
+def _finite(v):
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _finite(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_finite(x) for x in v]
+    return v
+
+
 def _print(out: dict, as_json: bool) -> None:
-    clean = {k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in out.items()}
+    clean = {k: _finite(v) for k, v in out.items()}
     if as_json:
         print(json.dumps(clean))
         return

@@ -67,3 +67,59 @@ def energy_audit(result, fns: ContactFunctions | None = None) -> EnergyAudit:
     first, last = result.phases[0], result.phases[-1]
     change = float(fns.energy(last.q[-1], last.v[-1])) - float(fns.energy(first.q[0], first.v[0]))
     return EnergyAudit(motor, loss, impact, change, change - (motor + loss + impact), residues)
+
+
+def electrical_energy_j(fns: ContactFunctions, ph) -> float:
+    """Battery energy (J) of one solved phase: per motor max(0, tau w + copper losses), no
+    regeneration; copper losses 1.5 R (tau / k_t)^2 where the actuator states its constants."""
+    from trajopt.ocp.sequence.terms import COPPER_FACTOR
+
+    h = np.diff(ph.t)
+    v_mid = 0.5 * (ph.v[:-1] + ph.v[1:])
+    total = 0.0
+    for i, act in enumerate(fns.actuators):
+        power = ph.tau[:, i] * v_mid[:, act.idx_v]
+        if act.torque_constant_nm_per_a is not None and act.phase_resistance_ohm is not None:
+            power = power + COPPER_FACTOR * act.phase_resistance_ohm * (ph.tau[:, i] / act.torque_constant_nm_per_a) ** 2
+        total += float(np.sum(h * np.maximum(power, 0.0)))
+    return total
+
+
+def spring_energy_j(fns: ContactFunctions, q: np.ndarray) -> float:
+    """Elastic energy (J) of every spring at q (the exact tension-only law)."""
+    from trajopt.dynamics.forces import spring_energy_numeric
+
+    data = fns.model.createData()
+    return sum(spring_energy_numeric(fns.model, data, q, s) for s in fns.robot.springs)
+
+
+def hop_report(result, fns: ContactFunctions | None = None) -> list[dict]:
+    """Per hop of a `hops` problem (phases named *_1, *_2, ...): apex, motor work, electrical
+    energy, and the springs' energy stored in its stance (from the touchdown, or from rest
+    for the first hop, to its largest) and returned in its push (from the largest to the
+    take-off)."""
+    if fns is None:
+        p = result.problem
+        fns = ContactFunctions(p.robot, p.gravity_m_s2, p.losses)
+    hops = []
+    i = 1
+    while any(ph.name.endswith(f"_{i}") for ph in result.phases):
+        phases = [ph for ph in result.phases if ph.name.endswith(f"_{i}")]
+        stance = [ph for ph in phases if ph.contacts]
+        energy = [spring_energy_j(fns, q) for ph in stance for q in ph.q]
+        works = [phase_work(fns, ph) for ph in phases]
+        hops.append(
+            {
+                "hop": i,
+                "apex_body_height_m": result.terms.get(f"apex_{i}"),
+                "motor_work_j": sum(w[0] for w in works),
+                "loss_work_j": sum(w[1] for w in works),
+                "electrical_energy_j": sum(electrical_energy_j(fns, ph) for ph in phases),
+                "spring_energy_stored_j": max(energy) - energy[0],
+                "spring_energy_returned_j": max(energy) - energy[-1],
+                "takeoff_time_s": float(stance[-1].t[-1]),
+                "touchdown_time_s": float(phases[-1].t[-1]),
+            }
+        )
+        i += 1
+    return hops

@@ -77,6 +77,17 @@ def body_metrics(robot, traj: Trajectory, heading_deg: float = 0.0) -> dict[str,
 PAWS = ("compliant", "rigid")
 
 
+def window_apex(robot, traj: Trajectory, t0: float, t1: float) -> float:
+    """Highest body-frame height of `traj` between t0 and t1 (a hop's flight)."""
+    model, data = robot.model, robot.model.createData()
+    heights = []
+    for t, qk in zip(traj.t, traj.q, strict=True):
+        if t0 <= t <= t1:
+            pin.framesForwardKinematics(model, data, qk)
+            heights.append(data.oMf[robot.base_frame_id].translation[2])
+    return float(max(heights)) if heights else float("nan")
+
+
 def replay(result, mode: str = "ffpd", gains=None, paw: str = "compliant", settle_s: float = 0.0):
     """Simulate the OCP's torques from its initial state: `mode` "ffpd" (feedforward + PD on
     the actuated joints) or "open-loop", on the simulator's default compliant paw or its
