@@ -24,6 +24,7 @@ from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
 from trajopt.ocp.sequence.solve import solve
 from trajopt.report import write_markdown_table
 from trajopt.robots.olympus import posture_term
+from trajopt.sim.simulator import SimulationError
 
 OUT = Path("results") / "ocp"
 
@@ -49,11 +50,16 @@ def _forward(robot):
     return forward_jump(robot, "mars", takeoff_angle_deg=30.0, terms=[posture_term(robot)])
 
 
+def planar_biped():
+    return build_robot(OlympusParams(legs=2, base="planar", lock_hips=True, name="olympus_biped_planar"))
+
+
 CASES = {
+    "leg_rig_vertical_mars": (leg_rig, _vertical),
+    "biped_planar_vertical_mars": (planar_biped, _vertical),
+    "biped_ff_locked_hips_vertical_mars": (lambda: biped(True), _vertical),
     "quadruped_vertical_mars": (quadruped, _vertical),
     "quadruped_forward30_mars": (quadruped, _forward),
-    "leg_rig_vertical_mars": (leg_rig, _vertical),
-    "biped_ff_locked_hips_vertical_mars": (lambda: biped(True), _vertical),
     "biped_ff_hips_free_vertical_mars": (lambda: biped(False), _vertical),
 }
 
@@ -78,7 +84,11 @@ def run_case(name: str) -> dict:
     row.update(energy_audit(result).as_dict())
     row.pop("phase_energy_residues_j")
     for paw in ("rigid", "compliant"):
-        _, sim = replay(result, "ffpd", paw=paw)
+        try:
+            _, sim = replay(result, "ffpd", paw=paw)
+        except SimulationError as exc:  # a replay that diverged is reported, never measured
+            row[f"sim_{paw}_error"] = str(exc)
+            continue
         row[f"sim_{paw}_apex_m"] = sim["apex_body_height_m"]
         row[f"sim_{paw}_apex_error"] = sim["apex_body_height_m"] / ocp["apex_body_height_m"] - 1
         if problem.name == "forward_jump":
@@ -101,12 +111,15 @@ def write(rows: dict[str, dict]) -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "sequence_study.json").write_text(json.dumps(rows, indent=1) + "\n")
     consistency = ""
-    rail = rows.get("leg_rig_vertical_mars", {}).get("ocp_apex_body_height_m")
+    planar = rows.get("biped_planar_vertical_mars", {}).get("ocp_apex_body_height_m")
     locked = rows.get("biped_ff_locked_hips_vertical_mars", {}).get("ocp_apex_body_height_m")
-    if rail and locked:
+    if planar and locked:
         consistency = (
-            f" The biped on a free-flyer base with locked hips jumps {100 * (locked / rail - 1):+.3f} % "
-            "of its one-leg rail rig's apex (the same jump: a consistency check of the 3D formulation)."
+            f" The biped on a free-flyer base (hips locked) jumps {100 * (locked / planar - 1):+.3f} % "
+            "of the same biped on the planar base (x, z, pitch): the same motion, a consistency "
+            "check of the 3D formulation. Both pitch, and jump lower than the rail rig: the "
+            "biped's COM is 13.8 mm behind its paws (the hip motors sit behind the 5-bar), so "
+            "on two point paws it cannot stand still, and it leaves with a horizontal velocity."
         )
     write_markdown_table(
         OUT / "sequence_study.md",

@@ -115,13 +115,17 @@ def forward_jump(
 
 
 def hop_phases(names, n_hops: int, grid: PushGrid) -> list[ContactPhase]:
-    """Squat and push, rise to the apex, fall to touchdown, n times; then land to rest."""
-    phases = []
+    """A quasi-static squat and a push; then, n times, a release, a rise to the apex and a fall
+    to touchdown, each touchdown followed by a stance that absorbs it and pushes again on the
+    push's fine steps (the legs leave an impact too fast for a quasi-static phase); then a
+    landing to rest."""
+    phases = list(grid.stance(names, "_1"))
     for i in range(1, n_hops + 1):
-        phases += grid.stance(names, f"_{i}", first=i == 1)
-        phases += [*grid.flight(f"rise_{i}", 3.0)]
+        if i > 1:
+            phases.append(ContactPhase(f"stance_{i}", names, grid.push_knots, 0.05, 2 * grid.max_push_s))
+        phases += grid.flight(f"rise_{i}", 3.0)
         phases.append(ContactPhase(f"fall_{i}", (), grid.flight_knots, 0.05, 3.0, grid.flight_accel))
-    phases += grid.stance(names, "_landing", first=False)
+    phases.append(ContactPhase("landing", names, grid.push_knots, 0.1, 1.0))
     return phases
 
 

@@ -75,6 +75,7 @@ def body_metrics(robot, traj: Trajectory, heading_deg: float = 0.0) -> dict[str,
 
 
 PAWS = ("compliant", "rigid")
+RIGID_PAW_SUBSTEPS = 8
 
 
 def window_apex(robot, traj: Trajectory, t0: float, t1: float) -> float:
@@ -97,15 +98,17 @@ def replay(result, mode: str = "ffpd", gains=None, paw: str = "compliant", settl
     from trajopt.ocp.validate import near_rigid_paw
     from trajopt.sim.controllers import FeedforwardPD, Gains, TorqueReplay
     from trajopt.sim.losses import LossModel
-    from trajopt.sim.simulator import Simulator
+    from trajopt.sim.simulator import SimOptions, Simulator
 
     if paw not in PAWS:
         raise ValueError(f"paw must be one of {PAWS}, got {paw!r}")
     loss = near_rigid_paw(LossModel()) if paw == "rigid" else None
+    # the near-rigid paw is stiff: more integration steps per control period near the ground
+    options = SimOptions(contact_substeps=RIGID_PAW_SUBSTEPS) if paw == "rigid" else None
 
     p = result.problem
     plan = to_trajectory(result)
-    sim = Simulator(p.robot, loss=loss, gravity=p.gravity_m_s2)
+    sim = Simulator(p.robot, loss=loss, gravity=p.gravity_m_s2, options=options)
     peak = max(a.peak_torque_nm for a in p.robot.actuators)
     if mode == "ffpd":
         controller = FeedforwardPD(plan, gains or Gains(), peak)
