@@ -24,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from trajopt.dynamics.forces import friction_torque, spring_generalized_force
+from trajopt.dynamics.residual import dynamics_residual
 from trajopt.dynamics.twin import CasadiTwin
 from trajopt.model.parametric import ParametricModel
 from trajopt.model.robot import RobotModel
@@ -161,13 +162,7 @@ class RobotFunctions:
         )
         eps = self.losses.coulomb_velocity_rad_s or friction_smoothing_rad_s
         loss = friction_torque(v, ca.DM(self.losses.viscous), ca.DM(self.losses.coulomb), eps, ca)
-        residual = (
-            tw.rnea(q, v, a, forces)
-            - ca.mtimes(ca.DM(self.selection).T, tau)
-            - ca.mtimes(jc.T, lam)
-            - passive
-            - loss
-        )
+        residual = dynamics_residual(tw, q, v, a, forces, self.selection, tau, jc, lam, passive + loss)
         paw = ca.vertcat(*[tw.frame_position(q, fr) for fr in self.paw_frames])
         paw_jac = ca.vertcat(*[tw.frame_jacobian(q, fr)[:3, :] for fr in self.paw_frames])
         com = tw.com(q)

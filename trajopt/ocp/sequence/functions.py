@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from trajopt.dynamics.forces import friction_torque, spring_energy, spring_generalized_force
+from trajopt.dynamics.residual import dynamics_residual
 from trajopt.dynamics.twin import CasadiTwin
 from trajopt.model.robot import Contact, RobotModel
 
@@ -122,13 +123,7 @@ class ContactFunctions:
             v, ca.DM(self.losses.viscous), ca.DM(self.losses.coulomb),
             self.losses.coulomb_velocity_rad_s, ca,
         )
-        residual = (
-            tw.rnea(q, v, a, forces)
-            - ca.mtimes(ca.DM(self.selection).T, tau)
-            - ca.mtimes(jc.T, lam)
-            - passive
-            - loss
-        )
+        residual = dynamics_residual(tw, q, v, a, forces, self.selection, tau, jc, lam, passive + loss)
         contact_pos = ca.vertcat(*[tw.frame_position(q, c.frame_id) for c in self.contacts])
         contact_jac = ca.vertcat(*[tw.frame_jacobian(q, c.frame_id)[:3, :] for c in self.contacts])
         com = tw.com(q)
