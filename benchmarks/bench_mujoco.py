@@ -128,7 +128,8 @@ def rows(quick: bool = False) -> list[dict]:
     from trajopt.crosscheck.compare import compare_jump, mujoco_options_like, torques_from
     from trajopt.crosscheck.mujoco_replay import grounded_posture, load_replay, replay, run_lean
     from trajopt.model.olympus import OlympusParams, build_robot
-    from trajopt.sim.controllers import MaxEffort, PaperProtocol, TorqueReplay
+    from trajopt.sim.controllers import TorqueReplay
+    from trajopt.sim.paper_controllers import MaxEffort, PaperProtocol
     from trajopt.sim.simulator import SimOptions, SimulationError, Simulator
 
     version = mujoco.__version__

@@ -12,8 +12,8 @@ from trajopt.crosscheck.compare import compare_jump, mujoco_options_like, torque
 from trajopt.crosscheck.mujoco_replay import grounded_posture, load_replay, replay
 from trajopt.model.olympus import OlympusParams, build_robot
 from trajopt.sim.contact import ContactModel
-from trajopt.sim.controllers import PaperProtocol
 from trajopt.sim.losses import LossModel
+from trajopt.sim.paper_controllers import PaperProtocol
 from trajopt.sim.simulator import Simulator
 
 pytest.importorskip("mujoco")

@@ -10,18 +10,15 @@ import pytest
 
 from trajopt.model.fivebar import FiveBar
 from trajopt.sim.calibration import EXPERIMENTS
-from trajopt.sim.controllers import (
-    PAPER_GAINS,
-    FeedforwardPD,
-    Gains,
+from trajopt.sim.controllers import PAPER_GAINS, FeedforwardPD, Gains, TorqueReplay
+from trajopt.sim.losses import LOSS_FIT_FILE, LossModel
+from trajopt.sim.paper_controllers import (
     JumpTiming,
     LegSetpoints,
     MaxEffort,
     PaperProtocol,
-    TorqueReplay,
     check_squat_deg,
 )
-from trajopt.sim.losses import LOSS_FIT_FILE, LossModel
 from trajopt.sim.protocol import (
     DROP_HEIGHT_M,
     build_sim_robot,

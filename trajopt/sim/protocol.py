@@ -15,7 +15,7 @@ the two agree). Heights are the same; forces and torques are per leg either way.
 
 Forward jumps (`forward_deg` > 0) use a pitch-locked planar base (a gantry: x and z free, the
 body stays level), and the paws push along a line `forward_deg` behind the vertical through
-the body reference (see `controllers.LegSetpoints`). The paper does not say how its Simscape
+the body reference (see `paper_controllers.LegSetpoints`). The paper does not say how its Simscape
 forward jump held the body attitude; locking pitch is the counterpart of its vertical rail.
 """
 
@@ -33,8 +33,9 @@ from trajopt.model.fivebar import FiveBar
 from trajopt.model.load import load_robot
 from trajopt.model.olympus import OlympusParams, SpringModel, generate_urdf, params_dict
 from trajopt.model.robot import RobotModel
-from trajopt.sim.controllers import PAPER_GAINS, Gains, JumpTiming, MaxEffort, PaperProtocol
+from trajopt.sim.controllers import PAPER_GAINS, Gains
 from trajopt.sim.losses import LossModel
+from trajopt.sim.paper_controllers import JumpTiming, MaxEffort, PaperProtocol
 from trajopt.sim.simulator import SimOptions, SimulationError, Simulator
 from trajopt.trajectory import Trajectory
 from trajopt.units import gravity_m_s2

@@ -44,9 +44,10 @@ import numpy as np
 import pinocchio as pin
 
 from trajopt.dynamics.forces import spring_law
-from trajopt.model.closure import project_state
+from trajopt.model.closure import passive_joints, project_state
 from trajopt.model.robot import RobotModel
 from trajopt.scalar_math import SCALAR_MATH
+from trajopt.sim.base import base_coordinates
 from trajopt.sim.contact import anchor_after_slip, friction_force, normal_force
 from trajopt.sim.losses import LossModel
 from trajopt.trajectory import Trajectory, provenance
@@ -208,18 +209,16 @@ class Simulator:
         model.gravity.linear = np.array([0.0, 0.0, -self.gravity_m_s2])
         self.model, self.data = model, model.createData()
         nv = model.nv
-        self.body_frame_id = robot.frame_id("body")
+        self.body_frame_id = robot.base_frame_id  # the body whose height a jump reports
 
-        # Joint losses: motors and knees from the LossModel (the URDF's <dynamics> values are
-        # not added on top: the LossModel is the one description of the losses).
+        # Joint losses: motors and passive loop joints (the 5-bar knees) from the LossModel
+        # (the URDF's <dynamics> values are not added on top: the LossModel is the one
+        # description of the losses).
         self._damping = np.zeros(nv)
         self._coulomb = np.zeros(nv)
         self.actuated_v = np.array([a.idx_v for a in robot.actuators], dtype=int)
-        knees = [robot.idx_v(leg[k]) for leg in robot.legs for k in ("knee_front", "knee_rear")]
-        self.knee_v = np.array(knees, dtype=int)
-        self.motor_5bar_v = np.array(
-            [robot.idx_v(leg[k]) for leg in robot.legs for k in ("motor_front", "motor_rear")],
-            dtype=int,
+        self.knee_v = np.array(
+            sorted(model.joints[j].idx_v for j in passive_joints(robot)), dtype=int
         )
         self._damping[self.actuated_v] = self.loss.motor_damping_nms_per_rad
         self._coulomb[self.actuated_v] = self.loss.motor_friction_nm
@@ -243,10 +242,7 @@ class Simulator:
             )
             for s in robot.springs
         ]
-        self.paws = [
-            _Paw(leg["name"], robot.frame_id(leg["paw_frame"]), leg["paw_radius_m"])
-            for leg in robot.legs
-        ]
+        self.paws = [_Paw(c.name, c.frame_id, c.radius_m) for c in robot.contacts]
         self.closures = [
             _Closure(c.name, c.frame1_id, c.frame2_id, c.plane_frame_id) for c in robot.closures
         ]
@@ -258,17 +254,14 @@ class Simulator:
         pin.initConstraintDynamics(model, self.data, self._cmodels, self._cdatas)
         self._prox = pin.ProximalSettings(o.proximal_accuracy, o.proximal_mu, o.proximal_max_iter)
         self._ground = o.ground_height_m
-        # Translational base coordinates (rail: z; gantry: x, z) for the ballistic flight.
-        names = set(model.names)
-        self._base_q = [robot.idx_q(j) if j in names else -1 for j in ("base_x", "", "base_z")]
-        self._base_v = [robot.idx_v(j) if j in names else -1 for j in ("base_x", "", "base_z")]
-        base_joints = {"base_x", "base_z", "base_pitch"} & names
-        self._translational_base = (
-            robot.base_type in ("rail", "planar") and "base_pitch" not in names
-        )
-        self._joint_v = np.array(
-            [i for i in range(nv) if i not in {robot.idx_v(j) for j in base_joints}], dtype=int
-        )
+        # Base coordinates from the joint structure (not names): the 1-dof root joints above
+        # the base frame. When they are all world-axis translations (rail: z; gantry: x, z)
+        # a flight at rest is rigid-body motion along them (the ballistic fast-forward).
+        base = base_coordinates(robot)
+        self._base_q = [base.translation_q.get(axis, -1) for axis in range(3)]
+        self._base_v = [base.translation_v.get(axis, -1) for axis in range(3)]
+        self._translational_base = base.translational and self._base_v[2] >= 0
+        self._joint_v = np.array([i for i in range(nv) if i not in set(base.idx_v)], dtype=int)
         self._contact = self.loss.contact
         self._info: tuple | None = None
         self.compiled = None  # trajopt.sim.compiled.CompiledDynamics with dynamics="compiled"
@@ -397,24 +390,25 @@ class Simulator:
     def _fill_ballistic(self, rec: _Record, k: int, n: int, q, v, period: float) -> None:
         """Samples k+1 .. k+n of a rigid flight from sample k (base translations only)."""
         g = self.gravity_m_s2
-        ix, iz = self._base_q[0], self._base_q[2]
-        vx = float(v[self._base_v[0]]) if ix >= 0 else 0.0
+        iz = self._base_q[2]
         vz = float(v[self._base_v[2]])
         tau = np.arange(1, n + 1) * period
         dz = vz * tau - 0.5 * g * tau * tau
-        dx = vx * tau
         sl = slice(k + 1, k + n + 1)
         rec.t[sl] = rec.t[k] + tau
         rec.q[sl] = q
         rec.q[sl, iz] += dz
         rec.v[sl] = v
         rec.v[sl, self._base_v[2]] = vz - g * tau
-        if ix >= 0:
-            rec.q[sl, ix] += dx
         rec.tau[sl] = rec.tau[k]
         rec.force[sl] = 0.0
         rec.body[sl] = rec.body[k]
-        rec.body[sl, 0] += dx
+        for axis in (0, 1):  # horizontal translations: uniform motion
+            ix = self._base_q[axis]
+            if ix >= 0:
+                dx = float(v[self._base_v[axis]]) * tau
+                rec.q[sl, ix] += dx
+                rec.body[sl, axis] += dx
         rec.body[sl, 2] += dz
         rec.paw_z[sl] = rec.paw_z[k] + dz[:, None]
         rec.closure[sl] = rec.closure[k]
