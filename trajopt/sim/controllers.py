@@ -169,6 +169,150 @@ class JointPD(JointController):
         return self._pid(t, q, v, self.q_target[self._iq], 0.0)
 
 
+@dataclass(frozen=True)
+class SquatTiming:
+    """Times (s) of a squat jump: settle at nominal, squat (a ramp), hold, then jump."""
+
+    settle_s: float = 0.5  # at nominal after the start (paper: not given)
+    squat_s: float = 1.3  # paper
+    hold_s: float = 0.5  # paper
+
+    @property
+    def jump_time_s(self) -> float:
+        return self.settle_s + self.squat_s + self.hold_s
+
+
+class SquatJump(JointController):
+    """Squat, hold, then setpoint back to nominal at saturated torque (the paper's protocol
+    in joint space, for any robot).
+
+    The actuated joints follow a ramp from `q_nominal` to `q_squat` (one angle per actuator,
+    in the order of `robot.actuators`) during the squat, hold it, and at the jump command the
+    setpoint steps back to nominal: the PID error saturates every motor, which pushes. PID
+    with `PAPER_GAINS` by default; the integral is reset at the jump command and runs only in
+    stance unless `integrate_in_flight` (module docstring). Subclasses may compute the
+    setpoints otherwise (`setpoints`, `nominal_setpoints`)."""
+
+    def __init__(
+        self,
+        q_nominal=(),
+        q_squat=(),
+        torque_limit_nm: float | None = None,
+        gains: Gains = PAPER_GAINS,
+        timing: SquatTiming = SquatTiming(),
+        integrate_in_flight: bool = False,
+    ):
+        super().__init__(gains, torque_limit_nm)
+        self.q_nominal = [float(x) for x in q_nominal]
+        self.q_squat = [float(x) for x in q_squat]
+        if len(self.q_nominal) != len(self.q_squat):
+            raise ValueError(
+                f"q_nominal has {len(self.q_nominal)} angles, q_squat {len(self.q_squat)}"
+            )
+        self.integrate_in_flight = bool(integrate_in_flight)
+        self._jumped = False  # the jump command has been given (reset() clears it)
+        self.timing = timing
+        self.jump_time_s = timing.jump_time_s
+        t1 = timing.settle_s
+        t2 = t1 + timing.squat_s
+        self.phases = [
+            ("settle", 0.0, t1),
+            ("squat", t1, t2),
+            ("hold", t2, timing.jump_time_s),
+            ("jump", timing.jump_time_s, math.inf),
+        ]
+
+    @property
+    def holds_posture_in_flight(self) -> bool:
+        """After the jump command the setpoint is constant (nominal). In flight nothing loads
+        the joints (free fall), so at rest the PID error is zero, its integral stands still
+        and the torque is constant: a flight at rest is rigid-body motion (tested against
+        the full integration)."""
+        return self._jumped
+
+    def reset(self, sim, q0, v0) -> None:
+        self._bind(sim)
+        self._jumped = False
+        if self.q_nominal and len(self.q_nominal) != len(self._iq):
+            raise ValueError(
+                f"{len(self.q_nominal)} setpoints for {len(self._iq)} actuators of "
+                f"robot {sim.robot.name!r}"
+            )
+
+    def nominal_setpoints(self) -> list[float]:
+        """The nominal angle of every actuator."""
+        return list(self.q_nominal)
+
+    def setpoints(self, t: float) -> tuple[list[float], list[float]]:
+        """Setpoint angle and rate of every actuator at time t."""
+        tm = self.timing
+        n = len(self.q_nominal)
+        if t < tm.settle_s or t >= tm.jump_time_s:
+            return list(self.q_nominal), [0.0] * n
+        s = (t - tm.settle_s) / tm.squat_s
+        if s >= 1.0:
+            return list(self.q_squat), [0.0] * n
+        pairs = list(zip(self.q_nominal, self.q_squat, strict=True))
+        return [a + s * (b - a) for a, b in pairs], [(b - a) / tm.squat_s for a, b in pairs]
+
+    def _jump_command(self, t: float) -> None:
+        """Called every period; at the first period at or after the jump command it resets
+        the integral (see the module docstring)."""
+        if not self._jumped and t >= self.jump_time_s:
+            self._jumped = True
+            self.reset_integral(t)
+
+    def __call__(self, t, q, v, contact) -> np.ndarray:
+        self._jump_command(t)
+        stance = any(contact)
+        if not (stance or self.integrate_in_flight):
+            self.reset_integral(t)  # airborne: no static load, the integral is zero
+        q_ref, v_ref = self.setpoints(t)
+        return self._pid(t, q, v, q_ref, v_ref, integrate=stance or self.integrate_in_flight)
+
+    def settings(self) -> dict:
+        return {
+            **super().settings(),
+            "q_nominal": self.q_nominal,
+            "q_squat": self.q_squat,
+            "integrate_in_flight": self.integrate_in_flight,
+            **asdict(self.timing),
+        }
+
+
+class SquatMaxEffort(SquatJump):
+    """The same squat, then full torque towards nominal until lift-off, then hold nominal.
+
+    The squat and the hold use the PID (`PAPER_GAINS` by default); the integral is reset at
+    the jump command and the hold after the push starts from zero. "Full torque" is the
+    torque limit in the direction of each motor's error to its nominal setpoint at the jump
+    command; the motors' torque-speed envelope is applied by the simulator. The push also
+    ends if a motor reaches its nominal angle before the contacts leave the ground.
+    """
+
+    def reset(self, sim, q0, v0) -> None:
+        super().reset(sim, q0, v0)
+        self._pushing: bool | None = None  # None: jump command not yet given
+
+    @property
+    def holds_posture_in_flight(self) -> bool:
+        return self._pushing is False
+
+    def __call__(self, t, q, v, contact) -> np.ndarray:
+        if t < self.jump_time_s or self._pushing is False:
+            return super().__call__(t, q, v, contact)
+        self._jump_command(t)
+        self._t_last = t  # the integral restarts (from zero) when the PID hold takes over
+        err = np.array(self.nominal_setpoints()) - q[self._iq]
+        if self._pushing is None:
+            self._sign0 = np.sign(err)
+            self._pushing = True
+        if not any(contact) or np.any(err * self._sign0 <= 0.0):
+            self._pushing = False
+            return super().__call__(t, q, v, contact)
+        return self.torque_limits_nm * self._sign0
+
+
 def _actuated_columns(traj: Trajectory, key: str, sim) -> np.ndarray:
     arr = np.asarray(traj.series[key], dtype=float)
     n_act = len(sim.robot.actuators)

@@ -20,21 +20,21 @@ import numpy as np
 
 from trajopt.model.convention import MAX_SQUAT_DEG, NOMINAL_THETA_DEG
 from trajopt.model.fivebar import FiveBar
-from trajopt.sim.controllers import PAPER_GAINS, Gains, JointController
+from trajopt.sim.controllers import (
+    PAPER_GAINS,
+    Gains,
+    JointController,
+    SquatJump,
+    SquatMaxEffort,
+    SquatTiming,
+)
 
 
 @dataclass(frozen=True)
-class JumpTiming:
+class JumpTiming(SquatTiming):
     """The paper's protocol times (s) and angles (deg)."""
 
-    settle_s: float = 0.5  # at nominal after the start (paper: not given)
-    squat_s: float = 1.3  # paper
-    hold_s: float = 0.5  # paper
     nominal_deg: float = NOMINAL_THETA_DEG
-
-    @property
-    def jump_time_s(self) -> float:
-        return self.settle_s + self.squat_s + self.hold_s
 
 
 def check_squat_deg(squat_deg: float, nominal_deg: float = NOMINAL_THETA_DEG) -> None:
@@ -81,11 +81,13 @@ class LegSetpoints:
         return -theta_rad + phi, theta_rad + phi
 
 
-class PaperProtocol(JointController):
+class PaperProtocol(SquatJump):
     """The paper's jump: squat, hold, then setpoint back to nominal at saturated torque.
 
-    PID with `PAPER_GAINS` by default; the integral is reset at the jump command and runs
-    only in stance unless `integrate_in_flight` (module docstring)."""
+    The generic `SquatJump` with the setpoints of the squat angle theta of every 5-bar leg
+    (`LegSetpoints`). PID with `PAPER_GAINS` by default; the integral is reset at the jump
+    command and runs only in stance unless `integrate_in_flight` (see
+    :mod:`trajopt.sim.controllers`)."""
 
     def __init__(
         self,
@@ -96,33 +98,19 @@ class PaperProtocol(JointController):
         forward_deg: float = 0.0,
         integrate_in_flight: bool = False,
     ):
-        super().__init__(gains, torque_limit_nm)
+        if torque_limit_nm is None:
+            raise ValueError("torque_limit_nm must be a positive number, got None")
+        super().__init__(
+            torque_limit_nm=torque_limit_nm,
+            gains=gains,
+            timing=timing,
+            integrate_in_flight=integrate_in_flight,
+        )
         check_squat_deg(squat_deg, timing.nominal_deg)
-        self.integrate_in_flight = bool(integrate_in_flight)
-        self._jumped = False  # the jump command has been given (reset() clears it)
         if not (0.0 <= forward_deg < 60.0):
             raise ValueError(f"forward_deg must be in [0, 60) deg, got {forward_deg}")
         self.squat_deg = float(squat_deg)
-        self.timing = timing
         self.forward_deg = float(forward_deg)
-        self.jump_time_s = timing.jump_time_s
-        tm = timing
-        t1 = tm.settle_s
-        t2 = t1 + tm.squat_s
-        self.phases = [
-            ("settle", 0.0, t1),
-            ("squat", t1, t2),
-            ("hold", t2, tm.jump_time_s),
-            ("jump", tm.jump_time_s, math.inf),
-        ]
-
-    @property
-    def holds_posture_in_flight(self) -> bool:
-        """After the jump command the setpoint is constant (nominal). In flight nothing loads
-        the joints (free fall, the knee spring slack at nominal), so at rest the PID error is
-        zero, its integral stands still and the torque is constant: a flight at rest is
-        rigid-body motion (tested against the full integration)."""
-        return self._jumped
 
     def reset(self, sim, q0, v0) -> None:
         self._bind(sim)
@@ -165,25 +153,15 @@ class PaperProtocol(JointController):
                 v_ref[rear_slot] = float((r2 - rear) / h * rate)
         return q_ref, v_ref
 
-    def _jump_command(self, t: float) -> None:
-        """Called every period; at the first period at or after the jump command it resets
-        the integral (see the module docstring)."""
-        if not self._jumped and t >= self.jump_time_s:
-            self._jumped = True
-            self.reset_integral(t)
+    def setpoints(self, t: float) -> tuple[list[float], list[float]]:
+        return self._refs(*self.theta_ref(t))
 
-    def __call__(self, t, q, v, contact) -> np.ndarray:
-        self._jump_command(t)
-        stance = any(contact)
-        if not (stance or self.integrate_in_flight):
-            self.reset_integral(t)  # airborne: no static load, the integral is zero
-        theta, rate = self.theta_ref(t)
-        q_ref, v_ref = self._refs(theta, rate)
-        return self._pid(t, q, v, q_ref, v_ref, integrate=stance or self.integrate_in_flight)
+    def nominal_setpoints(self) -> list[float]:
+        return self._refs(math.radians(self.timing.nominal_deg), 0.0)[0]
 
     def settings(self) -> dict:
         return {
-            **super().settings(),
+            **JointController.settings(self),
             "squat_deg": self.squat_deg,
             "forward_deg": self.forward_deg,
             "integrate_in_flight": self.integrate_in_flight,
@@ -191,37 +169,6 @@ class PaperProtocol(JointController):
         }
 
 
-class MaxEffort(PaperProtocol):
-    """Paper squat, then full torque towards nominal until lift-off, then hold nominal.
-
-    The squat and the hold use the paper protocol's PID (`PAPER_GAINS` by default); the
-    integral is reset at the jump command and the hold after the push starts from zero.
-
-    "Full torque" is the torque limit in the direction that extends the leg (the sign of each
-    motor's error to the nominal setpoint at the jump command); the motors' torque-speed
-    envelope is applied by the simulator. The push also ends if a motor reaches its nominal
-    angle before the paws leave the ground.
-    """
-
-    def reset(self, sim, q0, v0) -> None:
-        super().reset(sim, q0, v0)
-        self._pushing: bool | None = None  # None: jump command not yet given
-
-    @property
-    def holds_posture_in_flight(self) -> bool:
-        return self._pushing is False
-
-    def __call__(self, t, q, v, contact) -> np.ndarray:
-        if t < self.jump_time_s or self._pushing is False:
-            return super().__call__(t, q, v, contact)
-        self._jump_command(t)
-        self._t_last = t  # the integral restarts (from zero) when the PID hold takes over
-        q_nom, _ = self._refs(math.radians(self.timing.nominal_deg), 0.0)
-        err = np.array(q_nom) - q[self._iq]
-        if self._pushing is None:
-            self._sign0 = np.sign(err)
-            self._pushing = True
-        if not any(contact) or np.any(err * self._sign0 <= 0.0):
-            self._pushing = False
-            return super().__call__(t, q, v, contact)
-        return self.torque_limits_nm * self._sign0
+class MaxEffort(SquatMaxEffort, PaperProtocol):
+    """Paper squat, then full torque towards nominal until lift-off, then hold nominal
+    (`SquatMaxEffort` on the paper's squat-angle setpoints)."""
