@@ -217,10 +217,8 @@ def test_replay_rises_to_the_apex_and_plots_call_it_sampled(solved):
 def test_params_from_dict_lives_in_the_model_layer():
     import json
 
-    import trajopt.viz.source as source
     from trajopt.model.olympus import BIPED, params_dict, params_from_dict
 
-    assert source.params_from_dict is params_from_dict
     assert params_from_dict(json.loads(json.dumps(params_dict(BIPED)))) == BIPED
 
 

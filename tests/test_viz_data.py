@@ -19,11 +19,12 @@ from trajopt.model.olympus import (
     SpringModel,
     build_robot,
     params_dict,
+    params_from_dict,
 )
 from trajopt.trajectory import Trajectory
 from trajopt.viz.kinematic_jump import KinematicJump, kinematic_jump
 from trajopt.viz.series import contact_phases, motor_torques, phase_at
-from trajopt.viz.source import MissingRobotError, params_from_dict, robot_for, robot_from_metadata
+from trajopt.viz.source import MissingRobotError, robot_for, robot_from_metadata
 
 
 @pytest.fixture(scope="module")

@@ -73,8 +73,8 @@ def detect_events(traj: Trajectory, jump_time_s: float | None = None) -> dict[st
 def jump_metrics(traj: Trajectory, sim) -> dict:
     """Metrics of one simulated jump (heights in m above the ground, SI units).
 
-    `apex_body_height_m`: body reference (5-bar motor axes) at the apex; `paw_clearance_m`:
-    apex of the lowest paw point; lift-off time and body velocity; for a base that moves
+    `apex_body_height_m`: the base frame's origin (OLYMPUS: the motor axes) at the apex;
+    `paw_clearance_m`: apex of the lowest paw point; lift-off time and body velocity; for a base that moves
     horizontally, `distance_m` (body travel from lift-off to touchdown) and `apogee_m`.
     Values that do not exist (no lift-off) are None, never 0.
     """
@@ -112,7 +112,7 @@ def jump_metrics(traj: Trajectory, sim) -> dict:
     pin.forwardKinematics(m, d, q, v)
     pin.updateFramePlacements(m, d)
     body_v = pin.getFrameVelocity(m, d, sim.body_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    out["liftoff_velocity_m_s"] = float(np.linalg.norm(body_v.linear[[0, 2]]))
+    out["liftoff_velocity_m_s"] = float(np.linalg.norm(body_v.linear))
     out["liftoff_vertical_velocity_m_s"] = float(body_v.linear[2])
     pin.centerOfMass(m, d, q, v)
     out["liftoff_com_height_m"] = float(d.com[0][2] - sim.options.ground_height_m)

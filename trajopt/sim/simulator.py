@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -695,6 +696,10 @@ class Simulator:
             options=self.options.__dict__,
         )
         traj.metadata["urdf_text"] = self.robot.urdf_text  # the replay rebuilds the robot
+        description = self.robot.description_file
+        if description is not None:  # a side file says what the URDF text alone does not
+            traj.metadata["description_file"] = str(Path(description).resolve())
+            traj.metadata["description_form"] = "side file" if self.robot.side_file else "file"
         return traj
 
 

@@ -32,8 +32,8 @@ class JumpKinematics:
     """World positions of the frames the viewer draws, sampled at the trajectory's times."""
 
     t: np.ndarray
-    body: np.ndarray  # (N, 3) origin of frame `body` (the 5-bar motor axes)
-    paws: dict[str, np.ndarray] = field(default_factory=dict)  # leg -> (N, 3) paw point
+    body: np.ndarray  # (N, 3) origin of the robot's base frame (OLYMPUS: the motor axes)
+    paws: dict[str, np.ndarray] = field(default_factory=dict)  # contact -> (N, 3) centre
     knees: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # spring -> ends
     spring_length_m: dict[str, np.ndarray] = field(default_factory=dict)
     spring_tension_n: dict[str, np.ndarray] = field(default_factory=dict)
@@ -85,14 +85,15 @@ def frame_positions(robot: RobotModel, q: np.ndarray, frames: list[str]) -> dict
 
 
 def jump_kinematics(robot: RobotModel, traj: Trajectory) -> JumpKinematics:
-    """Body, paw and knee positions and the knee springs' length and tension along `traj`."""
-    names = ["body"] + [leg["paw_frame"] for leg in robot.legs]
+    """Base frame, contact and spring-end positions and the springs' length and tension
+    along `traj`."""
+    names = [robot.base_frame] + [c.frame for c in robot.contacts]
     for s in robot.springs:
         names += [s.frame1, s.frame2]
     pos = frame_positions(robot, traj.q, list(dict.fromkeys(names)))
-    kin = JumpKinematics(t=traj.t, body=pos["body"])
-    for leg in robot.legs:
-        kin.paws[leg["name"]] = pos[leg["paw_frame"]]
+    kin = JumpKinematics(t=traj.t, body=pos[robot.base_frame])
+    for c in robot.contacts:
+        kin.paws[c.name] = pos[c.frame]
     for s in robot.springs:
         a, b = pos[s.frame1], pos[s.frame2]
         length = np.linalg.norm(a - b, axis=1)
@@ -162,7 +163,7 @@ def body_height(robot: RobotModel, traj: Trajectory, kin: JumpKinematics) -> Cur
 
 def paw_heights(robot: RobotModel, traj: Trajectory, kin: JumpKinematics) -> Curve:
     """Heights of the paws' lowest points (sphere centre - radius, as the simulator records)."""
-    legs = tuple(f"{leg['name']} paw" for leg in robot.legs)
+    legs = tuple(f"{c.name} paw" for c in robot.contacts)
     if "paw_height_m" in traj.series:
         values = _columns(traj.series["paw_height_m"])
         labels = (
@@ -171,7 +172,7 @@ def paw_heights(robot: RobotModel, traj: Trajectory, kin: JumpKinematics) -> Cur
             else tuple(f"paw {i}" for i in range(values.shape[1]))
         )
         return Curve(values, labels, "saved paw_height_m")
-    low = [kin.paws[leg["name"]][:, 2] - leg["paw_radius_m"] for leg in robot.legs]
+    low = [kin.paws[c.name][:, 2] - c.radius_m for c in robot.contacts]
     return Curve(np.column_stack(low), legs, "from q")
 
 
@@ -231,7 +232,7 @@ def vertical_contact_force(robot: RobotModel, traj: Trajectory) -> Curve | None:
         f = f[:, None, :]
     if f.ndim != 3 or f.shape[2] != 3:
         raise ValueError(f"series 'contact_force' has shape {f.shape}: expected (N, n_paws, 3)")
-    legs = [leg["name"] for leg in robot.legs]
+    legs = [c.name for c in robot.contacts]
     labels = (
         tuple(f"{n} paw" for n in legs)
         if f.shape[1] == len(legs)

@@ -1,9 +1,12 @@
 """Rebuild the robot a saved trajectory was computed on, from the trajectory's metadata.
 
-Results carry either the URDF text (`metadata["urdf_text"]`) or the generator parameters
-(`metadata["robot_params"]`, the dict of :func:`trajopt.model.olympus.params_dict`, read back
-by its inverse :func:`trajopt.model.olympus.params_from_dict`, re-exported here); a
-`robot_sha256` next to them is checked, so a replay never draws a different robot silently.
+Results carry the robot's description file (`metadata["description_file"]`: the side file or
+URDF / MJCF it was loaded from, needed for a side file whose URDF alone says nothing about
+closures and contacts), the URDF text (`metadata["urdf_text"]`: enough for a URDF with
+trajopt's elements, such as the generated OLYMPUS) or the OLYMPUS generator parameters
+(`metadata["robot_params"]`, read back by :func:`trajopt.model.olympus.params_from_dict`,
+imported only for such results); a `robot_sha256` next to them is checked, so a replay never
+draws a different robot silently.
 """
 
 from __future__ import annotations
@@ -12,11 +15,10 @@ import hashlib
 from pathlib import Path
 
 from trajopt.model.load import load_robot
-from trajopt.model.olympus import build_robot, params_from_dict  # re-exported
 from trajopt.model.robot import RobotModel
 from trajopt.trajectory import Trajectory
 
-METADATA_KEYS = ("urdf_text", "robot_params", "urdf_path")
+METADATA_KEYS = ("description_file", "urdf_text", "robot_params", "urdf_path")
 
 
 class MissingRobotError(ValueError):
@@ -41,12 +43,26 @@ def _check_hash(robot: RobotModel, meta: dict, origin: str) -> None:
 
 
 def robot_from_metadata(meta: dict) -> RobotModel:
-    """The RobotModel described by a trajectory's metadata (urdf_text, robot_params or urdf_path)."""
+    """The RobotModel described by a trajectory's metadata (description_file, urdf_text,
+    robot_params or urdf_path, in this order)."""
+    if meta.get("description_file"):
+        path = Path(meta["description_file"])
+        if path.is_file():
+            robot = load_robot(path)
+            _check_hash(robot, meta, f"description_file {str(path)!r}")
+            return robot
+        if meta.get("description_form") == "side file" or not meta.get("urdf_text"):
+            raise MissingRobotError(
+                f"metadata description_file {str(path)!r}: no such file (the robot's "
+                "closures, actuators and contacts are declared there)"
+            )
     if meta.get("urdf_text"):
         robot = load_robot("<metadata urdf_text>", text=meta["urdf_text"])
         _check_hash(robot, meta, "urdf_text")
         return robot
     if meta.get("robot_params"):
+        from trajopt.model.olympus import build_robot, params_from_dict
+
         robot = build_robot(params_from_dict(meta["robot_params"]))
         _check_hash(robot, meta, "robot_params")
         return robot
@@ -81,4 +97,4 @@ def robot_for(traj: Trajectory, robot: RobotModel | None = None) -> RobotModel:
     return robot
 
 
-__all__ = ["MissingRobotError", "params_from_dict", "robot_for", "robot_from_metadata"]
+__all__ = ["MissingRobotError", "robot_for", "robot_from_metadata"]
