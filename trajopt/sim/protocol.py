@@ -31,7 +31,13 @@ from lxml import etree
 from trajopt.model.convention import leg_joint_angles
 from trajopt.model.fivebar import FiveBar
 from trajopt.model.load import load_robot
-from trajopt.model.olympus import OlympusParams, SpringModel, generate_urdf, params_dict
+from trajopt.model.olympus import (
+    MotorModel,
+    OlympusParams,
+    SpringModel,
+    generate_urdf,
+    params_dict,
+)
 from trajopt.model.robot import RobotModel
 from trajopt.sim.controllers import PAPER_GAINS, Gains
 from trajopt.sim.losses import LossModel
@@ -41,6 +47,7 @@ from trajopt.trajectory import Trajectory
 from trajopt.units import gravity_m_s2
 
 PROTOCOLS = ("paper", "max-effort")
+PEAK_TORQUE_NM = MotorModel().peak_torque_nm  # AK70-10 (paper)
 DROP_HEIGHT_M = 0.05  # authors' data: paw point 0.05 m above the ground at the start
 LANDING_TIME_S = 0.3  # simulated after touchdown
 DEFAULT_GAINS = PAPER_GAINS
@@ -117,7 +124,7 @@ def make_controller(
 
 def simulate_jump(
     params: OlympusParams | None = None,
-    torque_limit_nm: float = 24.8,
+    torque_limit_nm: float = PEAK_TORQUE_NM,
     squat_deg: float = 120.0,
     gravity: str | float = "earth",
     loss: LossModel | None = None,
