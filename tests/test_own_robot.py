@@ -1,0 +1,285 @@
+"""Bring your own closed-chain robot: a hopper unlike OLYMPUS, and the OLYMPUS quadruped.
+
+The hopper is written here as a plain URDF plus a YAML side file: a torso on a vertical rail,
+an actuated hip, and a knee that is a four-bar linkage (a motor on the thigh turns one crank;
+the other crank and the shank close one planar point loop), one foot. Nothing in it is named
+like OLYMPUS (no frame `body`, no base_x / base_z joints, no 5-bar legs), and the knee motor's
+axis points along -y, so no sign convention of the OLYMPUS generator holds.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from trajopt.model.closure import closure_residual
+from trajopt.model.load import load_robot
+from trajopt.model.posture import nominal_configuration
+from trajopt.sim.generic_protocols import squat_posture, stand
+from trajopt.sim.losses import LossModel
+from trajopt.sim.simulator import Simulator
+
+MARS = 3.71
+HOPPER_URDF = """<?xml version="1.0"?>
+<robot name="fourbar_hopper">
+  <link name="ground"/>
+  <joint name="slider" type="prismatic">
+    <parent link="ground"/><child link="torso"/>
+    <axis xyz="0 0 1"/><limit lower="-2" upper="20" effort="0" velocity="50"/>
+  </joint>
+  <link name="torso">
+    <inertial><origin xyz="0 0 0.05"/><mass value="3.0"/>
+      <inertia ixx="0.02" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.01"/></inertial>
+    <visual><origin xyz="0 0 0.05"/><geometry><box size="0.2 0.15 0.1"/></geometry></visual>
+  </link>
+  <joint name="hip" type="revolute">
+    <parent link="torso"/><child link="thigh"/>
+    <axis xyz="0 1 0"/><limit lower="-1.2" upper="1.2" effort="30" velocity="30"/>
+  </joint>
+  <link name="thigh">
+    <inertial><origin xyz="0 0 -0.15"/><mass value="0.6"/>
+      <inertia ixx="0.005" ixy="0" ixz="0" iyy="0.005" iyz="0" izz="0.0005"/></inertial>
+    <visual><origin xyz="0 0 -0.15"/><geometry><box size="0.03 0.03 0.3"/></geometry></visual>
+  </link>
+  <joint name="crank_drive" type="revolute">
+    <origin xyz="0 0 -0.30"/>
+    <parent link="thigh"/><child link="crank"/>
+    <axis xyz="0 -1 0"/><limit lower="-1.4" upper="1.0" effort="30" velocity="30"/>
+  </joint>
+  <link name="crank">
+    <inertial><origin xyz="0 0 -0.05"/><mass value="0.05"/>
+      <inertia ixx="5e-5" ixy="0" ixz="0" iyy="5e-5" iyz="0" izz="1e-5"/></inertial>
+    <visual><origin xyz="0 0 -0.05"/><geometry><box size="0.01 0.01 0.1"/></geometry></visual>
+  </link>
+  <joint name="shank_pivot" type="revolute">
+    <origin xyz="0 0 -0.10"/>
+    <parent link="crank"/><child link="shank"/>
+    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="0" velocity="50"/>
+  </joint>
+  <link name="shank">
+    <inertial><origin xyz="0.02 0 -0.15"/><mass value="0.4"/>
+      <inertia ixx="0.004" ixy="0" ixz="0" iyy="0.004" iyz="0" izz="0.0004"/></inertial>
+    <visual><origin xyz="0.02 0 -0.15"/><geometry><box size="0.02 0.02 0.35"/></geometry></visual>
+  </link>
+  <joint name="shank_rocker_end" type="fixed">
+    <origin xyz="0.05 0 0"/><parent link="shank"/><child link="shank_pin"/>
+  </joint>
+  <link name="shank_pin"/>
+  <joint name="foot_fixed" type="fixed">
+    <origin xyz="0.02 0 -0.33"/><parent link="shank"/><child link="foot"/>
+  </joint>
+  <link name="foot">
+    <visual><geometry><sphere radius="0.02"/></geometry></visual>
+  </link>
+  <joint name="rocker_pivot" type="revolute">
+    <origin xyz="0.06 0 -0.28"/>
+    <parent link="thigh"/><child link="rocker"/>
+    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="0" velocity="50"/>
+  </joint>
+  <link name="rocker">
+    <inertial><origin xyz="-0.005 0 -0.06"/><mass value="0.05"/>
+      <inertia ixx="6e-5" ixy="0" ixz="0" iyy="6e-5" iyz="0" izz="1e-5"/></inertial>
+    <visual><origin xyz="-0.005 0 -0.06"/><geometry><box size="0.01 0.01 0.12"/></geometry></visual>
+  </link>
+  <joint name="rocker_tip_fixed" type="fixed">
+    <origin xyz="-0.01 0 -0.12"/><parent link="rocker"/><child link="rocker_tip"/>
+  </joint>
+  <link name="rocker_tip"/>
+</robot>
+"""
+HOPPER_SIDE_FILE = """urdf: hopper.urdf
+base: {type: rail, frame: torso}
+closures:
+  - {name: knee_loop, frame1: rocker_tip, frame2: shank_pin, type: point, plane_frame: thigh}
+actuators:
+  - {joint: hip, gear_ratio: 9, rotor_inertia_kg_m2: 3.0e-5}
+  - {joint: crank_drive, peak_torque_nm: 18.0, full_torque_speed_rad_s: 20.0,
+     no_load_speed_rad_s: 35.0, gear_ratio: 9, rotor_inertia_kg_m2: 3.0e-5}
+contacts:
+  - {name: foot, frame: foot, radius_m: 0.02}
+nominal_posture: {hip: 0.15, crank_drive: -0.35}
+"""
+
+
+def write_hopper(directory: Path) -> Path:
+    (directory / "hopper.urdf").write_text(HOPPER_URDF)
+    side = directory / "hopper.yaml"
+    side.write_text(HOPPER_SIDE_FILE)
+    return side
+
+
+@pytest.fixture(scope="module")
+def hopper_file(tmp_path_factory) -> Path:
+    return write_hopper(tmp_path_factory.mktemp("hopper"))
+
+
+@pytest.fixture(scope="module")
+def hopper(hopper_file):
+    return load_robot(hopper_file)
+
+
+@pytest.fixture(scope="module")
+def hopper_stand(hopper):
+    return stand(hopper, MARS, drop_height_m=0.03, duration_s=1.5, loss=LossModel())
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "trajopt.cli", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+def test_the_hopper_is_described_by_trajopt_model(hopper_file):
+    biped = run_cli("model", "--json")
+    assert biped.returncode == 0, biped.stderr
+    if "contacts" not in json.loads(biped.stdout):
+        pytest.skip("`trajopt model` does not describe contacts yet (issue 17's model branch)")
+    out = run_cli("model", str(hopper_file), "--json")
+    assert out.returncode == 0, out.stderr
+    facts = json.loads(out.stdout)
+    assert facts["base_frame"] == "torso"
+    assert [c["name"] for c in facts["contacts"]] == ["foot"]
+    assert facts["closure_residual_m"] < 1e-10
+    assert facts["name"] == "fourbar_hopper"
+    assert facts["base_type"] == "rail"
+    assert (facts["nq"], facts["nv"]) == (5, 5)  # slider, hip, crank, shank pivot, rocker
+    assert facts["loop_closures"] == 1
+    assert facts["actuated_joints"] == ["hip", "crank_drive"]
+    assert facts["total_mass_kg"] == pytest.approx(4.1, abs=1e-12)
+
+
+def test_the_hopper_loads_without_olympus_names(hopper):
+    assert hopper.base_frame == "torso" and not hopper.model.existFrame("body")
+    assert hopper.legs == []
+    assert [c.name for c in hopper.contacts] == ["foot"]
+    # the hip's peak torque comes from the URDF's <limit effort>, the crank's from the side file
+    assert [a.peak_torque_nm for a in hopper.actuators] == [30.0, 18.0]
+
+
+def test_the_four_bar_closes_at_the_nominal_posture(hopper):
+    q = nominal_configuration(hopper)
+    assert np.max(np.abs(closure_residual(hopper, q))) < 1e-10
+    # the loop really moved: the passive joints left zero to close it at crank -0.35 rad
+    assert (
+        abs(q[hopper.idx_q("shank_pivot")]) > 0.05 and abs(q[hopper.idx_q("rocker_pivot")]) > 0.05
+    )
+    # independent check of the closure: the two pins coincide in the world (Pinocchio frames)
+    data = hopper.model.createData()
+    pin.framesForwardKinematics(hopper.model, data, q)
+    gap = (
+        data.oMf[hopper.frame_id("rocker_tip")].translation
+        - data.oMf[hopper.frame_id("shank_pin")].translation
+    )
+    assert np.linalg.norm(gap) < 1e-10
+    # standing on the ground: the foot sphere's lowest point at z = 0
+    assert data.oMf[hopper.frame_id("foot")].translation[2] - 0.02 == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_simulator_runs_a_robot_without_a_body_frame(hopper):
+    sim = Simulator(hopper, LossModel(), MARS)
+    assert sim.body_frame_id == hopper.frame_id("torso")
+    # the passive loop joints carry the joint losses of OLYMPUS's knees
+    passive = sorted(hopper.idx_v(j) for j in ("shank_pivot", "rocker_pivot"))
+    assert sim.knee_v.tolist() == passive
+    assert sim._translational_base and sim._base_v[2] == hopper.idx_v("slider")
+
+
+def test_the_hopper_drops_and_stands(hopper_stand, hopper):
+    m = hopper_stand.metrics
+    assert hopper_stand.events["first_contact"] > 0.05  # it fell 3 cm before touching
+    weight = hopper.total_mass_kg * MARS
+    assert m["weight_n"] == pytest.approx(weight)
+    assert m["contact_force_sum_n"] == pytest.approx(weight, rel=0.01)
+    assert m["body_height_range_m"] < 1e-3
+    assert m["stands"]
+    assert m["max_closure_residual_m"] < 1e-6
+    # the PID holds the nominal posture: the torso stands where the nominal posture puts it
+    data = hopper.model.createData()
+    q_nom = nominal_configuration(hopper)
+    pin.framesForwardKinematics(hopper.model, data, q_nom)
+    nominal_height = data.oMf[hopper.base_frame_id].translation[2]
+    assert m["body_height_m"] == pytest.approx(nominal_height, abs=5e-3)  # contact compression
+
+
+def test_the_squat_direction_is_measured_not_assumed(hopper):
+    posture = squat_posture(hopper, 0.4)
+    # the crank's axis points along -y: its squat direction is measured from the body height
+    data = hopper.model.createData()
+    for a, d in zip(hopper.actuators, posture.direction, strict=True):
+        if d == 0:
+            continue
+        lim = hopper.joint_limits[a.joint]
+        assert posture.squat_rad[hopper.actuators.index(a)] == pytest.approx(
+            posture.nominal_rad[hopper.actuators.index(a)]
+            + 0.4
+            * ((lim.upper if d > 0 else lim.lower) - posture.nominal_rad[hopper.actuators.index(a)])
+        )
+    heights = []
+    for q in (posture.q_nominal, posture.q_squat):
+        pin.framesForwardKinematics(hopper.model, data, q)
+        foot = data.oMf[hopper.frame_id("foot")].translation[2]
+        heights.append(data.oMf[hopper.base_frame_id].translation[2] - foot)
+    assert heights[1] < heights[0] - 0.01
+
+
+def test_simulate_cli_stands_the_hopper(hopper_file, tmp_path):
+    out = run_cli(
+        "simulate", "--robot", str(hopper_file), "--protocol", "stand", "--gravity", "mars",
+        "--duration", "1.2", "--json", "--out", str(tmp_path / "stand"),
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    facts = json.loads(out.stdout)
+    assert facts["stands"]
+    assert facts["contact_force_weight_ratio"] == pytest.approx(1.0, abs=0.01)
+    assert facts["max_closure_residual_m"] < 1e-6 and facts["wall_time_s"] > 0.0
+    assert Path(facts["description_file"]) == hopper_file.resolve()
+    meta = json.loads((tmp_path / "stand.json").read_text())
+    assert meta["metadata"]["description_file"] == str(hopper_file.resolve())
+
+
+def test_simulate_cli_refuses_olympus_options_for_another_robot(hopper_file):
+    out = run_cli("simulate", "--robot", str(hopper_file), "--protocol", "paper")
+    assert out.returncode == 2 and "stand or squat-jump" in out.stderr
+    out = run_cli("simulate", "--robot", str(hopper_file), "--squat-deg", "90")
+    assert out.returncode == 2 and "--squat-deg" in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.mark.browser
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (CI installs it)")
+def test_a_replay_page_of_the_hopper_is_drawn(hopper_stand, tmp_path):
+    from test_browser import screenshot
+
+    from trajopt.viz.recorder import recording_visualizer
+    from trajopt.viz.replay import build_scene, scene_page
+    from trajopt.viz.scene import ReplayOptions
+    from trajopt.viz.source import robot_from_metadata
+
+    saved = hopper_stand.save(tmp_path / "stand")
+    from trajopt.trajectory import Trajectory
+
+    traj = Trajectory.load(saved)
+    robot = robot_from_metadata(traj.metadata)  # reloaded from the side file it names
+    assert robot.closures and robot.base_frame == "torso"
+    options = ReplayOptions(fps=20.0)
+    page = tmp_path / "hopper.html"
+    page.write_text(scene_page(build_scene(recording_visualizer(), traj, options=options)))
+    scene = build_scene(recording_visualizer(), traj, options=options)
+    scene.vis["result0/robot"].delete()
+    empty = tmp_path / "empty.html"
+    empty.write_text(scene_page(scene))
+    moment = 1.0
+    shot = screenshot(page, moment, tmp_path / "robot.png", tmp_path / "profile_robot")
+    bare = screenshot(empty, moment, tmp_path / "empty.png", tmp_path / "profile_empty")
+    robot_pixels = np.any(np.abs(shot - bare) > 30, axis=2)
+    assert robot_pixels.sum() > 500, "the page draws no robot"
