@@ -24,7 +24,7 @@ from trajopt.model.load import load_robot
 from trajopt.model.posture import nominal_configuration
 from trajopt.sim.generic_protocols import squat_posture, stand
 from trajopt.sim.losses import LossModel
-from trajopt.sim.simulator import Simulator
+from trajopt.sim.simulator import SimOptions, Simulator
 
 MARS = 3.71
 HOPPER_URDF = """<?xml version="1.0"?>
@@ -208,6 +208,21 @@ def test_the_hopper_drops_and_stands(hopper_stand, hopper):
     assert m["body_height_m"] == pytest.approx(nominal_height, abs=5e-3)  # contact compression
 
 
+def test_the_compiled_twin_simulates_the_hopper_alike(hopper):
+    """A second implementation of the dynamics (the CasADi twin, compiled) on the same drop:
+    the four-bar's constraint forces, the contact and the motors agree to round-off."""
+    runs = [
+        stand(
+            hopper, MARS, 0.03, 0.4, LossModel(), options=SimOptions(dynamics=d), full_series=False
+        )
+        for d in ("pinocchio", "compiled")
+    ]
+    assert runs[0].events["first_contact"] == runs[1].events["first_contact"]
+    assert np.max(np.abs(runs[0].q - runs[1].q)) < 1e-10
+    f = [r.series["contact_force"] for r in runs]
+    assert np.max(np.abs(f[0] - f[1])) < 1e-8 * np.max(np.abs(f[0]))
+
+
 def test_the_squat_direction_is_measured_not_assumed(hopper):
     posture = squat_posture(hopper, 0.4)
     # the crank's axis points along -y: its squat direction is measured from the body height
@@ -242,6 +257,21 @@ def test_simulate_cli_stands_the_hopper(hopper_file, tmp_path):
     assert Path(facts["description_file"]) == hopper_file.resolve()
     meta = json.loads((tmp_path / "stand.json").read_text())
     assert meta["metadata"]["description_file"] == str(hopper_file.resolve())
+
+
+def test_replay_cli_reloads_the_hopper_from_its_side_file(hopper_stand, tmp_path):
+    saved = hopper_stand.save(tmp_path / "stand")
+    out = run_cli("replay", str(saved), "--html", str(tmp_path / "stand.html"), "--json")
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "stand.html").stat().st_size > 10_000
+    # the side file gone: the replay says which file it needs (the URDF text alone has no loop)
+    meta_file = tmp_path / "stand.json"
+    data = json.loads(meta_file.read_text())
+    data["metadata"]["description_file"] = str(tmp_path / "gone.yaml")
+    meta_file.write_text(json.dumps(data))
+    out = run_cli("replay", str(saved), "--html", str(tmp_path / "again.html"))
+    assert out.returncode == 2
+    assert "gone.yaml" in out.stderr and len(out.stderr.strip().splitlines()) == 1
 
 
 def test_simulate_cli_refuses_olympus_options_for_another_robot(hopper_file):

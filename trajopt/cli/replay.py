@@ -1,7 +1,9 @@
 """Replay a result in meshcat: live on 127.0.0.1 (prints the URL), or as a static page (--html).
 
-The robot is rebuilt from the result's metadata (`urdf_text` or `robot_params`); `--robot URDF`
-supplies it for results that do not carry it (checked against their `robot_sha256`).
+The robot is rebuilt from the result's metadata (`description_file`, the side file or robot file
+it was loaded from; else `urdf_text` or `robot_params`); `--robot ROBOT` (.urdf, .yaml side
+file or .xml MJCF) supplies it for results that do not carry it (checked against their
+`robot_sha256`).
 """
 
 from __future__ import annotations
@@ -32,7 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fps", type=float, default=30.0, help="animation keyframes per second")
     parser.add_argument("--label", help="name of the result in the scene")
     parser.add_argument("--compare-label", help="name of the --compare result")
-    parser.add_argument("--robot", metavar="URDF", help="robot for results without robot metadata")
+    parser.add_argument(
+        "--robot",
+        metavar="ROBOT",
+        help="robot file (.urdf, .yaml side file, .xml MJCF) for results without robot metadata",
+    )
     parser.add_argument(
         "--serve", action="store_true", help="with --html: also start the live viewer"
     )
@@ -74,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         results = shown_results(args.result, args.compare, labels, robots)
     except MissingRobotError as exc:
-        hint = "" if args.robot else "; pass --robot URDF"  # given: it is the wrong one
+        hint = "" if args.robot else "; pass --robot ROBOT"  # given: it is the wrong one
         raise UsageError(f"{exc}{hint}") from None
     out = {}
     if args.html:

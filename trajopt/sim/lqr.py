@@ -45,6 +45,7 @@ from scipy.linalg import expm, solve_discrete_are
 
 from trajopt.model.closure import closure_terms, passive_joints, project_closure
 from trajopt.model.robot import RobotModel
+from trajopt.sim.base import base_coordinates
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -84,6 +85,7 @@ def _coordinate_kinds(robot: RobotModel, idx_v: np.ndarray) -> list[str]:
     each velocity index."""
     model = robot.model
     actuated = {a.idx_v for a in robot.actuators}
+    base = set(base_coordinates(robot).joint_ids)
     kinds = []
     for i in idx_v:
         j = next(
@@ -92,7 +94,7 @@ def _coordinate_kinds(robot: RobotModel, idx_v: np.ndarray) -> list[str]:
             if model.joints[j].idx_v <= i < model.joints[j].idx_v + model.joints[j].nv
         )
         short = model.joints[j].shortname()
-        if int(i) in actuated or not model.names[j].startswith("base"):
+        if int(i) in actuated or j not in base:
             kinds.append("joint")
         elif "JointModelP" in short:
             kinds.append("position")
@@ -123,14 +125,15 @@ class ClosureChart:
             jm = robot.model.joints[j]
             dependent.extend(range(jm.idx_v, jm.idx_v + jm.nv))
         kinds = _coordinate_kinds(robot, np.arange(robot.nv))
-        # pinned paws: their x (with a base_x) and z rows; the base translations follow
-        self.paw_rows = [0, 2] if robot.model.existJointName("base_x") else [2]
+        # pinned paws: their x (with a horizontal base translation) and z rows; the base
+        # translations follow
+        self.paw_rows = [0, 2] if 0 in base_coordinates(robot).translation_v else [2]
         if self.pinned_paws:
             translations = [i for i, k in enumerate(kinds) if k == "position"]
             if len(translations) != len(self.paw_rows) * len(self.pinned_paws):
                 raise ValueError(
                     f"pinned_paws needs {len(self.paw_rows)} base translations per paw "
-                    f"(base_x, base_z: rail or planar, one paw), got {len(translations)}"
+                    f"(x, z: rail or planar, one paw), got {len(translations)}"
                 )
             dependent.extend(translations)
         self.dependent_v = np.array(sorted(dependent), dtype=int)
