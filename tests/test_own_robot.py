@@ -313,3 +313,16 @@ def test_a_replay_page_of_the_hopper_is_drawn(hopper_stand, tmp_path):
     bare = screenshot(empty, moment, tmp_path / "empty.png", tmp_path / "profile_empty")
     robot_pixels = np.any(np.abs(shot - bare) > 30, axis=2)
     assert robot_pixels.sum() > 500, "the page draws no robot"
+
+
+def test_the_jump_figure_draws_the_hopper(hopper_stand, hopper):
+    from trajopt.viz.plots import jump_figure
+
+    fig = jump_figure(hopper_stand, hopper)
+    lines = {line.get_gid(): line for ax in fig.axes for line in ax.get_lines() if line.get_gid()}
+    force = lines["contact_force_z:foot paw"].get_ydata()
+    np.testing.assert_array_equal(force, hopper_stand.series["contact_force"][:, 0, 2])
+    crank = lines["motor_angle_deg:crank_drive"].get_ydata()
+    np.testing.assert_allclose(crank, np.degrees(hopper_stand.q[:, hopper.idx_q("crank_drive")]))
+    texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+    assert "the robot has no springs" in texts

@@ -251,7 +251,11 @@ def jump_figure(
 
     ax = axes[3, 0]
     sf = spring_forces(robot, traj, kin)
-    if sf is None:
+    if not robot.springs:
+        ax.text(0.5, 0.5, "the robot has no springs", ha="center", va="center",
+                transform=ax.transAxes, color="0.4")  # fmt: skip
+        ax.set_title("spring tension")
+    elif sf is None:
         notes.append(_missing(ax, "knee spring force", "spring_force_n"))
     else:
         _lines(ax, t, sf, "spring_force_n")

@@ -179,6 +179,8 @@ def paw_heights(robot: RobotModel, traj: Trajectory, kin: JumpKinematics) -> Cur
 def spring_forces(robot: RobotModel, traj: Trajectory, kin: JumpKinematics) -> Curve | None:
     """Knee spring tension (N), one column per spring; None for a robot without springs."""
     names = tuple(s.name for s in robot.springs)
+    if not names:
+        return None
     if "spring_force_n" in traj.series:
         values = _columns(traj.series["spring_force_n"])
         labels = (
@@ -187,8 +189,6 @@ def spring_forces(robot: RobotModel, traj: Trajectory, kin: JumpKinematics) -> C
             else tuple(f"spring {i}" for i in range(values.shape[1]))
         )
         return Curve(values, labels, "saved spring_force_n")
-    if not names:
-        return None
     return Curve(np.column_stack([kin.spring_tension_n[n] for n in names]), names, "from q")
 
 
