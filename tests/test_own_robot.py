@@ -22,6 +22,7 @@ import pytest
 from trajopt.model.closure import closure_residual
 from trajopt.model.load import load_robot
 from trajopt.model.posture import nominal_configuration
+from trajopt.model.robot import Contact
 from trajopt.sim.generic_protocols import squat_posture, stand
 from trajopt.sim.losses import LossModel
 from trajopt.sim.simulator import SimOptions, Simulator
@@ -326,3 +327,21 @@ def test_the_jump_figure_draws_the_hopper(hopper_stand, hopper):
     np.testing.assert_allclose(crank, np.degrees(hopper_stand.q[:, hopper.idx_q("crank_drive")]))
     texts = [t.get_text() for ax in fig.axes for t in ax.texts]
     assert "the robot has no springs" in texts
+
+
+def test_the_simulator_takes_another_body_frame_and_contacts(hopper):
+    """The body and the contacts may be named at the simulator: the thigh as the body, and
+    only a sphere at the knee pin (far above the ground: a free fall on the rail, ballistic,
+    z = -g t^2 / 2 from rest)."""
+    knee = Contact("knee", "shank_pin", 0.01, hopper.frame_id("shank_pin"))
+    sim = Simulator(hopper, LossModel(), MARS, base_frame="thigh", contacts=[knee])
+    assert sim.base_frame == "thigh" and [p.name for p in sim.paws] == ["knee"]
+    with pytest.raises(ValueError, match="no contacts"):
+        Simulator(hopper, LossModel(), MARS, contacts=[])
+    q0 = nominal_configuration(hopper, clearance_m=1.0)
+    from trajopt.sim.controllers import JointPD
+
+    traj = sim.run(JointPD(q0), q0, duration_s=0.2, full_series=False)
+    z = traj.series["body_position_m"][:, 2]
+    np.testing.assert_allclose(z - z[0], -0.5 * MARS * traj.t**2, atol=1e-9)
+    assert traj.metadata["base_frame"] == "thigh"

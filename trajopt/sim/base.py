@@ -42,10 +42,12 @@ def _ancestors(model: pin.Model, joint_id: int) -> list[int]:
     return chain[::-1]
 
 
-def base_coordinates(robot: RobotModel) -> BaseCoordinates:
-    """The base coordinates of `robot` (see the module docstring)."""
+def base_coordinates(robot: RobotModel, frame_id: int | None = None) -> BaseCoordinates:
+    """The base coordinates of `robot` (see the module docstring) above its base frame (or
+    the frame `frame_id`)."""
     model = robot.model
-    chain = _ancestors(model, model.frames[robot.base_frame_id].parentJoint)
+    frame_id = robot.base_frame_id if frame_id is None else frame_id
+    chain = _ancestors(model, model.frames[frame_id].parentJoint)
     idx_q, idx_v = [], []
     tq: dict[int, int] = {}
     tv: dict[int, int] = {}

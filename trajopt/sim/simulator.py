@@ -1,12 +1,14 @@
 """Forward simulation of a closed-chain legged robot: Pinocchio constrained dynamics + contact.
 
-Dynamics: ``pin.constraintDynamics`` with one legacy CONTACT_3D constraint per loop closure
-(the two calf tips at the paw), proximal regularisation mu (default 1e-8) so the all-zero
-out-of-plane row of a planar 5-bar is harmless, and Baumgarte stabilisation of the closure
-drift. Everything else enters as a generalised force: the motors' torques (saturated by the
-AK70-10 torque-speed envelope), joint friction and damping (:class:`~trajopt.sim.losses.
-LossModel`), the tension-only knee springs (:func:`trajopt.dynamics.forces.spring_law`) and
-the compliant paw-ground contact (:mod:`trajopt.sim.contact`) through the paw Jacobian.
+Any loaded robot (see `Simulator`). Dynamics: ``pin.constraintDynamics`` with one legacy
+CONTACT_3D constraint per loop closure (OLYMPUS: the two calf tips at the paw), proximal
+regularisation mu (default 1e-8) so the all-zero out-of-plane row of a planar loop is
+harmless, and Baumgarte stabilisation of the closure drift. Everything else enters as a
+generalised force: the motors' torques (saturated by each actuator's torque-speed envelope
+from the description), joint friction and damping (:class:`~trajopt.sim.losses.LossModel`),
+the tension-only springs (:func:`trajopt.dynamics.forces.spring_law`) and the compliant
+contact of each contact sphere with the ground (:mod:`trajopt.sim.contact`) through its
+Jacobian.
 Lift-off and touchdown emerge from the contact law; they are detected as events afterwards.
 
 Integration: classical RK4 on (q, v) (``pin.integrate`` for the configuration), the control
@@ -46,7 +48,7 @@ import pinocchio as pin
 
 from trajopt.dynamics.forces import spring_law
 from trajopt.model.closure import passive_joints, project_state
-from trajopt.model.robot import RobotModel
+from trajopt.model.robot import Contact, RobotModel
 from trajopt.scalar_math import SCALAR_MATH
 from trajopt.sim.base import base_coordinates
 from trajopt.sim.contact import anchor_after_slip, friction_force, normal_force
@@ -193,7 +195,13 @@ class _Record:
 
 
 class Simulator:
-    """A robot, its losses and a gravity: runs controllers and returns Trajectories."""
+    """A robot, its losses and a gravity: runs controllers and returns Trajectories.
+
+    Everything robot-specific comes from the loaded `RobotModel`: the body whose height is
+    reported (`robot.base_frame`, or `base_frame`), the contact spheres (`robot.contacts`, or
+    `contacts`), the loop closures, the passive loop joints (which get the LossModel's knee
+    losses), the actuators and their envelopes, the springs, and the base coordinates (from
+    the joint structure, :mod:`trajopt.sim.base`)."""
 
     def __init__(
         self,
@@ -201,6 +209,8 @@ class Simulator:
         loss: LossModel | None = None,
         gravity: str | float = "earth",
         options: SimOptions | None = None,
+        base_frame: str | None = None,
+        contacts: list[Contact] | None = None,
     ):
         self.robot = robot
         self.loss = loss if loss is not None else LossModel()
@@ -210,7 +220,9 @@ class Simulator:
         model.gravity.linear = np.array([0.0, 0.0, -self.gravity_m_s2])
         self.model, self.data = model, model.createData()
         nv = model.nv
-        self.body_frame_id = robot.base_frame_id  # the body whose height a jump reports
+        # the body whose height a jump reports
+        self.base_frame = robot.base_frame if base_frame is None else base_frame
+        self.body_frame_id = robot.frame_id(self.base_frame)
 
         # Joint losses: motors and passive loop joints (the 5-bar knees) from the LossModel
         # (the URDF's <dynamics> values are not added on top: the LossModel is the one
@@ -243,7 +255,16 @@ class Simulator:
             )
             for s in robot.springs
         ]
-        self.paws = [_Paw(c.name, c.frame_id, c.radius_m) for c in robot.contacts]
+        contacts = robot.contacts if contacts is None else contacts
+        if not contacts:
+            raise ValueError(
+                f"robot {robot.name!r} declares no contacts: the simulator needs at least one "
+                "contact sphere (side file 'contacts', or <contact> in the URDF)"
+            )
+        self.paws = [
+            _Paw(c.name, c.frame_id if c.frame_id >= 0 else robot.frame_id(c.frame), c.radius_m)
+            for c in contacts
+        ]
         self.closures = [
             _Closure(c.name, c.frame1_id, c.frame2_id, c.plane_frame_id) for c in robot.closures
         ]
@@ -258,7 +279,7 @@ class Simulator:
         # Base coordinates from the joint structure (not names): the 1-dof root joints above
         # the base frame. When they are all world-axis translations (rail: z; gantry: x, z)
         # a flight at rest is rigid-body motion along them (the ballistic fast-forward).
-        base = base_coordinates(robot)
+        base = base_coordinates(robot, self.body_frame_id)
         self._base_q = [base.translation_q.get(axis, -1) for axis in range(3)]
         self._base_v = [base.translation_v.get(axis, -1) for axis in range(3)]
         self._translational_base = base.translational and self._base_v[2] >= 0
@@ -693,6 +714,7 @@ class Simulator:
             controller=describe(controller),
             actuators=[a.name for a in self.robot.actuators],
             paws=[p.name for p in self.paws],
+            base_frame=self.base_frame,
             options=self.options.__dict__,
         )
         traj.metadata["urdf_text"] = self.robot.urdf_text  # the replay rebuilds the robot
