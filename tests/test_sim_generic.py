@@ -89,3 +89,32 @@ def test_generic_sim_and_viz_do_not_import_olympus():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_the_mirrored_side_file_quadruped_stands_and_squats_alike(quadruped, tmp_path):
+    """The same quadruped as plain URDF + side file with the right legs' 5-bar axes along -y:
+    the stand is the same run, and the measured squat directions flip on the mirrored legs."""
+    from trajopt.model import olympus
+    from trajopt.model.load import load_robot
+
+    if not hasattr(olympus, "write_description"):
+        pytest.skip("the generator does not write the side-file form yet (issue 17's model branch)")
+    params = OlympusParams(legs=4, base="free_flyer", lock_hips=False)
+    mirrored = load_robot(
+        olympus.write_description(params, tmp_path, form="side_file", mirror_right_axes=True)
+    )
+    a = stand(mirrored, MARS, duration_s=1.5, full_series=False).metrics
+    b = stand(quadruped, MARS, duration_s=1.5, full_series=False).metrics
+    assert a["stands"] and a["contact_force_weight_ratio"] == pytest.approx(1.0, abs=0.01)
+    assert a["body_height_m"] == pytest.approx(b["body_height_m"], abs=1e-9)
+    assert a["contact_force_sum_n"] == pytest.approx(b["contact_force_sum_n"], rel=1e-9)
+    direction = {
+        x.joint: d
+        for x, d in zip(mirrored.actuators, squat_posture(mirrored).direction, strict=True)
+    }
+    same = {
+        x.joint: d
+        for x, d in zip(quadruped.actuators, squat_posture(quadruped).direction, strict=True)
+    }
+    for joint, d in direction.items():
+        assert d == (-same[joint] if "right" in joint and "motor" in joint else same[joint])
