@@ -3,5 +3,5 @@
 Modules: `source` (the robot of a result, from its metadata), `series` (what is drawn: saved
 series or computed from q and v), `scene` (the meshcat scene and animation), `recorder` (a
 server-less meshcat window that writes static pages), `replay` (write_html, LiveReplay),
-`plots` (jump and comparison figures), `kinematic_jump` (a preview motion for tests and demos).
+`plots` (jump and comparison figures), `kinematic_jump` (an OLYMPUS preview motion for tests and demos).
 """

@@ -1,5 +1,8 @@
 """A kinematic squat-and-jump motion: a preview for the viewer and the plots, not a dynamic result.
 
+OLYMPUS-specific (the squat angle and closed form of its 5-bar legs); the generic viewer and
+plots do not import it.
+
 The paws stay on the ground (sphere touching z = 0) while the legs extend from the squat to the
 nominal posture, the body leaves at `liftoff_velocity_m_s` and follows the ballistic parabola
 with the legs at nominal, then the legs fold to `landing_squat_deg` after touchdown. The joint
