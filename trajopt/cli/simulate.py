@@ -252,12 +252,7 @@ def _simulate(args: argparse.Namespace, g: float, out_path) -> int:
     if "distance_m" in m:
         print(f"distance / apogee     : {m['distance_m']:.3f} m / {m['apogee_m']:.3f} m")
     print(f"squat reached         : {m['squat_reached_deg']:.1f} deg")
-    print(f"max closure residual  : {m['max_closure_residual_m']:.2e} m")
-    print(f"wall time             : {m['wall_time_s']:.2f} s")
-    for key in ("trajectory", "html"):
-        if key in out:
-            print(f"{key:22s}: {out[key]}")
-    return 0
+    return _print_tail(m, out)
 
 
 def _check_apex(traj, g: float) -> None:
@@ -376,6 +371,11 @@ def _run_generic(args, g: float, loss, progress, out_path) -> int:
         print(f"contact clearance     : {m['paw_clearance_m']:.3f} m")
         print(f"lift-off              : t = {m['liftoff_time_s']:.3f} s")
         print(f"squat reached         : {m['squat_reached_fraction']:.3f} of the range")
+    return _print_tail(m, out)
+
+
+def _print_tail(m: dict, out: dict) -> int:
+    """The closing lines of a run's text report."""
     print(f"max closure residual  : {m['max_closure_residual_m']:.2e} m")
     print(f"wall time             : {m['wall_time_s']:.2f} s")
     for key in ("trajectory", "html"):

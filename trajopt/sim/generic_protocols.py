@@ -233,17 +233,7 @@ def squat_jump(
     cls = SquatJump if push == "setpoint" else SquatMaxEffort
     controller = cls(posture.nominal_rad, posture.squat_rad, gains=gains, timing=timing)
     g = sim.gravity_m_s2
-    duration = timing.jump_time_s + 2.0 * math.sqrt(2.0 * 8.0 / g) + 1.0  # as the paper's
-    traj = sim.run(
-        controller,
-        q0,
-        duration_s=duration,
-        stop_after_touchdown_s=landing_time_s,
-        liftoff_deadline_s=timing.jump_time_s + 1.0,
-        full_series=full_series,
-        ballistic_flight=True,
-        progress=progress,
-    )
+    traj = run_jump(sim, controller, q0, timing, landing_time_s, full_series, progress, True)
     traj.metrics.update(
         {
             "protocol": "squat-jump",
@@ -257,6 +247,33 @@ def squat_jump(
     traj.metrics.update(squat_metrics(traj, posture, timing))
     traj.metadata["protocol"] = dict(traj.metrics)
     return traj
+
+
+def run_jump(
+    sim: Simulator,
+    controller,
+    q0: np.ndarray,
+    timing: SquatTiming,
+    landing_time_s: float = LANDING_TIME_S,
+    full_series: bool = True,
+    progress=None,
+    ballistic_flight: bool = False,
+) -> Trajectory:
+    """Run a squat-jump controller from q0 until `landing_time_s` after touchdown (or 1 s
+    after the jump command without lift-off); the flight time bound is a ballistic rise of
+    8 m (far above any design) and back."""
+    g = sim.gravity_m_s2
+    duration = timing.jump_time_s + 2.0 * math.sqrt(2.0 * 8.0 / g) + 1.0
+    return sim.run(
+        controller,
+        q0,
+        duration_s=duration,
+        stop_after_touchdown_s=landing_time_s,
+        liftoff_deadline_s=timing.jump_time_s + 1.0,
+        full_series=full_series,
+        progress=progress,
+        ballistic_flight=ballistic_flight,
+    )
 
 
 def squat_metrics(traj: Trajectory, posture: SquatPosture, timing: SquatTiming) -> dict:

@@ -40,6 +40,7 @@ from trajopt.model.olympus import (
 )
 from trajopt.model.robot import RobotModel
 from trajopt.sim.controllers import PAPER_GAINS, Gains
+from trajopt.sim.generic_protocols import run_jump
 from trajopt.sim.losses import LossModel
 from trajopt.sim.paper_controllers import JumpTiming, MaxEffort, PaperProtocol
 from trajopt.sim.simulator import SimOptions, SimulationError, Simulator
@@ -163,17 +164,8 @@ def simulate_jump(
     sim = Simulator(robot, loss, g, options)
     controller = make_controller(protocol, torque_limit_nm, squat_deg, gains, timing, forward_deg)
     q0 = standing_q(robot, 0.0, DROP_HEIGHT_M)
-    # Flight time bound: a ballistic rise of 8 m (far above any design) and back.
-    duration = timing.jump_time_s + 2.0 * math.sqrt(2.0 * 8.0 / g) + 1.0
-    traj = sim.run(
-        controller,
-        q0,
-        duration_s=duration,
-        stop_after_touchdown_s=landing_time_s,
-        liftoff_deadline_s=timing.jump_time_s + 1.0,
-        full_series=full_series,
-        progress=progress,
-        ballistic_flight=ballistic_flight,
+    traj = run_jump(
+        sim, controller, q0, timing, landing_time_s, full_series, progress, ballistic_flight
     )
     traj.metrics.update(
         {
