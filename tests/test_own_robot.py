@@ -138,10 +138,6 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_the_hopper_is_described_by_trajopt_model(hopper_file):
-    biped = run_cli("model", "--json")
-    assert biped.returncode == 0, biped.stderr
-    if "contacts" not in json.loads(biped.stdout):
-        pytest.skip("`trajopt model` does not describe contacts yet (issue 17's model branch)")
     out = run_cli("model", str(hopper_file), "--json")
     assert out.returncode == 0, out.stderr
     facts = json.loads(out.stdout)

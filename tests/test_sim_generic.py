@@ -97,8 +97,6 @@ def test_the_mirrored_side_file_quadruped_stands_and_squats_alike(quadruped, tmp
     from trajopt.model import olympus
     from trajopt.model.load import load_robot
 
-    if not hasattr(olympus, "write_description"):
-        pytest.skip("the generator does not write the side-file form yet (issue 17's model branch)")
     params = OlympusParams(legs=4, base="free_flyer", lock_hips=False)
     mirrored = load_robot(
         olympus.write_description(params, tmp_path, form="side_file", mirror_right_axes=True)
