@@ -341,3 +341,28 @@ def test_the_simulator_takes_another_body_frame_and_contacts(hopper):
     z = traj.series["body_position_m"][:, 2]
     np.testing.assert_allclose(z - z[0], -0.5 * MARS * traj.t**2, atol=1e-9)
     assert traj.metadata["base_frame"] == "thigh"
+
+
+def test_the_sequence_ocp_jumps_the_hopper(hopper):
+    """The any-robot OCP on a robot unlike OLYMPUS (a rail hopper with a four-bar knee, a -y
+    motor axis, no 'body' frame): converged on Mars, a jump above its standing height, the
+    energy balance within 1 % of the motor work, the flight's COM ballistic."""
+    from trajopt.ocp.sequence.audit import energy_audit
+    from trajopt.ocp.sequence.functions import ContactFunctions
+    from trajopt.ocp.sequence.problems import PushGrid, vertical_jump
+    from trajopt.ocp.sequence.solve import solve
+
+    grid = PushGrid(squat_knots=10, push_knots=25, flight_knots=10, release_knots=6)
+    result = solve(vertical_jump(hopper, "mars", grid=grid), max_iter=600)
+    assert result.success, result.status
+    start = result.phases[0].q[0]
+    f = ContactFunctions(hopper, 3.71)
+    standing = float(np.ravel(f.base_position(start))[2])
+    assert result.terms["body_apex"] > standing + 0.05
+    audit = energy_audit(result, f)
+    assert audit.motor_work_j > 0.0 and audit.relative_residue < 0.01, audit.as_dict()
+    release = result.phase("release_flight")
+    vz = float(np.ravel(f.com_velocity(release.q[0], release.v[0]))[2])
+    c0 = float(np.ravel(f.com(release.q[0]))[2])
+    apex = float(np.ravel(f.com(result.phases[-1].q[-1]))[2])
+    assert apex == pytest.approx(c0 + vz**2 / (2 * 3.71), rel=2e-3)

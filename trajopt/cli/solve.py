@@ -243,8 +243,10 @@ def run(args: argparse.Namespace) -> int:
     from trajopt.units import gravity_m_s2
 
     if not wants_sequence(args):
+        from trajopt.model.olympus import MotorModel
+
         if args.torque_limit is None:
-            args.torque_limit = 24.8  # the AK70-10's peak, the OLYMPUS problems' default
+            args.torque_limit = MotorModel().peak_torque_nm  # the OLYMPUS problems: the AK70-10
         if not (0.0 < args.torque_limit <= 24.8):
             raise UsageError(f"--torque-limit must be in (0, 24.8] Nm, got {args.torque_limit}")
     if not (17.5 < args.squat_deg <= 150.0):

@@ -109,9 +109,8 @@ def replay(result, mode: str = "ffpd", gains=None, paw: str = "compliant", settl
     p = result.problem
     plan = to_trajectory(result)
     sim = Simulator(p.robot, loss=loss, gravity=p.gravity_m_s2, options=options)
-    peak = max(a.peak_torque_nm for a in p.robot.actuators)
-    if mode == "ffpd":
-        controller = FeedforwardPD(plan, gains or Gains(), peak)
+    if mode == "ffpd":  # saturated at each actuator's peak
+        controller = FeedforwardPD(plan, gains or Gains())
     elif mode == "open-loop":
         controller = TorqueReplay(plan)
     else:
