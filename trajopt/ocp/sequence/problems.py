@@ -54,6 +54,24 @@ class PushGrid:
         return [release, ContactPhase(name, (), self.flight_knots, 0.05, max_s, self.flight_accel)]
 
 
+def no_spin(robot: RobotModel) -> list[Term]:
+    """The take-off spin constraint, for a base that can turn (free flyer, planar)."""
+    from trajopt.ocp.sequence.functions import base_kind
+
+    turns = base_kind(robot) == "free_flyer" or any(
+        robot.model.joints[j].shortname()[10:11] == "R"
+        for j in range(1, robot.model.njoints)
+        if robot.model.joints[j].idx_v < _base_nv(robot)
+    )
+    return [Term("takeoff_spin", lower=0.0, upper=0.0)] if turns else []
+
+
+def _base_nv(robot: RobotModel) -> int:
+    from trajopt.model.posture import base_velocity_count
+
+    return base_velocity_count(robot)
+
+
 def vertical_jump(
     robot: RobotModel,
     gravity: str | float = "earth",
@@ -63,13 +81,16 @@ def vertical_jump(
     terms: list[Term] = (),
 ) -> SequenceProblem:
     """The highest jump from the nominal stance: squat and push on every contact, fly to the
-    apex (the COM's vertical velocity zero), maximise the body frame's height there."""
+    apex (the COM's vertical velocity zero), maximise the body frame's height there. A body
+    free to turn leaves without spin (angular momentum about the COM zero): a jump, not a
+    tumble."""
     names = _names(robot, contacts)
     phases = [*grid.stance(names), *grid.flight()]
     return SequenceProblem(
         robot,
         phases,
-        [Term("body_apex", weight=-1.0), Term("com_vertical_velocity", lower=0.0, upper=0.0), *terms],
+        [Term("body_apex", weight=-1.0), Term("com_vertical_velocity", lower=0.0, upper=0.0),
+         *no_spin(robot), *terms],
         gravity=gravity,
         limits=limits or SequenceLimits(),
         name="vertical_jump",
@@ -96,6 +117,7 @@ def forward_jump(
         Term("distance", weight=-1.0, params=params),
         Term("contact_heights", lower=0.0, upper=0.0),
         Term("lateral_takeoff_velocity", lower=0.0, upper=0.0, params=params),
+        *no_spin(robot),
     ]
     if takeoff_angle_deg is not None:
         import math

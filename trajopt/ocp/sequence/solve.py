@@ -144,6 +144,13 @@ def _ballistic_guess(tr: SequenceTranscription, problem: SequenceProblem) -> Non
             else:
                 q[:, iz] += np.maximum(rise, 0.0)
                 v[:, iz] = vel[2] - g * t
+        pushes = not spec.flight and ends_on_ground and tr.phases[ph.index + 1].spec.flight
+        if pushes and iz is not None:  # a push: the base reaches the take-off velocity guess
+            ramp = np.linspace(0.0, 1.0, spec.knots + 1)[:, None]
+            if free:
+                v[:, :3] = ramp * (vel @ _quat_matrix(q0[3:7]))
+            else:
+                v[:, iz] = ramp[:, 0] * vel[2]
         opti.set_initial(ph.q[:, 1:], q[1:].T)
         opti.set_initial(ph.v[:, 1:], v[1:].T)
         if ph.impulse is not None:

@@ -290,6 +290,15 @@ def joint_range(tr: SequenceTranscription, term: Term) -> ca.MX:
     return ca.vertcat(*rows)
 
 
+@register_term("takeoff_spin", "angular momentum about the COM (kg m^2/s) at lift-off")
+def takeoff_spin(tr: SequenceTranscription, term: Term) -> ca.MX:
+    flights = [ph for ph in tr.phases if ph.spec.flight]
+    if not flights:
+        raise ValueError("takeoff_spin needs a flight phase")
+    ph, k = _knot(tr, term, flights[0], 0)
+    return tr.fns.angular_momentum(ph.q[:, k], ph.v[:, k])
+
+
 def evaluate(tr: SequenceTranscription, term: Term) -> ca.MX:
     """The term's expression (a scalar for costs; any column for constraints)."""
     if term.function is None:
