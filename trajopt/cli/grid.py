@@ -58,6 +58,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--loss-model", choices=("default", "calibrated"), default="default",
         help="simulator losses: default (knee damping 0.1 Nms/rad) or calibrated (results/loss_fit.json)",
     )  # fmt: skip
+    p.add_argument(
+        "--spring-natural-length", default="0.2", metavar="M|nominal",
+        help="knee spring natural length in m for every design (default 0.2, the paper's text),"
+        " or nominal: each design's knee distance at 17.5 deg",
+    )  # fmt: skip
+    p.add_argument(
+        "--no-housing-contact", action="store_true",
+        help="the motor housings and body pass through the ground (default: they meet it)",
+    )  # fmt: skip
+    p.add_argument(
+        "--rank-partial", action="store_true",
+        help="the summary ranks partial squats too (default: full squats only)",
+    )  # fmt: skip
     p.add_argument("--evaluator", choices=sorted(EVALUATORS), default="sim", help="default sim")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (tcp://host:port)")
@@ -113,7 +126,8 @@ def run(args: argparse.Namespace) -> int:
         )  # fmt: skip
         protocol = JumpProtocol(
             gravity=args.gravity, torque_limit_nm=args.torque_limit_nm, squat_deg=args.squat_deg,
-            loss_model=args.loss_model,
+            loss_model=args.loss_model, spring_natural_length=args.spring_natural_length,
+            housing_contact=not args.no_housing_contact,
         )  # fmt: skip
     except ValueError as exc:
         raise UsageError(str(exc)) from None
@@ -158,7 +172,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     rows = read_grid_csv(out)
     walls = read_wall_times(sidecar(out, ".wall_time.csv"))
-    summary = summarize(rows, wall_time_s=round(result.wall_time_s, 3))
+    summary = summarize(
+        rows, wall_time_s=round(result.wall_time_s, 3), include_partial=args.rank_partial
+    )
     summary["warm_start_notes"] = len(result.notes)
     summary["design_wall_time_s"] = round(sum(w for w in walls.values() if w == w), 3)
     summary["csv"] = str(out)
@@ -169,6 +185,9 @@ def run(args: argparse.Namespace) -> int:
     title = (
         f"Grid search, {protocol.gravity_name} ({protocol.gravity_m_s2} m/s^2), {args.layout} 5-bar,"
         f" {protocol.torque_limit_nm} Nm, squat {protocol.squat_deg:g} deg, evaluator {args.evaluator}"
+        f", spring natural length {protocol.spring_natural_length}"
+        f"{' m' if protocol.spring_natural_length_m else ''}, housing contact"
+        f" {'on' if protocol.housing_contact else 'off'}"
     )
     if not args.no_plot and summary["best"] is not None:
         plot_heatmaps(rows, paths["png"], title)

@@ -1,6 +1,7 @@
 """An energy upper bound on the paper-protocol jump: a fast, independent design evaluator.
 
-From the static squat (paws on the ground, everything at rest) to the apex (legs held at the
+From the static squat (paws on the ground, or the body sitting on its housings with the protocol's
+`housing_contact`; everything at rest) to the apex (legs held at the
 nominal posture, body on the rail at rest), energy conservation with losses dropped gives
 
     m g (z_com,apex - z_com,squat) <= W_motors + E_spring(squat) - E_spring(nominal),
@@ -23,10 +24,10 @@ import numpy as np
 import pinocchio as pin
 
 from trajopt.design.evaluate import JumpProtocol, failed
-from trajopt.design.space import Design, design_params
+from trajopt.design.space import Design
 from trajopt.model.convention import posture_q
 from trajopt.model.fivebar import FiveBar
-from trajopt.model.olympus import build_robot
+from trajopt.model.olympus import build_robot, housing_contact_spheres
 from trajopt.units import deg
 
 
@@ -58,6 +59,17 @@ def squat_path_status(fivebar: FiveBar, nominal_rad: float, squat_rad: float) ->
     return "ok"
 
 
+def housing_floor_m(robot, params, theta_rad: float) -> float:
+    """Lowest body height at squat `theta_rad` with every housing/body sphere above ground
+    (:func:`trajopt.model.olympus.housing_contact_spheres`, frames from Pinocchio)."""
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, leg_posture_q(robot, theta_rad))
+    return max(
+        radius - float(data.oMf[robot.frame_id(frame)].translation[2])
+        for frame, radius in housing_contact_spheres(params)
+    )
+
+
 def spring_energy_j(robot, q: np.ndarray) -> float:
     """Elastic energy of the tension-only knee springs at `q`."""
     data = robot.model.createData()
@@ -76,7 +88,8 @@ def spring_energy_j(robot, q: np.ndarray) -> float:
 
 def energy_bound_jump(design: Design, protocol: JumpProtocol) -> dict:
     """Upper bounds of the protocol jump of `design` as a record (see `evaluate`)."""
-    robot = build_robot(design_params(design))
+    params = protocol.robot_params(design)
+    robot = build_robot(params)
     leg = robot.legs[0]
     fivebar = FiveBar.from_leg(leg)
     radius = float(leg["paw_radius_m"])
@@ -88,6 +101,8 @@ def energy_bound_jump(design: Design, protocol: JumpProtocol) -> dict:
     paw_n = float(fivebar.fk(-th_n, th_n).paw[1])
     h_squat, h_nominal = radius - paw_s, radius - paw_n  # body heights with paws on the ground
     data = robot.model.createData()
+    if protocol.housing_contact:  # a squat this deep sits on the housings, paws in the air
+        h_squat = max(h_squat, housing_floor_m(robot, params, th_s))
     com = {}
     springs = {}
     for name, th in (("squat", th_s), ("nominal", th_n)):

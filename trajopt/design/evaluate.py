@@ -14,7 +14,7 @@ import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
-from trajopt.design.space import Design
+from trajopt.design.space import Design, design_params
 from trajopt.units import gravity_m_s2
 
 METRICS = ("body_max_m", "body_min_m", "body_nominal_m", "paw_max_m", "paw_min_m")
@@ -27,6 +27,11 @@ class JumpProtocol:
     """The paper's PID jump protocol: squat to `squat_deg`, push back to nominal saturated.
 
     Defaults: the authors' data (21.6 Nm, 120 deg); the paper's text says 22.5 Nm.
+    `spring_natural_length`: the knee spring's natural length in m for every design (default
+    0.2, the paper's text: "the spring natural length is set to 200 mm"), or "nominal": each
+    design's knee distance at `nominal_deg`, so the spring engages at nominal for every design
+    (the two coincide at l1 = 0.18). `housing_contact`: the motor housings and the body meet
+    the ground (a deep squat sits on them), as the real robot would.
     """
 
     gravity: str = "earth"  # earth | mars | moon | a number in m/s^2
@@ -34,8 +39,21 @@ class JumpProtocol:
     squat_deg: float = 120.0
     nominal_deg: float = 17.5
     loss_model: str = "default"  # simulator losses: default | calibrated (results/loss_fit.json)
+    spring_natural_length: float | str = 0.2  # m, or "nominal"
+    housing_contact: bool = True
 
     def __post_init__(self) -> None:
+        length = self.spring_natural_length
+        if isinstance(length, str) and length != "nominal":
+            try:
+                object.__setattr__(self, "spring_natural_length", float(length))
+            except ValueError:
+                raise ValueError(
+                    f"spring_natural_length must be a length in m or 'nominal', got {length!r}"
+                ) from None
+        length = self.spring_natural_length
+        if length != "nominal" and not (0.0 < length < 1.0):
+            raise ValueError(f"spring_natural_length must be in (0, 1) m, got {length}")
         gravity_m_s2(self.gravity)  # validates
         if not (0.0 < self.torque_limit_nm <= 24.8):
             raise ValueError(
@@ -58,6 +76,16 @@ class JumpProtocol:
     def gravity_name(self) -> str:
         g = str(self.gravity).strip().lower()
         return g if g.isalpha() else f"g{self.gravity_m_s2:g}"
+
+    @property
+    def spring_natural_length_m(self) -> float | None:
+        """The fixed natural length, or None for the nominal rule."""
+        length = self.spring_natural_length
+        return None if length == "nominal" else float(length)
+
+    def robot_params(self, design: Design):
+        """OlympusParams of `design` under this protocol's spring rule (see `design_params`)."""
+        return design_params(design, spring_natural_length_m=self.spring_natural_length_m)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -106,7 +134,7 @@ def check_record(rec: dict) -> dict:
         if bad:
             raise ValueError(f"record with status ok has non-finite {bad}")
     out["jump_height_m"] = out["body_max_m"] - out["body_nominal_m"]
-    if status == "ok" and out["jump_height_m"] <= 0.0:
+    if status in ("ok", "partial_squat") and out["jump_height_m"] <= 0.0:
         # A hop out of the squat that never gets back to the standing height is no jump (the
         # paper: a squat "that inhibits the motors' ability to revert to a standing position").
         out["status"] = "apex_below_nominal"

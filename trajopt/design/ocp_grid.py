@@ -33,13 +33,15 @@ from tqdm import tqdm
 from trajopt.design.energy_bound import energy_bound_jump
 from trajopt.design.evaluate import JumpProtocol, check_record, failed
 from trajopt.design.grid import GridRun, grid_meta
-from trajopt.design.space import Design, GridSpec, design_params
+from trajopt.design.space import Design, GridSpec
 from trajopt.design.store import GridStore
 from trajopt.model.olympus import OlympusParams
 
 OCP_EVALUATOR = "ocp"
-OCP_STUDY_KNOTS = 40  # stance knots of the design studies' OCP (rigid paw, see ocp_problem)
+OCP_STUDY_PAW = "compliant"  # the stance paw of the design studies' OCP (JumpProblem's default)
+OCP_STUDY_KNOTS = 60  # stance knots (vertical_jump's default for the compliant paw)
 PAW_RADIUS_M = OlympusParams().paw_radius_m
+HOUSING_LIMIT_STEP_DEG = 0.5  # scan step of the housing squat limit, refined by bisection
 
 
 def snake_order(spec: GridSpec) -> list[int]:
@@ -64,23 +66,54 @@ def squat_height_m(design: Design, squat_deg: float) -> float:
     return PAW_RADIUS_M - float(fivebar.paw(-th, th)[1])
 
 
+def housing_squat_limit_deg(design: Design, protocol: JumpProtocol) -> float:
+    """The deepest squat (deg, up to the protocol's) with the paws on the ground and every
+    housing/body sphere above it: the first angle past nominal where the paw-on-ground body
+    height drops below the housings' floor (`energy_bound.housing_floor_m`), or the protocol's
+    squat if none does (or without `housing_contact`)."""
+    from trajopt.design.energy_bound import housing_floor_m
+    from trajopt.model.olympus import build_robot
+
+    if not protocol.housing_contact:
+        return protocol.squat_deg
+    params = protocol.robot_params(design)
+    robot = build_robot(params)
+
+    def clear(theta_deg: float) -> bool:
+        return squat_height_m(design, theta_deg) >= housing_floor_m(
+            robot, params, math.radians(theta_deg)
+        )
+
+    lo = protocol.nominal_deg
+    n = int(math.ceil((protocol.squat_deg - lo) / HOUSING_LIMIT_STEP_DEG))
+    for _ in range(n):
+        hi = min(lo + HOUSING_LIMIT_STEP_DEG, protocol.squat_deg)
+        if not clear(hi):
+            for _step in range(30):  # bisection to ~1e-9 deg
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if clear(mid) else (lo, mid)
+            return lo
+        lo = hi
+    return protocol.squat_deg
+
+
 def ocp_problem(design: Design, protocol: JumpProtocol):
     """The vertical-jump OCP of `design` under the protocol's gravity and limits.
 
-    Rigid stance paw and 40 stance knots, as the committed OCP grids and co-design results
-    were computed (the compliant paw, the OCP's default, needs more stance knots to resolve its
-    contact mode; re-running these studies with it is left to their next regeneration)."""
+    `OCP_STUDY_PAW` stance paw with `OCP_STUDY_KNOTS` stance knots; the protocol's spring
+    rule; the squat limit is the protocol's, or shallower where the squat would put a housing
+    on the ground (`housing_squat_limit_deg`: the OCP's stance keeps the paws on it)."""
     from trajopt.ocp.library import vertical_jump
 
-    rig = replace(design_params(design), name="olympus_leg", legs=1)
+    rig = replace(protocol.robot_params(design), name="olympus_leg", legs=1)
     problem = vertical_jump(
         gravity=protocol.gravity_m_s2,
         torque_limit_nm=protocol.torque_limit_nm,
-        squat_deg=protocol.squat_deg,
+        squat_deg=housing_squat_limit_deg(design, protocol),
         spring_n_per_m=design.k_n_per_m,
         knots=OCP_STUDY_KNOTS,
     )
-    return problem.with_(robot=rig, paw_contact="rigid")
+    return problem.with_(robot=rig, paw_contact=OCP_STUDY_PAW)
 
 
 def ocp_jump(design: Design, protocol: JumpProtocol, warm: dict | None = None):

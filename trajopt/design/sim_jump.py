@@ -3,23 +3,28 @@
 Calls :func:`trajopt.sim.protocol.simulate_paper_jump` (biped on the vertical rail, hips
 locked, run as the equivalent one-leg rig; start legs straight down 0.05 m above the ground,
 settle, squat 1.3 s, hold 0.5 s, saturated push back to nominal, flight holding nominal,
-landing) and maps its metrics to a grid record. Designs whose 5-bar cannot close at nominal, at the
+landing) and maps its metrics to a grid record; with the protocol's `housing_contact` the
+motor housings and the body meet the ground too (a deep squat sits on them). Designs whose 5-bar cannot close at nominal, at the
 squat or somewhere between, by the closed form, are flagged ``cannot_close_at_nominal``,
 ``cannot_close_at_squat`` or ``cannot_close_during_squat`` without simulating. The simulator's failure text becomes one-word statuses:
-``cannot_close`` (geometry), ``cannot_squat``, ``no_liftoff``, ``no_touchdown``,
-``ground_penetration``, ``closure_drift``, ``diverged``.
+``cannot_close`` (geometry), ``no_liftoff``, ``no_touchdown``, ``ground_penetration``,
+``closure_drift``, ``diverged``, and ``partial_squat``: the squat fell more than 10 deg short
+(the spring too stiff for the torque limit) and the row keeps the jump from the squat it
+reached (`squat_reached_deg`, `body_max_m`), as the paper's data keeps every design.
 
-Every successful jump is checked against the energy bound (:mod:`trajopt.design.energy_bound`):
-an apex above it means the simulation created energy, and raises.
+Every jump is checked against the energy bound (:mod:`trajopt.design.energy_bound`; a partial
+squat against the bound from the squat it reached): an apex above it means the simulation
+created energy, and raises.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from trajopt.design.energy_bound import energy_bound_jump
 from trajopt.design.evaluate import JumpProtocol
-from trajopt.design.space import Design, design_params
+from trajopt.design.space import Design
 
 SQUAT_TOLERANCE_DEG = 10.0  # the simulator's "could squat" rule (reached >= squat - 10 deg)
 
@@ -42,7 +47,7 @@ def status_of(failure: str | None) -> str:
     for needle, status in (
         ("penetrat", "ground_penetration"),
         ("closure", "closure_drift"),
-        ("could not squat", "cannot_squat"),
+        ("could not squat", "partial_squat"),
         ("no lift-off", "no_liftoff"),
         ("did not land", "no_touchdown"),
     ):
@@ -57,18 +62,22 @@ def _num(x) -> float:
     return math.nan if x is None else float(x)
 
 
-def simulated_jump(design: Design, protocol: JumpProtocol) -> dict:
-    """Record of `design` jumping the paper's protocol (see the module doc)."""
+def simulated_jump(design: Design, protocol: JumpProtocol, gains=None, timing=None) -> dict:
+    """Record of `design` jumping the paper's protocol (see the module doc); `gains` and
+    `timing` replace the protocol's PID gains and squat timing (sensitivity studies)."""
     from trajopt.sim.protocol import simulate_paper_jump
 
     bound = energy_bound_jump(design, protocol)
     if bound["status"].startswith("cannot_close"):
         return bound  # the 5-bar cannot reach the squat (or nominal) at all: no simulation
-    params = design_params(design)
+    params = protocol.robot_params(design)
     loss = _loss_model(protocol.loss_model)
     m = simulate_paper_jump(
-        params, protocol.torque_limit_nm, protocol.squat_deg, protocol.gravity_m_s2, loss=loss
-    )
+        params, protocol.torque_limit_nm, protocol.squat_deg, protocol.gravity_m_s2, loss=loss,
+        housing_contact=protocol.housing_contact,
+        **({} if gains is None else {"gains": gains}),
+        **({} if timing is None else {"timing": timing}),
+    )  # fmt: skip
     status = status_of(m["failure"])
     lifted = bool(m.get("lifted_off", False))
     rec = {
@@ -86,7 +95,10 @@ def simulated_jump(design: Design, protocol: JumpProtocol) -> dict:
         "peak_motor_speed_rad_s": _num(m.get("peak_motor_speed_rad_s")),
         "status": status,
     }
-    if status == "ok" and rec["body_max_m"] > bound["body_max_m"] + 1e-6:
+    if status == "partial_squat" and rec["squat_reached_deg"] > protocol.nominal_deg:
+        reached = replace(protocol, squat_deg=rec["squat_reached_deg"])
+        bound = energy_bound_jump(design, reached)
+    if status in ("ok", "partial_squat") and rec["body_max_m"] > bound["body_max_m"] + 1e-6:
         raise ArithmeticError(
             f"simulated apex {rec['body_max_m']:.4f} m of {design} exceeds the energy bound"
             f" {bound['body_max_m']:.4f} m: the simulation created energy"

@@ -181,18 +181,27 @@ def make_design(
     return Design(l0_m, l1_m, l2, l3_m, l4, k_n_per_m, layout)
 
 
-def design_params(design: Design, base: OlympusParams | None = None) -> OlympusParams:
+def design_params(
+    design: Design,
+    base: OlympusParams | None = None,
+    spring_natural_length_m: float | None = None,
+) -> OlympusParams:
     """OlympusParams of `design`: the biped on the vertical rail with locked hips by default.
 
-    The spring keeps `base`'s natural-length rule (default: knee distance at the nominal
-    17.5 deg of this design, so the spring engages at nominal for every design, as the paper
-    says of its protocol); the mass model scales link masses with length (module doc).
+    The spring's natural length is `spring_natural_length_m` for every design, or with None
+    `base`'s rule (default: the knee distance at the nominal 17.5 deg of this design, so the
+    spring engages at nominal for every design); the mass model scales link masses with
+    length (module doc).
     """
     base = base or OlympusParams(base="rail", lock_hips=True)
     geometry = LegGeometry(design.l0_m, design.l1_m, design.l2_m, design.l3_m, design.l4_m)
     spring = SpringModel(
         stiffness_n_per_m=design.k_n_per_m,
-        natural_length_m=base.spring.natural_length_m,
+        natural_length_m=(
+            base.spring.natural_length_m
+            if spring_natural_length_m is None
+            else float(spring_natural_length_m)
+        ),
         damping_ns_per_m=base.spring.damping_ns_per_m,
         nominal_theta_deg=base.spring.nominal_theta_deg,
     )

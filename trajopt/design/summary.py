@@ -2,7 +2,9 @@
 thigh/calf ratio, and how that compares with the paper (l1 = 0.18, l3 = 0.30, k ~ 800, ~0.63).
 
 The apex is the body reference's (5-bar motor axes) maximum height above the ground,
-`body_max_m`, the quantity of the paper's 4D figure; only designs with status ``ok`` rank.
+`body_max_m`, the quantity of the paper's 4D figure; only designs with status ``ok`` (full
+squats) rank, unless `include_partial` also ranks ``partial_squat`` rows (the jump from the
+squat they reached).
 """
 
 from __future__ import annotations
@@ -55,14 +57,23 @@ def best_ratio(ok: list[dict]) -> dict:
     }
 
 
-def summarize(rows: list[dict], wall_time_s: float | None = None) -> dict:
-    """Summary of result rows (as from `store.read_grid_csv`)."""
+RANKED = ("ok",)
+RANKED_WITH_PARTIAL = ("ok", "partial_squat")
+
+
+def summarize(
+    rows: list[dict], wall_time_s: float | None = None, include_partial: bool = False
+) -> dict:
+    """Summary of result rows (as from `store.read_grid_csv`); `include_partial` ranks the
+    ``partial_squat`` rows too."""
     if not rows:
         raise ValueError("no rows to summarise")
-    ok = [r for r in rows if r["status"] == "ok" and math.isfinite(r["body_max_m"])]
-    failures = Counter(r["status"] for r in rows if r["status"] != "ok")
+    ranked_statuses = RANKED_WITH_PARTIAL if include_partial else RANKED
+    ok = [r for r in rows if r["status"] in ranked_statuses and math.isfinite(r["body_max_m"])]
+    failures = Counter(r["status"] for r in rows if r["status"] not in ranked_statuses)
     out: dict = {
         "designs": len(rows),
+        "ranked_statuses": list(ranked_statuses),
         "failed": len(rows) - len(ok),
         "failures_by_reason": dict(sorted(failures.items())),
         "best": None,
@@ -101,8 +112,9 @@ def summarize(rows: list[dict], wall_time_s: float | None = None) -> dict:
 def markdown(summary: dict, title: str) -> str:
     """A short report of `summary`, with the comparison to the paper."""
     lines = [f"# {title}", ""]
+    ranked = summary.get("ranked_statuses", list(RANKED))
     lines.append(
-        f"{summary['designs']} designs, {summary['failed']} failed"
+        f"{summary['designs']} designs, {summary['failed']} not ranked"
         + (
             " (" + ", ".join(f"{k}: {v}" for k, v in summary["failures_by_reason"].items()) + ")"
             if summary["failures_by_reason"]
@@ -110,6 +122,11 @@ def markdown(summary: dict, title: str) -> str:
         )
         + "."
     )
+    lines.append(
+        "Ranked: " + " and ".join(f"status {r}" for r in ranked)
+        + (" (full squats; partial squats keep their jump in the CSV)"
+           if "partial_squat" not in ranked else " (partial squats ranked too)") + "."
+    )  # fmt: skip
     if summary.get("wall_time_s") is not None:
         lines.append(f"Wall time of the producing run: {summary['wall_time_s']:.1f} s.")
     if summary.get("design_wall_time_s") is not None:
@@ -142,10 +159,10 @@ def markdown(summary: dict, title: str) -> str:
     if dp and "rank" in dp:
         lines.append(
             f"The paper's design ranks {dp['rank']} of {summary['designs'] - summary['failed']}"
-            f" working designs and reaches {100 * dp['fraction_of_best_apex']:.1f} % of the best apex."
+            f" ranked designs and reaches {100 * dp['fraction_of_best_apex']:.1f} % of the best apex."
         )
     elif dp:
-        lines.append(f"The paper's design failed here: {dp['status']}.")
+        lines.append(f"The paper's design is not ranked here: {dp['status']}.")
     if br:
         lines.append(
             f"Best ratio l1/l3: {br['best_design']:.3f} for the best design; the best l1 per calf"

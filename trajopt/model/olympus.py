@@ -246,6 +246,23 @@ def natural_length(p: OlympusParams) -> float:
     return p.geometry.knee_distance(deg(p.spring.nominal_theta_deg))
 
 
+def housing_contact_spheres(p: OlympusParams) -> tuple[tuple[str, float], ...]:
+    """(frame, radius) spheres of the parts a deep squat can put on the ground.
+
+    Each leg's two 5-bar motor housings (AK70-10, 40 mm radius) are centred on the motor axes,
+    the origins of the thigh frames (a sphere there is the housing's lowest point whatever the
+    thigh's angle); the body box's bottom is `body_size_m[2] - BODY_TOP_ABOVE_AXES_M` (35 mm)
+    below the axes, a sphere of that radius at the body frame (exact for a level body). The
+    housings reach 5 mm lower than the body, so on the level rail they touch first.
+    """
+    body_bottom = p.mass.body_size_m[2] - BODY_TOP_ABOVE_AXES_M
+    spheres = [("body", body_bottom)]
+    for name, _fx, _fy in leg_names(p.legs):
+        for end in ("front", "rear"):
+            spheres.append((f"{name}_thigh_{end}", p.motor.radius_m))
+    return tuple(spheres)
+
+
 def check_closable(g: LegGeometry) -> None:
     """The calves must reach each other across the knees over some thigh opening."""
     for name in ("l0", "l1", "l2", "l3", "l4"):

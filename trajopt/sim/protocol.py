@@ -31,7 +31,13 @@ from lxml import etree
 from trajopt.model.convention import leg_joint_angles
 from trajopt.model.fivebar import FiveBar
 from trajopt.model.load import load_robot
-from trajopt.model.olympus import OlympusParams, SpringModel, generate_urdf, params_dict
+from trajopt.model.olympus import (
+    OlympusParams,
+    SpringModel,
+    generate_urdf,
+    housing_contact_spheres,
+    params_dict,
+)
 from trajopt.model.robot import RobotModel
 from trajopt.sim.controllers import PAPER_GAINS, Gains, JumpTiming, MaxEffort, PaperProtocol
 from trajopt.sim.losses import LossModel
@@ -131,6 +137,7 @@ def simulate_jump(
     robot: RobotModel | None = None,
     progress=None,
     ballistic_flight: bool = False,
+    housing_contact: bool = False,
 ) -> Trajectory:
     """One jump with the paper's protocol (or max-effort); returns the Trajectory.
 
@@ -138,6 +145,9 @@ def simulate_jump(
     (planar gantry when `forward_deg` > 0). `loss` default: the calibrated LossModel.
     `ballistic_flight`: fill the flight in analytically once the legs are at rest (see
     `Simulator.run`; same metrics, faster).
+    `housing_contact`: the motor housings and the body meet the ground too (contact spheres
+    of :func:`trajopt.model.olympus.housing_contact_spheres`, the paws' contact law), so a
+    squat that would put them into the ground sits on them; needs `params` (not `robot`).
     """
     if not (torque_limit_nm > 0.0 and math.isfinite(torque_limit_nm)):
         raise ValueError(f"torque_limit_nm must be a positive number, got {torque_limit_nm}")
@@ -150,9 +160,12 @@ def simulate_jump(
         if use_symmetry:
             params = leg_rig_params(params)
         robot = build_sim_robot(params, lock_pitch=forward_deg > 0.0)
+    elif housing_contact:
+        raise ValueError("housing_contact needs params to place the housings, not a robot")
     loss = LossModel.calibrated() if loss is None else loss
     options = options or SimOptions()
-    sim = Simulator(robot, loss, g, options)
+    spheres = housing_contact_spheres(params) if housing_contact else ()
+    sim = Simulator(robot, loss, g, options, contact_spheres=spheres)
     controller = make_controller(protocol, torque_limit_nm, squat_deg, gains, timing, forward_deg)
     q0 = standing_q(robot, 0.0, DROP_HEIGHT_M)
     # Flight time bound: a ballistic rise of 8 m (far above any design) and back.
@@ -192,7 +205,8 @@ def posture_metrics(traj: Trajectory, sim: Simulator, controller) -> dict:
         traj.q[:, robot.idx_q(leg["motor_rear"])] - traj.q[:, robot.idx_q(leg["motor_front"])]
     )
     z = traj.series["body_height_m"]
-    paw = np.min(traj.series["paw_height_m"], axis=1)
+    n_legs = len(robot.legs)
+    paw = np.min(traj.series["paw_height_m"][:, :n_legs], axis=1)
     tm = controller.timing
     k_nom = int(np.searchsorted(t, tm.settle_s)) - 1
     k_jump = min(int(np.searchsorted(t, tm.jump_time_s)), len(t) - 1)
@@ -205,6 +219,9 @@ def posture_metrics(traj: Trajectory, sim: Simulator, controller) -> dict:
         "squat_reached_deg": float(np.degrees(theta[k_jump])),
         "jump_time_s": tm.jump_time_s,
     }
+    extra = traj.series["paw_height_m"][: k_jump + 1, n_legs:]
+    # lowest point of the housings and body up to the jump command (<= 0: sat on them)
+    out["housing_min_height_m"] = float(np.min(extra)) if extra.size else None
     if "liftoff" in traj.events:
         k0 = int(np.searchsorted(t, traj.events["liftoff"]))
         out["liftoff_theta_deg"] = float(np.degrees(theta[k0]))
@@ -224,13 +241,17 @@ def simulate_paper_jump(
     timing: JumpTiming = DEFAULT_TIMING,
     landing_time_s: float = LANDING_TIME_S,
     gains: Gains = DEFAULT_GAINS,
+    housing_contact: bool = False,
 ) -> dict:
     """Metrics of one rail jump of design `params`, for design grids (no series kept).
 
     Keys: `ok` (squatted, lifted off and landed without penetrating or diverging),
     `failure` (None or the reason), `apex_body_height_m`, `paw_clearance_m`, body
     nominal/min/max heights, paw min/max heights, `squat_reached_deg`, lift-off time and
-    velocity, `wall_time_s`, ... . A failed design has None heights, never 0.
+    velocity, `wall_time_s`, ... . A failed design has None heights, never 0, except a
+    squat that fell short (failure "could not squat: ..."): it keeps the apex of the jump
+    from the squat it reached (the paper's data keeps every design), with `partial_squat`.
+    `housing_contact`: see `simulate_jump`.
     `gains`: the joint PID (default the paper protocol's, `controllers.PAPER_GAINS`).
     `landing_time_s` is simulated after the first touchdown (the landing's penetration peak
     comes within ~50 ms); the flight is filled in ballistically once the legs are at rest.
@@ -265,6 +286,7 @@ def simulate_paper_jump(
             timing=timing,
             landing_time_s=landing_time_s,
             gains=gains,
+            housing_contact=housing_contact,
         )
     except SimulationError as exc:
         base["failure"] = f"simulation: {exc}"
@@ -284,7 +306,8 @@ def simulate_paper_jump(
             f"could not squat: reached {m['squat_reached_deg']:.1f} of {squat_deg:g} deg"
         )
     base["ok"] = base["failure"] is None
-    if not base["ok"]:
+    base["partial_squat"] = bool(m["lifted_off"] and m["landed"] and squat_short > 10.0)
+    if not (base["ok"] or base["partial_squat"]):
         base["apex_body_height_m"] = None
         base["paw_clearance_m"] = None
     return base

@@ -199,7 +199,11 @@ class Simulator:
         loss: LossModel | None = None,
         gravity: str | float = "earth",
         options: SimOptions | None = None,
+        contact_spheres: tuple[tuple[str, float], ...] = (),
     ):
+        """`contact_spheres`: extra (frame, radius) spheres that meet the ground with the paws'
+        contact law (e.g. motor housings that a deep squat puts on the ground); they follow
+        the paws in every per-paw series and contact flag."""
         self.robot = robot
         self.loss = loss if loss is not None else LossModel()
         self.options = options or SimOptions()
@@ -246,7 +250,7 @@ class Simulator:
         self.paws = [
             _Paw(leg["name"], robot.frame_id(leg["paw_frame"]), leg["paw_radius_m"])
             for leg in robot.legs
-        ]
+        ] + [_Paw(frame, robot.frame_id(frame), float(radius)) for frame, radius in contact_spheres]
         self.closures = [
             _Closure(c.name, c.frame1_id, c.frame2_id, c.plane_frame_id) for c in robot.closures
         ]

@@ -1,0 +1,315 @@
+"""Why the grid's optimum is not the paper's ~0.63: each candidate effect switched on alone.
+
+On a coarse subset of the paper's grid (every 4th l1 and l3: 11 x 16 thigh/calf lengths, all
+five k, plus the paper's design l1 = 0.18, l3 = 0.30 at every k, which the subset misses) the
+PID protocol is jumped under the baseline (the grid before issue 20: spring natural length at
+each design's nominal knee distance, no housing contact, 21.6 Nm, the protocol's PID) and under
+variants that each change one thing:
+
+* ``natural_length_0.2``: the spring's natural length 0.2 m for every design (the paper's text);
+* ``housing_contact``: the motor housings and the body meet the ground (a deep squat sits on
+  them; `trajopt.model.olympus.housing_contact_spheres`);
+* ``torque_22.5``: the paper's text's torque limit (the authors' data say 21.6 Nm);
+* ``pd_no_integral``: the PD part of the protocol's PID (kp 85, kd 2; the squat then goes
+  deeper than commanded under the spring's load);
+* ``soft_pd``: the softer gains of another of the authors' simulators (kp 17, kd 1, no ki);
+* ``slow_squat``: the squat over 2.6 s instead of 1.3 s (the hold 0.5 s), the timing candidate;
+
+and the combination that the grid's default became (``default``: natural length 0.2 m with
+housing contact). For each: the optimum's l1/l3, the paper design's rank and fraction of the
+best apex, the ratios of the best l1 per calf length, the statuses, and the Spearman rank
+correlation of the apexes between every pair of variants (designs ranked in both). The knee's
+mechanical stop is not a variant (its angle is not published); the 5-bar's closeness to its
+singularity is reported instead: the angle between the calves at the paw at theta = 90 deg,
+where the knees are widest apart (0 deg: calves collinear).
+
+Rows stream to resumable CSVs in results/grid_sensitivity/ (a killed run resumes); the summary
+goes to results/grid_sensitivity.json and .md.
+
+    python problems/grid_sensitivity.py [--gravity earth mars] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from trajopt.design.evaluate import JumpProtocol
+from trajopt.design.pool import run_tasks
+from trajopt.design.space import GridSpec, Sweep, make_design
+from trajopt.design.store import COLUMNS, GridStore, read_grid_csv
+from trajopt.design.summary import PAPER_BEST_RATIO, PAPER_DESIGN, best_ratio, compare_maps
+from trajopt.sim.controllers import PAPER_GAINS, Gains, JumpTiming
+
+COARSE = GridSpec(l1=Sweep(0.10, 0.30, 0.02), l3=Sweep(0.15, 0.45, 0.02))
+BASELINE = {"spring_natural_length": "nominal", "housing_contact": False}
+SOFT_GAINS = Gains(kp_nm_per_rad=17.0, kd_nms_per_rad=1.0, ki_nm_per_rad_s=0.0)
+PD_GAINS = replace(PAPER_GAINS, ki_nm_per_rad_s=0.0)
+SLOW_TIMING = JumpTiming(squat_s=2.6)
+# name: (what changes, protocol fields over the baseline, controller: gains/timing or None)
+VARIANTS = {
+    "baseline": ("the grid before issue 20", {}, None),
+    "natural_length_0.2": ("spring natural length 0.2 m", {"spring_natural_length": 0.2}, None),
+    "housing_contact": ("housings and body meet the ground", {"housing_contact": True}, None),
+    "torque_22.5": ("torque limit 22.5 Nm (paper text)", {"torque_limit_nm": 22.5}, None),
+    "pd_no_integral": ("PD kp 85 kd 2, no integral", {}, "pd"),
+    "soft_pd": ("PD kp 17 kd 1 (another authors' simulator)", {}, "soft"),
+    "slow_squat": ("squat over 2.6 s instead of 1.3 s", {}, "slow"),
+    "default": (
+        "natural length 0.2 m + housing contact (the new grid default)",
+        {"spring_natural_length": 0.2, "housing_contact": True},
+        None,
+    ),
+}
+OUT = Path("results")
+
+
+def pd_jump(design, protocol):
+    from trajopt.design.sim_jump import simulated_jump
+
+    return simulated_jump(design, protocol, gains=PD_GAINS)
+
+
+def soft_jump(design, protocol):
+    from trajopt.design.sim_jump import simulated_jump
+
+    return simulated_jump(design, protocol, gains=SOFT_GAINS)
+
+
+def slow_jump(design, protocol):
+    from trajopt.design.sim_jump import simulated_jump
+
+    return simulated_jump(design, protocol, timing=SLOW_TIMING)
+
+
+EVALUATORS = {None: "sim", "pd": pd_jump, "soft": soft_jump, "slow": slow_jump}
+
+
+def study_designs() -> list:
+    """The coarse subset, then the paper's design at every k (not on the subset)."""
+    designs = COARSE.designs()
+    keys = {d.key for d in designs}
+    for k in COARSE.k.values("k"):
+        d = make_design(PAPER_DESIGN["l1_m"], PAPER_DESIGN["l3_m"], k)
+        if d.key not in keys:
+            designs.append(d)
+    return designs
+
+
+def variant_protocol(name: str, gravity: str) -> JumpProtocol:
+    return JumpProtocol(gravity=gravity, **{**BASELINE, **VARIANTS[name][1]})
+
+
+def run_variant(name: str, gravity: str, designs: list, workers: int, directory: Path) -> Path:
+    """Evaluate the designs of one variant not yet in its CSV (resumable)."""
+    protocol = variant_protocol(name, gravity)
+    controller = VARIANTS[name][2]
+    evaluator = EVALUATORS[controller]
+    out = directory / f"{gravity}_{name}.csv"
+    meta = {
+        "study": "problems/grid_sensitivity.py",
+        "variant": name,
+        "grid": {"coarse": COARSE.as_dict(), "plus": "the paper design l1 0.18, l3 0.30, every k"},
+        "protocol": protocol.as_dict(),
+        "controller": {
+            "gains": asdict({"pd": PD_GAINS, "soft": SOFT_GAINS}.get(controller, PAPER_GAINS)),
+            "timing": asdict(SLOW_TIMING if controller == "slow" else JumpTiming()),
+        },
+        "columns": list(COLUMNS),
+    }
+    store = GridStore(out, meta)
+    done = store.done
+    tasks = [(i, d, protocol, evaluator) for i, d in enumerate(designs) if d.key not in done]
+    bar = tqdm(total=len(designs), initial=len(designs) - len(tasks), unit="design",
+               desc=f"{gravity} {name}", file=sys.stderr, smoothing=0.05)  # fmt: skip
+    try:
+        for outcome in run_tasks(tasks, workers):
+            store.append(designs[outcome.index], outcome.record, outcome.wall_time_s)
+            if outcome.error:
+                bar.write(f"{designs[outcome.index]}: {outcome.error}", sys.stderr)
+            bar.update(1)
+    finally:
+        bar.close()
+        store.close()
+    if len(store.done) == len(designs):
+        store.finalize(designs)
+    return out
+
+
+def calf_angle_at_90_deg(l0: float, l1: float, l3: float) -> float:
+    """Angle (deg) between the two calves at the paw with the thighs at 90 deg (widest knees):
+    0 is the 5-bar's singularity (calves collinear); NaN where the leg cannot close there."""
+    half = (l0 + 2.0 * l1) / 2.0
+    return math.degrees(math.pi - 2.0 * math.asin(half / l3)) if half < l3 else math.nan
+
+
+def _is_paper(r: dict, k: float | None = None) -> bool:
+    return (
+        abs(r["l1_m"] - PAPER_DESIGN["l1_m"]) < 1e-6
+        and abs(r["l3_m"] - PAPER_DESIGN["l3_m"]) < 1e-6
+        and (k is None or abs(r["k_n_per_m"] - k) < 1e-6)
+    )
+
+
+def variant_summary(rows: list[dict]) -> dict:
+    """Optimum, paper design's rank and share, ratios and statuses of one variant's rows."""
+    ok = [r for r in rows if r["status"] == "ok" and math.isfinite(r["body_max_m"])]
+    statuses: dict[str, int] = {}
+    for r in rows:
+        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    out: dict = {
+        "designs": len(rows),
+        "ranked": len(ok),
+        "statuses": dict(sorted(statuses.items())),
+    }
+    if not ok:
+        return out
+    ranked = sorted(ok, key=lambda r: -r["body_max_m"])
+    best = ranked[0]
+    out["best"] = {
+        "l1_m": best["l1_m"], "l3_m": best["l3_m"], "k_n_per_m": best["k_n_per_m"],
+        "ratio_l1_l3": round(best["l1_m"] / best["l3_m"], 4),
+        "apex_body_height_m": round(best["body_max_m"], 4),
+        "calf_angle_at_90_deg": round(calf_angle_at_90_deg(best["l0_m"], best["l1_m"], best["l3_m"]), 2),
+        "squat_body_height_m": round(best["body_min_m"], 4),
+    }  # fmt: skip
+    paper = {}
+    for r in rows:
+        if _is_paper(r):
+            entry = {"status": r["status"], "apex_body_height_m": round(r["body_max_m"], 4)}
+            if r in ok:
+                entry["rank"] = ranked.index(r) + 1
+                entry["fraction_of_best"] = round(r["body_max_m"] / best["body_max_m"], 4)
+            paper[f"{r['k_n_per_m']:.0f}"] = entry
+    out["paper_design"] = paper
+    out["paper_calf_angle_at_90_deg"] = round(calf_angle_at_90_deg(0.09, 0.18, 0.30), 2)
+    out["best_ratio"] = best_ratio(ok)
+    top = ranked[: max(1, len(ranked) // 20)]
+    out["top_5pct_ratio_median"] = round(float(np.median([r["l1_m"] / r["l3_m"] for r in top])), 4)
+    out["best_per_k"] = [
+        {"k_n_per_m": k, "l1_m": b["l1_m"], "l3_m": b["l3_m"],
+         "ratio_l1_l3": round(b["l1_m"] / b["l3_m"], 4), "apex_body_height_m": round(b["body_max_m"], 4)}
+        for k in sorted({r["k_n_per_m"] for r in ok})
+        for b in [max((r for r in ok if r["k_n_per_m"] == k), key=lambda r: r["body_max_m"])]
+    ]  # fmt: skip
+    return out
+
+
+def correlations(maps: dict[str, list[dict]]) -> dict:
+    """Spearman rank correlation of the apexes of every pair of variants (designs both rank)."""
+    names = list(maps)
+    out = {}
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            try:
+                c = compare_maps(maps[a], maps[b])
+                out[f"{a}|{b}"] = {
+                    "rho": c["spearman_rank_correlation"],
+                    "designs": c["designs_in_both"],
+                }
+            except ValueError:
+                out[f"{a}|{b}"] = None
+    return out
+
+
+def reasoning(gravity_summaries: dict) -> list[str]:
+    """The choice of the default, with the measured numbers it rests on."""
+    lines = []
+    for g, s in gravity_summaries.items():
+        v = s["variants"]
+        base = v["baseline"].get("best")
+        if base is None:
+            continue
+        lines.append(
+            f"**{g}.** Baseline optimum l1/l3 = {base['ratio_l1_l3']:.3f} (paper ~{PAPER_BEST_RATIO})."
+        )
+        for name in VARIANTS:
+            if name == "baseline" or "best" not in v[name]:
+                continue
+            b = v[name]["best"]
+            p = v[name]["paper_design"].get("800", {})
+            lines.append(
+                f"- {name}: optimum l1/l3 {b['ratio_l1_l3']:.3f} ({b['l1_m']:.2f}/{b['l3_m']:.2f},"
+                f" k {b['k_n_per_m']:.0f}, {b['apex_body_height_m']:.3f} m); paper design rank"
+                f" {p.get('rank', p.get('status'))} of {v[name]['ranked']},"
+                f" {100 * p.get('fraction_of_best', float('nan')):.1f} % of the best;"
+                f" rho vs baseline {s['rank_correlation'].get(f'baseline|{name}', {}) and s['rank_correlation'][f'baseline|{name}']['rho']}"
+            )  # fmt: skip
+    return lines
+
+
+def markdown(summary: dict) -> str:
+    lines = ["# Grid sensitivity: each candidate effect switched on alone", "",
+             "Produced by `python problems/grid_sensitivity.py`. Coarse subset of the paper's grid"
+             " (every 4th l1 and l3, all k: 880 designs, plus the paper's design 0.18/0.30 at every k)."
+             " Baseline: the grid before issue 20 (spring natural length at each design's nominal"
+             " knee distance, no housing contact, 21.6 Nm, the protocol's PID kp 85 kd 2 ki 400,"
+             " squat 1.3 s). Only full squats (status ok) rank.", ""]  # fmt: skip
+    for g, s in summary["gravities"].items():
+        lines += [f"## {g}", "",
+                  "| variant | change | ranked | best l1/l3 | best l1 / l3 / k | best apex (m) |"
+                  " paper design (k 800) rank | its share of best | per-l3 median l1/l3 | top 5 % median l1/l3 |"
+                  " rho vs baseline |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        for name, (what, _, _) in VARIANTS.items():
+            v = s["variants"][name]
+            if "best" not in v:
+                lines.append(f"| {name} | {what} | 0 | | | | | | | | |")
+                continue
+            b, p = v["best"], v["paper_design"].get("800", {})
+            rho = s["rank_correlation"].get(f"baseline|{name}")
+            lines.append(
+                f"| {name} | {what} | {v['ranked']} | {b['ratio_l1_l3']:.3f} |"
+                f" {b['l1_m']:.2f} / {b['l3_m']:.2f} / {b['k_n_per_m']:.0f} | {b['apex_body_height_m']:.3f} |"
+                f" {p.get('rank', p.get('status', ''))} | {100 * p.get('fraction_of_best', float('nan')):.1f} % |"
+                f" {v['best_ratio']['per_l3_median']:.3f} | {v['top_5pct_ratio_median']:.3f} |"
+                f" {'' if rho is None else format(rho['rho'], '.3f')} |"
+            )  # fmt: skip
+        lines += ["", "Statuses per variant:", ""]
+        for name in VARIANTS:
+            st = s["variants"][name]["statuses"]
+            lines.append(f"- {name}: " + ", ".join(f"{k} {n}" for k, n in st.items()))
+        lines.append("")
+    lines += ["## Reading", "", *summary["reasoning"], ""]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--gravity", nargs="+", default=["earth", "mars"])
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", type=Path, default=OUT)
+    args = ap.parse_args(argv)
+    designs = study_designs()
+    directory = args.out / "grid_sensitivity"
+    t0 = time.perf_counter()
+    summary: dict = {"designs": len(designs), "gravities": {}}
+    for g in args.gravity:
+        maps = {}
+        for name in args.variants:
+            path = run_variant(name, g, designs, args.workers, directory)
+            maps[name] = read_grid_csv(path)
+        summary["gravities"][g] = {
+            "variants": {n: variant_summary(rows) for n, rows in maps.items()},
+            "rank_correlation": correlations(maps),
+        }
+    summary["wall_time_s"] = round(time.perf_counter() - t0, 1)
+    summary["reasoning"] = reasoning(summary["gravities"])
+    (args.out / "grid_sensitivity.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (args.out / "grid_sensitivity.md").write_text(markdown(summary))
+    print(markdown(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
