@@ -232,6 +232,8 @@ def test_cli_json_summary_and_files(tmp_path, capsys):
     assert s["wall_time_s"] > 0
     assert (tmp_path / "grid_mars.png").stat().st_size > 10_000
     assert (tmp_path / "grid_summary_mars.md").read_text().startswith("# Grid search, mars")
+    protocol = json.loads((tmp_path / "grid_mars.meta.json").read_text())["protocol"]
+    assert protocol["spring_natural_length"] == 0.2 and protocol["housing_contact"] is True
     header = out.read_text().splitlines()[0].split(",")
     for col in ("l1_m", "l3_m", "k_n_per_m", "body_max_m", "body_min_m", "body_nominal_m",
                 "paw_max_m", "paw_min_m", "jump_height_m", "status"):  # fmt: skip
@@ -245,6 +247,8 @@ def test_cli_json_summary_and_files(tmp_path, capsys):
         (["grid", "--torque-limit-nm", "30"], "torque_limit_nm"),
         (["grid", "--gravity", "jupiterish"], "gravity"),
         (["grid", "--workers", "0"], "workers"),
+        (["grid", "--spring-natural-length", "long"], "spring_natural_length"),
+        (["grid", "--spring-natural-length", "2"], "spring_natural_length"),
     ],
 )
 def test_cli_bad_input_exits_2_with_one_line(argv, word, capsys):

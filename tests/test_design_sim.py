@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import pytest
 
 from trajopt.design.energy_bound import energy_bound_jump
@@ -36,7 +34,7 @@ def test_paper_design_jumps_below_the_energy_bound_and_ballistically():
         ("simulation: paw penetrates the ground by 0.04 m at t = 3 s", "ground_penetration"),
         ("simulation: loop closure drifted 2e-4 m", "closure_drift"),
         ("simulation: state is not finite at t = 2 s (diverged)", "diverged"),
-        ("could not squat: reached 27.6 of 120 deg", "cannot_squat"),
+        ("could not squat: reached 27.6 of 120 deg", "partial_squat"),
         ("no lift-off within 1 s of the jump command", "no_liftoff"),
         ("did not land within the simulated time", "no_touchdown"),
         ("design: 5-bar cannot close at q_front=...", "cannot_close"),
@@ -46,8 +44,14 @@ def test_failure_texts_become_one_word_statuses(failure, status):
     assert status_of(failure) == status
 
 
-def test_design_that_cannot_squat_is_flagged_without_heights():
-    rec = check_record(simulated_jump(make_design(0.30, 0.45, 1000), JumpProtocol()))
-    assert rec["status"] == "cannot_squat" and not rec["squatted"]
-    assert math.isnan(rec["body_max_m"]) and math.isnan(rec["jump_height_m"])
-    assert rec["squat_reached_deg"] < 110.0
+def test_a_squat_that_falls_short_keeps_its_jump_below_the_bound_from_that_squat():
+    """l1 0.30, l3 0.45, k 1000: 21.6 Nm cannot stretch the spring to 120 deg."""
+    from dataclasses import replace
+
+    d = make_design(0.30, 0.45, 1000)
+    p = JumpProtocol()
+    rec = check_record(simulated_jump(d, p))
+    assert rec["status"] == "partial_squat" and not rec["squatted"] and rec["lifted_off"]
+    assert p.nominal_deg < rec["squat_reached_deg"] < 110.0
+    bound = energy_bound_jump(d, replace(p, squat_deg=rec["squat_reached_deg"]))
+    assert rec["body_nominal_m"] < rec["body_max_m"] < bound["body_max_m"]
