@@ -17,6 +17,8 @@ import sys
 from pathlib import Path
 
 from trajopt.cli import main as trajopt_main
+from trajopt.design.evaluate import JumpProtocol
+from trajopt.design.ocp_grid import OCP_STUDY_KNOTS, OCP_STUDY_PAW
 from trajopt.report import write_markdown_table
 
 RUNS = (
@@ -41,10 +43,11 @@ def main() -> int:
 
 COLUMNS = ["gravity", "method", "variables", "l0_m", "l1_m", "l2_m", "l3_m", "l4_m", "k_n_per_m",
            "apex_body_height_m", "best_grid_apex_m", "solves", "wall_time_s", "fixed_resolve_apex_m",
-           "sim_open_loop_apex_m", "sim_ff_pd_apex_m"]  # fmt: skip
+           "sim_open_loop_apex_m", "sim_ff_pd_apex_m", "housings_clear"]  # fmt: skip
 
 
 def write_summary(out: Path = Path("results/codesign.md")) -> None:
+    p = JumpProtocol()  # the CLI's defaults, which main() runs
     rows = []
     for gravity in ("mars", "earth"):
         for suffix, _ in RUNS:
@@ -70,6 +73,7 @@ def write_summary(out: Path = Path("results/codesign.md")) -> None:
                     "fixed_resolve_apex_m": v.get("ocp_apex_body_height_m"),
                     "sim_open_loop_apex_m": v.get("sim_open_loop_apex_body_height_m"),
                     "sim_ff_pd_apex_m": v.get("sim_feedforward_pd_apex_body_height_m"),
+                    "housings_clear": v.get("housings_clear"),
                 }
             )
     write_markdown_table(
@@ -78,7 +82,11 @@ def write_summary(out: Path = Path("results/codesign.md")) -> None:
         "problems/codesign.py",
         COLUMNS,
         rows,
-        "One-leg rail rig (moves like the biped), 21.6 Nm, squat 120 deg, AK70-10 envelope. "
+        f"One-leg rail rig (moves like the biped), {p.torque_limit_nm} Nm, squat {p.squat_deg:g} deg,"
+        f" AK70-10 envelope, {OCP_STUDY_PAW} stance paw with {OCP_STUDY_KNOTS} stance knots,"
+        f" spring natural length {p.spring_natural_length}{' m' if p.spring_natural_length_m else ''};"
+        " the co-design NLP does not bound the squat by the housings (the design moves):"
+        " housings_clear says whether its optimum's squat keeps them off the ground. "
         "nlp: one NLP over the design and the trajectory, multistart (solves = starts); nested: "
         "Nelder-Mead over fixed-design OCP solves. best_grid_apex_m: the best design of "
         "results/grid_<gravity>_ocp.csv; fixed_resolve: the OCP at the optimum with the design "

@@ -16,7 +16,8 @@ variants that each change one thing:
 * ``slow_squat``: the squat over 2.6 s instead of 1.3 s (the hold 0.5 s), the timing candidate;
 
 and the combination that the grid's default became (``default``: natural length 0.2 m with
-housing contact). For each: the optimum's l1/l3, the paper design's rank and fraction of the
+housing contact; its rows are read from the full grid results/grid_<gravity>.csv when that
+holds the same protocol, complete, since it contains every design of the subset). For each: the optimum's l1/l3, the paper design's rank and fraction of the
 best apex, the ratios of the best l1 per calf length, the statuses, and the Spearman rank
 correlation of the apexes between every pair of variants (designs ranked in both). The knee's
 mechanical stop is not a variant (its angle is not published); the 5-bar's closeness to its
@@ -107,6 +108,28 @@ def study_designs() -> list:
 
 def variant_protocol(name: str, gravity: str) -> JumpProtocol:
     return JumpProtocol(gravity=gravity, **{**BASELINE, **VARIANTS[name][1]})
+
+
+def full_grid_rows(name: str, gravity: str, designs: list, results: Path) -> list[dict] | None:
+    """The variant's rows from the full grid results/grid_<gravity>.csv, if that grid ran the
+    same protocol with the default controller and holds every design of the study."""
+    path = results / f"grid_{gravity}.csv"
+    meta_path = results / f"grid_{gravity}.meta.json"
+    if VARIANTS[name][2] is not None or not meta_path.exists():
+        return None
+    meta = json.loads(meta_path.read_text())
+    if (
+        meta.get("evaluator") != "sim"
+        or meta.get("protocol") != variant_protocol(name, gravity).as_dict()
+    ):
+        return None
+    wanted = {d.key for d in designs}
+    rows = [r for r in read_grid_csv(path) if key_of(r) in wanted]
+    return rows if len(rows) == len(wanted) else None
+
+
+def key_of(row: dict) -> tuple[str, ...]:
+    return make_design(row["l1_m"], row["l3_m"], row["k_n_per_m"], row["l0_m"]).key
 
 
 def run_variant(name: str, gravity: str, designs: list, workers: int, directory: Path) -> Path:
@@ -226,13 +249,13 @@ def reasoning(gravity_summaries: dict) -> list[str]:
     lines = []
     for g, s in gravity_summaries.items():
         v = s["variants"]
-        base = v["baseline"].get("best")
+        base = v.get("baseline", {}).get("best")
         if base is None:
             continue
         lines.append(
             f"**{g}.** Baseline optimum l1/l3 = {base['ratio_l1_l3']:.3f} (paper ~{PAPER_BEST_RATIO})."
         )
-        for name in VARIANTS:
+        for name in [n for n in VARIANTS if n in v]:
             if name == "baseline" or "best" not in v[name]:
                 continue
             b = v[name]["best"]
@@ -261,6 +284,8 @@ def markdown(summary: dict) -> str:
                   " rho vs baseline |",
                   "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
         for name, (what, _, _) in VARIANTS.items():
+            if name not in s["variants"]:
+                continue
             v = s["variants"][name]
             if "best" not in v:
                 lines.append(f"| {name} | {what} | 0 | | | | | | | | |")
@@ -275,7 +300,7 @@ def markdown(summary: dict) -> str:
                 f" {'' if rho is None else format(rho['rho'], '.3f')} |"
             )  # fmt: skip
         lines += ["", "Statuses per variant:", ""]
-        for name in VARIANTS:
+        for name in [n for n in VARIANTS if n in s["variants"]]:
             st = s["variants"][name]["statuses"]
             lines.append(f"- {name}: " + ", ".join(f"{k} {n}" for k, n in st.items()))
         lines.append("")
@@ -289,6 +314,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument(
+        "--summarize-only", action="store_true",
+        help="summarise the variants already complete (run none); the others are left out",
+    )  # fmt: skip
     args = ap.parse_args(argv)
     designs = study_designs()
     directory = args.out / "grid_sensitivity"
@@ -297,8 +326,16 @@ def main(argv: list[str] | None = None) -> int:
     for g in args.gravity:
         maps = {}
         for name in args.variants:
-            path = run_variant(name, g, designs, args.workers, directory)
-            maps[name] = read_grid_csv(path)
+            rows = full_grid_rows(name, g, designs, args.out)
+            if rows is None:
+                path = directory / f"{g}_{name}.csv"
+                if args.summarize_only:
+                    done = read_grid_csv(path) if path.exists() else []
+                    if len(done) == len(designs):
+                        maps[name] = done
+                    continue
+                rows = read_grid_csv(run_variant(name, g, designs, args.workers, directory))
+            maps[name] = rows
         summary["gravities"][g] = {
             "variants": {n: variant_summary(rows) for n, rows in maps.items()},
             "rank_correlation": correlations(maps),

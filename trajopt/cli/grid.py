@@ -18,7 +18,7 @@ from trajopt.cli import UsageError
 from trajopt.design.evaluate import EVALUATORS, JumpProtocol
 from trajopt.design.grid import run_grid
 from trajopt.design.heatmaps import plot_heatmaps
-from trajopt.design.ocp_grid import run_ocp_grid
+from trajopt.design.ocp_grid import OCP_STUDY_KNOTS, OCP_STUDY_PAW, run_ocp_grid
 from trajopt.design.space import LAYOUTS, GridSpec, Sweep
 from trajopt.design.store import StoreError, read_grid_csv, read_wall_times, sidecar
 from trajopt.design.summary import markdown, summarize
@@ -188,6 +188,11 @@ def run(args: argparse.Namespace) -> int:
         f", spring natural length {protocol.spring_natural_length}"
         f"{' m' if protocol.spring_natural_length_m else ''}, housing contact"
         f" {'on' if protocol.housing_contact else 'off'}"
+        + (
+            f", {OCP_STUDY_PAW} paw, {OCP_STUDY_KNOTS} stance knots"
+            if args.evaluator == "ocp"
+            else ""
+        )
     )
     if not args.no_plot and summary["best"] is not None:
         plot_heatmaps(rows, paths["png"], title)

@@ -148,7 +148,10 @@ def codesign(
     report, best = [], None
     for start in starts:
         t_start = time.perf_counter()
-        problem = ocp_problem(start, protocol).with_(design_variables=variables)
+        # the housing squat limit depends on the design: `validate` checks it at the optimum
+        problem = ocp_problem(start, protocol, housing_limit=False).with_(
+            design_variables=variables
+        )
         result = solve(problem, max_iter=max_iter)
         entry = {
             "start": asdict(start),
@@ -196,7 +199,7 @@ def validate(result: CodesignResult, protocol: JumpProtocol) -> dict:
     replays of its torques, and the PID protocol on the same design."""
     from trajopt.design.energy_bound import energy_bound_jump
     from trajopt.design.evaluate import check_record
-    from trajopt.design.ocp_grid import ocp_problem
+    from trajopt.design.ocp_grid import housing_squat_limit_deg, ocp_problem
     from trajopt.design.sim_jump import simulated_jump
     from trajopt.ocp.solve import fixed_design_warm_start, solve
     from trajopt.ocp.validate import replay
@@ -223,7 +226,14 @@ def validate(result: CodesignResult, protocol: JumpProtocol) -> dict:
         "ocp_apex_body_height_m": apex,
         "fixed_vs_codesign_relative_difference": (apex - result.apex_body_height_m)
         / result.apex_body_height_m,
+        # the optimum's squat against the deepest one that keeps the housings off the ground
+        "initial_squat_deg": fixed.metrics.get("initial_squat_deg"),
+        "housing_squat_limit_deg": housing_squat_limit_deg(design, protocol),
     }
+    out["housings_clear"] = bool(
+        out["initial_squat_deg"] is not None
+        and out["initial_squat_deg"] <= out["housing_squat_limit_deg"] + 1e-6
+    )
     for mode in ("open-loop", "feedforward-pd"):
         r = replay(fixed, mode)
         key = mode.replace("-", "_")

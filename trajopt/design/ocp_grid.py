@@ -97,19 +97,22 @@ def housing_squat_limit_deg(design: Design, protocol: JumpProtocol) -> float:
     return protocol.squat_deg
 
 
-def ocp_problem(design: Design, protocol: JumpProtocol):
+def ocp_problem(design: Design, protocol: JumpProtocol, housing_limit: bool = True):
     """The vertical-jump OCP of `design` under the protocol's gravity and limits.
 
     `OCP_STUDY_PAW` stance paw with `OCP_STUDY_KNOTS` stance knots; the protocol's spring
     rule; the squat limit is the protocol's, or shallower where the squat would put a housing
-    on the ground (`housing_squat_limit_deg`: the OCP's stance keeps the paws on it)."""
+    on the ground (`housing_squat_limit_deg`: the OCP's stance keeps the paws on it). A
+    co-design, whose design moves, passes `housing_limit=False` and checks the optimum."""
     from trajopt.ocp.library import vertical_jump
 
     rig = replace(protocol.robot_params(design), name="olympus_leg", legs=1)
     problem = vertical_jump(
         gravity=protocol.gravity_m_s2,
         torque_limit_nm=protocol.torque_limit_nm,
-        squat_deg=housing_squat_limit_deg(design, protocol),
+        squat_deg=housing_squat_limit_deg(design, protocol)
+        if housing_limit
+        else protocol.squat_deg,
         spring_n_per_m=design.k_n_per_m,
         knots=OCP_STUDY_KNOTS,
     )
