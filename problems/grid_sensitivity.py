@@ -8,7 +8,8 @@ variants that each change one thing:
 
 * ``natural_length_0.2``: the spring's natural length 0.2 m for every design (the paper's text);
 * ``housing_contact``: the motor housings and the body meet the ground (a deep squat sits on
-  them; `trajopt.model.olympus.housing_contact_spheres`);
+  them; `trajopt.model.olympus.housing_contact_spheres`); the baseline rows they cannot
+  change are copied, the others simulated (`copy_clear_rows`);
 * ``torque_22.5``: the paper's text's torque limit (the authors' data say 21.6 Nm);
 * ``pd_no_integral``: the PD part of the protocol's PID (kp 85, kd 2; the squat then goes
   deeper than commanded under the spring's load);
@@ -72,6 +73,7 @@ VARIANTS = {
     ),
 }
 OUT = Path("results")
+HOUSING_FLOOR_M = 0.040  # AK70-10 housing radius: the axes' lowest height with housings clear
 
 
 def pd_jump(design, protocol):
@@ -128,8 +130,48 @@ def full_grid_rows(name: str, gravity: str, designs: list, results: Path) -> lis
     return rows if len(rows) == len(wanted) else None
 
 
+def full_grid_summary(gravity: str, results: Path) -> dict | None:
+    """The full grid's summary if that grid ran the default protocol and is complete."""
+    path = results / f"grid_summary_{gravity}.json"
+    if not path.exists():
+        return None
+    summary = json.loads(path.read_text())
+    same = summary.get("protocol") == variant_protocol("default", gravity).as_dict()
+    return summary if same and summary.get("designs") == 12505 else None
+
+
 def key_of(row: dict) -> tuple[str, ...]:
     return make_design(row["l1_m"], row["l3_m"], row["k_n_per_m"], row["l0_m"]).key
+
+
+CLEAR_OF_HOUSINGS_M = HOUSING_FLOOR_M + 0.02 + 0.005  # + SimOptions.contact_margin_m + 5 mm
+
+
+def copy_clear_rows(store: GridStore, designs: list, baseline: Path) -> int:
+    """Copy into the housing variant the baseline rows its housings cannot change.
+
+    A design whose 5-bar cannot close is not simulated; one whose baseline squat kept the
+    motor axes `CLEAR_OF_HOUSINGS_M` above the ground (and then jumped and landed in the
+    nominal posture) never brings a housing or the body within the simulator's contact
+    margin: no contact force, the same integration steps, the same run (a test checks it
+    on the paper's design). The others are simulated. Copied rows get a NaN wall time.
+    """
+    if not baseline.exists():
+        return 0
+    by_key = {key_of(r): r for r in read_grid_csv(baseline)}
+    copied = 0
+    for d in designs:
+        r = by_key.get(d.key)
+        if r is None or d.key in store.done:
+            continue
+        geometry = r["status"].startswith("cannot_close")
+        clear = r["status"] in ("ok", "partial_squat", "apex_below_nominal") and (
+            r["body_min_m"] >= CLEAR_OF_HOUSINGS_M
+        )
+        if geometry or clear:
+            store.append(d, r, math.nan)
+            copied += 1
+    return copied
 
 
 def run_variant(name: str, gravity: str, designs: list, workers: int, directory: Path) -> Path:
@@ -150,6 +192,8 @@ def run_variant(name: str, gravity: str, designs: list, workers: int, directory:
         "columns": list(COLUMNS),
     }
     store = GridStore(out, meta)
+    if name == "housing_contact":
+        copy_clear_rows(store, designs, directory / f"{gravity}_baseline.csv")
     done = store.done
     tasks = [(i, d, protocol, evaluator) for i, d in enumerate(designs) if d.key not in done]
     bar = tqdm(total=len(designs), initial=len(designs) - len(tasks), unit="design",
@@ -218,6 +262,20 @@ def variant_summary(rows: list[dict]) -> dict:
     out["best_ratio"] = best_ratio(ok)
     top = ranked[: max(1, len(ranked) // 20)]
     out["top_5pct_ratio_median"] = round(float(np.median([r["l1_m"] / r["l3_m"] for r in top])), 4)
+    # How flat the optimum is: the l1/l3 of every design within 1 % / 2 % of the best apex.
+    for pct in (1, 2):
+        near = [
+            r["l1_m"] / r["l3_m"]
+            for r in ok
+            if r["body_max_m"] >= (1 - pct / 100) * best["body_max_m"]
+        ]
+        out[f"within_{pct}pct"] = {
+            "designs": len(near),
+            "ratio_range": [round(min(near), 4), round(max(near), 4)],
+        }
+    # Squats that bring the motor axes below the housings' 40 mm (they would sit on them).
+    out["ranked_below_housing_floor"] = sum(r["body_min_m"] < HOUSING_FLOOR_M for r in ok)
+    out["ranked_body_below_ground"] = sum(r["body_min_m"] < 0.0 for r in ok)
     out["best_per_k"] = [
         {"k_n_per_m": k, "l1_m": b["l1_m"], "l3_m": b["l3_m"],
          "ratio_l1_l3": round(b["l1_m"] / b["l3_m"], 4), "apex_body_height_m": round(b["body_max_m"], 4)}
@@ -244,29 +302,81 @@ def correlations(maps: dict[str, list[dict]]) -> dict:
     return out
 
 
-def reasoning(gravity_summaries: dict) -> list[str]:
-    """The choice of the default, with the measured numbers it rests on."""
+def _share(v: dict, k: str = "800") -> str:
+    p = v.get("paper_design", {}).get(k, {})
+    if "rank" not in p:
+        return f"paper design {p.get('status', 'absent')}"
+    return f"paper design rank {p['rank']} of {v['ranked']}, {100 * p['fraction_of_best']:.1f} % of the best"
+
+
+def reasoning(gravity_summaries: dict, full: dict) -> list[str]:
+    """What each effect does to the optimum, in measured numbers, and the default's grounds."""
     lines = []
     for g, s in gravity_summaries.items():
         v = s["variants"]
-        base = v.get("baseline", {}).get("best")
-        if base is None:
+        if "best" not in v.get("baseline", {}):
             continue
+        b0 = v["baseline"]
         lines.append(
-            f"**{g}.** Baseline optimum l1/l3 = {base['ratio_l1_l3']:.3f} (paper ~{PAPER_BEST_RATIO})."
+            f"**{g}, baseline**: optimum {b0['best']['l1_m']:.2f}/{b0['best']['l3_m']:.2f} m,"
+            f" k {b0['best']['k_n_per_m']:.0f}, l1/l3 {b0['best']['ratio_l1_l3']:.3f}; the"
+            f" {b0['within_1pct']['designs']} designs within 1 % of its apex span l1/l3"
+            f" {b0['within_1pct']['ratio_range'][0]:.3f}-{b0['within_1pct']['ratio_range'][1]:.3f}"
+            f" (within 2 %: {b0['within_2pct']['designs']} designs,"
+            f" {b0['within_2pct']['ratio_range'][0]:.3f}-{b0['within_2pct']['ratio_range'][1]:.3f}):"
+            + (
+                " the apex is flat across these ratios, so the optimum's ratio is weakly determined;"
+                if b0["within_2pct"]["ratio_range"][1] - b0["within_2pct"]["ratio_range"][0] > 0.1
+                else ""
+            )
+            + f" {_share(b0)}. {b0['ranked_below_housing_floor']} ranked squats bring the motor axes"
+            f" below the housings' 40 mm ({b0['ranked_body_below_ground']} below the ground)."
         )
-        for name in [n for n in VARIANTS if n in v]:
-            if name == "baseline" or "best" not in v[name]:
+        for name in [n for n in VARIANTS if n in v and n != "baseline"]:
+            x = v[name]
+            if "best" not in x:
+                lines.append(f"- {name}: no design ranked")
                 continue
-            b = v[name]["best"]
-            p = v[name]["paper_design"].get("800", {})
+            rho = s["rank_correlation"].get(f"baseline|{name}")
             lines.append(
-                f"- {name}: optimum l1/l3 {b['ratio_l1_l3']:.3f} ({b['l1_m']:.2f}/{b['l3_m']:.2f},"
-                f" k {b['k_n_per_m']:.0f}, {b['apex_body_height_m']:.3f} m); paper design rank"
-                f" {p.get('rank', p.get('status'))} of {v[name]['ranked']},"
-                f" {100 * p.get('fraction_of_best', float('nan')):.1f} % of the best;"
-                f" rho vs baseline {s['rank_correlation'].get(f'baseline|{name}', {}) and s['rank_correlation'][f'baseline|{name}']['rho']}"
+                f"- {name} ({VARIANTS[name][0]}): optimum {x['best']['l1_m']:.2f}/{x['best']['l3_m']:.2f},"
+                f" k {x['best']['k_n_per_m']:.0f}, l1/l3 {x['best']['ratio_l1_l3']:.3f}"
+                f" ({x['best']['apex_body_height_m']:.3f} m); within 1 %: l1/l3"
+                f" {x['within_1pct']['ratio_range'][0]:.3f}-{x['within_1pct']['ratio_range'][1]:.3f};"
+                f" {_share(x)}; {x['ranked']} ranked (baseline {b0['ranked']}),"
+                f" {x['statuses'].get('partial_squat', 0)} partial squats (baseline"
+                f" {b0['statuses'].get('partial_squat', 0)})"
+                + (f"; Spearman rho vs baseline {rho['rho']:.3f} over {rho['designs']} designs" if rho else "")
+                + "."
             )  # fmt: skip
+    lines += [
+        "",
+        "**The default** (what `trajopt grid` runs): spring natural length 0.2 m for every design"
+        " and housing contact on, the 21.6 Nm of the authors' data and the protocol's PID."
+        " Both changes are taken for what they are, not for where they move the optimum: 0.2 m is"
+        " the paper's text read literally (a 200 mm cord whose length the paper justifies by leg"
+        " size and parts, not per design), and the housings are on the real robot, which sits on"
+        " them rather than passing its body through the floor. The torque limit stays at the"
+        " authors' data (the paper's text's 22.5 Nm is a variant above), the PID and timing at"
+        " the protocol's (the paper gives no gains).",
+    ]
+    for g, f in full.items():
+        if f is None:
+            lines.append(
+                f"- {g}: the full default grid is not complete yet (results/grid_{g}.csv)."
+            )
+            continue
+        br = f["best_ratio"]
+        dp = f.get("design_point") or {}
+        lines.append(
+            f"- full {g} grid (results/grid_summary_{g}.md): optimum"
+            f" {f['best']['l1_m']:.3f}/{f['best']['l3_m']:.3f} m, k {f['best']['k_n_per_m']:.0f},"
+            f" l1/l3 {br['best_design']:.3f} beside the paper's ~{PAPER_BEST_RATIO}; best l1 per"
+            f" calf length: median {br['per_l3_median']:.3f}; top 1 % median {br['top_1pct_median']:.3f};"
+            f" the paper's design "
+            + (f"ranks {dp['rank']}, {100 * dp['fraction_of_best_apex']:.1f} % of the best apex."
+               if "rank" in dp else f"is {dp.get('status', 'absent')}.")
+        )  # fmt: skip
     return lines
 
 
@@ -341,7 +451,8 @@ def main(argv: list[str] | None = None) -> int:
             "rank_correlation": correlations(maps),
         }
     summary["wall_time_s"] = round(time.perf_counter() - t0, 1)
-    summary["reasoning"] = reasoning(summary["gravities"])
+    summary["full_grids"] = {g: full_grid_summary(g, args.out) for g in args.gravity}
+    summary["reasoning"] = reasoning(summary["gravities"], summary["full_grids"])
     (args.out / "grid_sensitivity.json").write_text(json.dumps(summary, indent=2) + "\n")
     (args.out / "grid_sensitivity.md").write_text(markdown(summary))
     print(markdown(summary))

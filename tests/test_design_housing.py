@@ -83,3 +83,12 @@ def test_ocp_squat_limit_is_where_the_housings_reach_the_ground():
     assert squat_height_m(SHORT_CALF, limit - 1.0) > HOUSING_R
     assert housing_squat_limit_deg(make_design(0.18, 0.30, 800), p) == 120.0
     assert housing_squat_limit_deg(SHORT_CALF, JumpProtocol(housing_contact=False)) == 120.0
+
+
+def test_a_squat_clear_of_the_housings_runs_exactly_as_without_them():
+    """The grid study copies such rows (problems/grid_sensitivity.copy_clear_rows)."""
+    d = make_design(0.18, 0.30, 800)  # motor axes 0.14 m up in the squat
+    off = check_record(simulated_jump(d, JumpProtocol(housing_contact=False)))
+    on = check_record(simulated_jump(d, JumpProtocol()))
+    assert off["body_min_m"] > 0.065
+    assert on == off
