@@ -9,7 +9,8 @@ variants that each change one thing:
 * ``natural_length_0.2``: the spring's natural length 0.2 m for every design (the paper's text);
 * ``housing_contact``: the motor housings and the body meet the ground (a deep squat sits on
   them; `trajopt.model.olympus.housing_contact_spheres`); the baseline rows they cannot
-  change are copied, the others simulated (`copy_clear_rows`);
+  change are copied, the others simulated (`copy_clear_rows`; ``default`` likewise from
+  ``natural_length_0.2``);
 * ``torque_22.5``: the paper's text's torque limit (the authors' data say 21.6 Nm);
 * ``pd_no_integral``: the PD part of the protocol's PID (kp 85, kd 2; the squat then goes
   deeper than commanded under the spring's load);
@@ -144,6 +145,7 @@ def key_of(row: dict) -> tuple[str, ...]:
     return make_design(row["l1_m"], row["l3_m"], row["k_n_per_m"], row["l0_m"]).key
 
 
+HOUSING_REFERENCE = {"housing_contact": "baseline", "default": "natural_length_0.2"}
 CLEAR_OF_HOUSINGS_M = HOUSING_FLOOR_M + 0.02 + 0.005  # + SimOptions.contact_margin_m + 5 mm
 
 
@@ -192,8 +194,8 @@ def run_variant(name: str, gravity: str, designs: list, workers: int, directory:
         "columns": list(COLUMNS),
     }
     store = GridStore(out, meta)
-    if name == "housing_contact":
-        copy_clear_rows(store, designs, directory / f"{gravity}_baseline.csv")
+    if name in HOUSING_REFERENCE:  # the same protocol without housings
+        copy_clear_rows(store, designs, directory / f"{gravity}_{HOUSING_REFERENCE[name]}.csv")
     done = store.done
     tasks = [(i, d, protocol, evaluator) for i, d in enumerate(designs) if d.key not in done]
     bar = tqdm(total=len(designs), initial=len(designs) - len(tasks), unit="design",
