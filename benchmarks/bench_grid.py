@@ -53,16 +53,23 @@ def main() -> None:
     ap.add_argument("--gravity", nargs="+", default=["earth", "mars"])
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--seed", type=int, default=SAMPLE_SEED)
+    ap.add_argument("--spring-natural-length", default="0.2", help="m or nominal (default 0.2)")
+    ap.add_argument("--no-housing-contact", action="store_true", help="housings pass the ground")
     args = ap.parse_args()
     designs = GridSpec().designs()
     sample = grid_sample(designs, args.sample, args.seed)
     print(f"{len(sample)} designs drawn from {len(designs)} (seed {args.seed}); "
-          f"pool = {args.workers}")  # fmt: skip
+          f"pool = {args.workers}; spring natural length {args.spring_natural_length}, housing"
+          f" contact {'off' if args.no_housing_contact else 'on'}")  # fmt: skip
     print(f"{'evaluator':<13} {'gravity':<7} {'CPU ms/design':>13} {'1 core (1/s)':>13} "
           f"{'pool (1/s)':>11} {'speed-up':>9} {'full grid, pool':>16}")  # fmt: skip
     for ev in args.evaluator:
         for g in args.gravity:
-            tasks = [(i, d, JumpProtocol(gravity=g), ev) for i, d in enumerate(sample)]
+            protocol = JumpProtocol(
+                gravity=g, spring_natural_length=args.spring_natural_length,
+                housing_contact=not args.no_housing_contact,
+            )  # fmt: skip
+            tasks = [(i, d, protocol, ev) for i, d in enumerate(sample)]
             cpu = measure_cpu(tasks)
             serial = measure(tasks, 1)
             pool = measure(tasks, args.workers)

@@ -4,7 +4,9 @@ On a coarse subset of the paper's grid (every 4th l1 and l3: 11 x 16 thigh/calf 
 five k, plus the paper's design l1 = 0.18, l3 = 0.30 at every k, which the subset misses) the
 PID protocol is jumped under the baseline (the grid before issue 20: spring natural length at
 each design's nominal knee distance, no housing contact, 21.6 Nm, the protocol's PID) and under
-variants that each change one thing:
+variants that each change one thing (the baseline copies the committed pre-issue-20 full
+grid's rows where they still hold, `copy_committed_rows`; the Earth baseline was simulated in
+full and reproduces them exactly):
 
 * ``natural_length_0.2``: the spring's natural length 0.2 m for every design (the paper's text);
 * ``housing_contact``: the motor housings and the body meet the ground (a deep squat sits on
@@ -19,8 +21,8 @@ variants that each change one thing:
 
 and the combination that the grid's default became (``default``: natural length 0.2 m with
 housing contact; its rows are read from the full grid results/grid_<gravity>.csv when that
-holds the same protocol, complete, since it contains every design of the subset). For each: the optimum's l1/l3, the paper design's rank and fraction of the
-best apex, the ratios of the best l1 per calf length, the statuses, and the Spearman rank
+holds the same protocol, complete, since it contains every design of the subset). For each:
+the optimum's l1/l3, the paper design's rank and fraction of the best apex, the ratios of the best l1 per calf length, the statuses, and the Spearman rank
 correlation of the apexes between every pair of variants (designs ranked in both). The knee's
 mechanical stop is not a variant (its angle is not published); the 5-bar's closeness to its
 singularity is reported instead: the angle between the calves at the paw at theta = 90 deg,
@@ -29,7 +31,8 @@ where the knees are widest apart (0 deg: calves collinear).
 Rows stream to resumable CSVs in results/grid_sensitivity/ (a killed run resumes); the summary
 goes to results/grid_sensitivity.json and .md.
 
-    python problems/grid_sensitivity.py [--gravity earth mars] [--workers 2]
+    python problems/grid_sensitivity.py [--gravity earth mars] [--variants ...] [--workers 2]
+    python problems/grid_sensitivity.py --summarize-only   # the summary of what is complete
 """
 
 from __future__ import annotations
@@ -141,6 +144,37 @@ def full_grid_summary(gravity: str, results: Path) -> dict | None:
     return summary if same and summary.get("designs") == 12505 else None
 
 
+def against_committed_grid(rows: list[dict], gravity: str, results: Path) -> dict | None:
+    """The baseline's rows against the committed pre-issue-20 full grid (same reading): how
+    many apexes agree exactly and which statuses differ (`cannot_squat` is now `partial_squat`)."""
+    meta_path = results / f"grid_{gravity}.meta.json"
+    if (
+        not meta_path.exists()
+        or "spring_natural_length" in json.loads(meta_path.read_text())["protocol"]
+    ):
+        return None
+    old = {key_of(r): r for r in read_grid_csv(results / f"grid_{gravity}.csv")}
+    out = {"designs": 0, "same_status": 0, "renamed_cannot_squat": 0, "other_status": 0,
+           "apex_compared": 0, "apex_identical": 0, "max_apex_difference_m": 0.0}  # fmt: skip
+    for r in rows:
+        o = old.get(key_of(r))
+        if o is None:
+            continue
+        out["designs"] += 1
+        if o["status"] == r["status"]:
+            out["same_status"] += 1
+        elif (o["status"], r["status"]) == ("cannot_squat", "partial_squat"):
+            out["renamed_cannot_squat"] += 1
+        else:
+            out["other_status"] += 1
+        if math.isfinite(o["body_max_m"]) and math.isfinite(r["body_max_m"]):
+            d = abs(o["body_max_m"] - r["body_max_m"])
+            out["apex_compared"] += 1
+            out["apex_identical"] += d == 0.0
+            out["max_apex_difference_m"] = max(out["max_apex_difference_m"], d)
+    return out
+
+
 def key_of(row: dict) -> tuple[str, ...]:
     return make_design(row["l1_m"], row["l3_m"], row["k_n_per_m"], row["l0_m"]).key
 
@@ -176,6 +210,27 @@ def copy_clear_rows(store: GridStore, designs: list, baseline: Path) -> int:
     return copied
 
 
+def copy_committed_rows(store: GridStore, designs: list, gravity: str, results: Path) -> int:
+    """Copy into the baseline the rows of the committed pre-issue-20 full grid, which ran the
+    baseline's protocol (checked on Earth, simulated in full: identical apexes, see the
+    summary's check), except its `cannot_squat` rows: those are now `partial_squat` with the
+    jump from the squat reached, and are simulated. Copied rows get a NaN wall time."""
+    meta_path = results / f"grid_{gravity}.meta.json"
+    if not meta_path.exists():
+        return 0
+    meta = json.loads(meta_path.read_text())
+    if "spring_natural_length" in meta["protocol"] or meta["evaluator"] != "sim":
+        return 0
+    by_key = {key_of(r): r for r in read_grid_csv(results / f"grid_{gravity}.csv")}
+    copied = 0
+    for d in designs:
+        r = by_key.get(d.key)
+        if r is not None and d.key not in store.done and r["status"] != "cannot_squat":
+            store.append(d, r, math.nan)
+            copied += 1
+    return copied
+
+
 def run_variant(name: str, gravity: str, designs: list, workers: int, directory: Path) -> Path:
     """Evaluate the designs of one variant not yet in its CSV (resumable)."""
     protocol = variant_protocol(name, gravity)
@@ -194,6 +249,8 @@ def run_variant(name: str, gravity: str, designs: list, workers: int, directory:
         "columns": list(COLUMNS),
     }
     store = GridStore(out, meta)
+    if name == "baseline":
+        copy_committed_rows(store, designs, gravity, directory.parent)
     if name in HOUSING_REFERENCE:  # the same protocol without housings
         copy_clear_rows(store, designs, directory / f"{gravity}_{HOUSING_REFERENCE[name]}.csv")
     done = store.done
@@ -416,7 +473,17 @@ def markdown(summary: dict) -> str:
             st = s["variants"][name]["statuses"]
             lines.append(f"- {name}: " + ", ".join(f"{k} {n}" for k, n in st.items()))
         lines.append("")
-    lines += ["## Reading", "", *summary["reasoning"], ""]
+    for g, s in summary["gravities"].items():
+        c = s.get("baseline_vs_committed_grid")
+        if c:
+            lines.append(
+                f"Check ({g}): the baseline's {c['designs']} rows against the committed pre-issue-20"
+                f" results/grid_{g}.csv: {c['apex_identical']} of {c['apex_compared']} apexes identical"
+                f" (largest difference {c['max_apex_difference_m']:.3g} m), {c['same_status']} statuses"
+                f" the same, {c['renamed_cannot_squat']} cannot_squat now partial_squat,"
+                f" {c['other_status']} other changes."
+            )  # fmt: skip
+    lines += ["", "## Reading", "", *summary["reasoning"], ""]
     return "\n".join(lines) + "\n"
 
 
@@ -451,6 +518,11 @@ def main(argv: list[str] | None = None) -> int:
         summary["gravities"][g] = {
             "variants": {n: variant_summary(rows) for n, rows in maps.items()},
             "rank_correlation": correlations(maps),
+            "baseline_vs_committed_grid": (
+                against_committed_grid(maps["baseline"], g, args.out)
+                if "baseline" in maps
+                else None
+            ),
         }
     summary["wall_time_s"] = round(time.perf_counter() - t0, 1)
     summary["full_grids"] = {g: full_grid_summary(g, args.out) for g in args.gravity}
