@@ -35,10 +35,6 @@ def test_optimal_jump_beats_the_pid_protocol_and_stays_below_the_energy_bound(tm
     # The legs hold nominal in flight: paw clearance = apex - standing height, by geometry.
     assert rec["paw_max_m"] == pytest.approx(rec["body_max_m"] - rec["body_nominal_m"], abs=2e-3)
     # A neighbour warm-started from this solution reaches the same optimum as from scratch.
-    # (Nominal spring rule: with the 0.2 m spring, pre-stretched 4 mm at l1 0.19, IPOPT's cold
-    # start from the default guess ends "infeasible" there; the grid then keeps the warm one.)
-    p = JumpProtocol(gravity="mars", spring_natural_length="nominal")
-    _, raw, _ = ocp_jump(d, p)
     n = make_design(0.19, 0.30, 800)
     warm, _, used_cold = ocp_jump(n, p, raw)
     cold_rec, _, _ = ocp_jump(n, p)

@@ -38,8 +38,13 @@ from trajopt.design.store import GridStore
 from trajopt.model.olympus import OlympusParams
 
 OCP_EVALUATOR = "ocp"
-OCP_STUDY_PAW = "compliant"  # the stance paw of the design studies' OCP (JumpProblem's default)
-OCP_STUDY_KNOTS = 60  # stance knots (vertical_jump's default for the compliant paw)
+# The design studies' stance paw and knots. Not the OCP's default compliant paw: with it the
+# co-design NLP's optimum is not the fixed-design optimum at its own design (Mars, l1 l3 k
+# from the paper's design, spring natural length 0.2 m: compliant, 60 knots 8.471 m, the
+# fixed-design re-solve warm-started there 8.508 m; rigid, 40 knots 8.4975 m both), failing
+# the co-design's validation (tests/test_design_codesign.py).
+OCP_STUDY_PAW = "rigid"
+OCP_STUDY_KNOTS = 40
 PAW_RADIUS_M = OlympusParams().paw_radius_m
 HOUSING_LIMIT_STEP_DEG = 0.5  # scan step of the housing squat limit, refined by bisection
 
