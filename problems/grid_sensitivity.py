@@ -335,6 +335,18 @@ def variant_summary(rows: list[dict]) -> dict:
     # Squats that bring the motor axes below the housings' 40 mm (they would sit on them).
     out["ranked_below_housing_floor"] = sum(r["body_min_m"] < HOUSING_FLOOR_M for r in ok)
     out["ranked_body_below_ground"] = sum(r["body_min_m"] < 0.0 for r in ok)
+    low = [i + 1 for i, r in enumerate(ranked) if r["body_min_m"] < HOUSING_FLOOR_M]
+    out["best_rank_below_housing_floor"] = low[0] if low else None
+    # The apex over the calf lengths at the best thigh and spring: how flat the optimum is.
+    profile = [
+        r["body_max_m"]
+        for r in ok
+        if r["l1_m"] == best["l1_m"] and r["k_n_per_m"] == best["k_n_per_m"]
+    ]
+    out["calf_profile_at_best"] = {
+        "calves": len(profile),
+        "apex_range_m": [round(min(profile), 4), round(max(profile), 4)],
+    }
     out["best_per_k"] = [
         {"k_n_per_m": k, "l1_m": b["l1_m"], "l3_m": b["l3_m"],
          "ratio_l1_l3": round(b["l1_m"] / b["l3_m"], 4), "apex_body_height_m": round(b["body_max_m"], 4)}
@@ -408,6 +420,41 @@ def reasoning(gravity_summaries: dict, full: dict) -> list[str]:
                 + (f"; Spearman rho vs baseline {rho['rho']:.3f} over {rho['designs']} designs" if rho else "")
                 + "."
             )  # fmt: skip
+    for g, s in gravity_summaries.items():
+        d, b0 = s["variants"].get("default", {}), s["variants"].get("baseline", {})
+        if "best" not in d or "best" not in b0:
+            continue
+        br, dp, cp = d["best_ratio"], d["paper_design"], d["calf_profile_at_best"]
+        share = {k: v.get("fraction_of_best") for k, v in dp.items()}
+        lines += [
+            "",
+            f"**{g}, the default against the paper** (0.18/0.30 m, k ~800, l1/l3 ~{PAPER_BEST_RATIO}):"
+            f" the best design is {d['best']['l1_m']:.2f}/{d['best']['l3_m']:.2f} m at the softest"
+            f" k {d['best']['k_n_per_m']:.0f} (every variant's best is at k"
+            f" {sorted({s['variants'][n]['best']['k_n_per_m'] for n in s['variants'] if 'best' in s['variants'][n]})});"
+            f" its l1/l3 {d['best']['ratio_l1_l3']:.3f}, the top 5 % median {d['top_5pct_ratio_median']:.3f},"
+            f" the median of the best l1 per calf length {br['per_l3_median']:.3f} (quartiles"
+            f" {br['per_l3_quartiles'][0]:.3f}-{br['per_l3_quartiles'][1]:.3f}); at the best thigh"
+            f" and k the apex spans {cp['apex_range_m'][0]:.3f}-{cp['apex_range_m'][1]:.3f} m"
+            f" ({100 * (1 - cp['apex_range_m'][0] / cp['apex_range_m'][1]):.1f} %) over its"
+            f" {cp['calves']} calf lengths"
+            f" (within 1 % of the best: {d['within_1pct']['designs']} designs, l1/l3"
+            f" {d['within_1pct']['ratio_range'][0]:.3f}-{d['within_1pct']['ratio_range'][1]:.3f})."
+            f" The paper's design reaches {', '.join(f'{100 * v:.1f} % at k {k}' for k, v in share.items() if v)}"
+            f" of the best (baseline: {100 * b0['paper_design']['800']['fraction_of_best']:.1f} % at k 800)."
+            f" Of the candidates, the natural length moves the optimum (thigh"
+            f" {b0['best']['l1_m']:.2f} -> {s['variants'].get('natural_length_0.2', {}).get('best', {}).get('l1_m', float('nan')):.2f} m:"
+            f" the 0.2 m spring is already stretched at nominal on a long thigh, which then cannot"
+            f" squat fully: partial squats {b0['statuses'].get('partial_squat', 0)} ->"
+            f" {s['variants'].get('natural_length_0.2', {}).get('statuses', {}).get('partial_squat', 0)});"
+            f" the housings change the ranking little (rho"
+            f" {(s['rank_correlation'].get('baseline|housing_contact') or {}).get('rho', float('nan')):.4f}):"
+            f" of the baseline's {b0['ranked']} ranked squats {b0['ranked_below_housing_floor']} reach"
+            f" them, the best of these ranked {b0['best_rank_below_housing_floor']}."
+            f" What remains between the paper's choice and this optimum is the softest spring and"
+            f" a longer thigh, which the paper's caption declines for robustness across k and for"
+            f" squatting without torque close to the limit (not modelled here: no margin criterion).",
+        ]  # fmt: skip
     lines += [
         "",
         "**The default** (what `trajopt grid` runs): spring natural length 0.2 m for every design"
