@@ -7,6 +7,7 @@ divisible by the 5 spring stiffnesses sees one k only, and the first designs are
 designs.) Serial CPU time per design is printed too: on a shared machine it is the steadier
 number (the pool's wall time includes waiting for the cores).
 Usage: python benchmarks/bench_grid.py [--sample 24] [--evaluator sim] [--gravity mars]
+       python benchmarks/bench_grid.py --compare-housing --sample 24   # the housings' CPU cost
 """
 
 from __future__ import annotations
@@ -46,6 +47,30 @@ def measure_cpu(tasks) -> float:
     return (time.process_time() - c0) / n
 
 
+def compare_housing(sample: list[Design], args) -> None:
+    """CPU ms/design with housing contact on and off, alternating design by design in one
+    process, so that a shared machine's load weighs on both alike; the ratio is the cost."""
+    cpu = {True: 0.0, False: 0.0}
+    for g in args.gravity:
+        for i, d in enumerate(sample):
+            for on in (True, False) if i % 2 == 0 else (False, True):
+                p = JumpProtocol(gravity=g, spring_natural_length=args.spring_natural_length,
+                                 housing_contact=on)  # fmt: skip
+                c0 = time.process_time()
+                sum(1 for _ in run_tasks([(i, d, p, "sim")], 1))
+                cpu[on] += time.process_time() - c0
+    n = len(sample) * len(args.gravity)
+    print(
+        f"{n} designs ({', '.join(args.gravity)}), spring natural length {args.spring_natural_length}"
+    )
+    print(f"{'housing contact':<16} {'CPU ms/design':>13}")
+    for on in (False, True):
+        print(f"{'on' if on else 'off':<16} {1e3 * cpu[on] / n:>13.1f}")
+    print(f"ratio on/off: {cpu[True] / cpu[False]:.3f}")
+    with open("/proc/loadavg") as f:
+        print(f"load average at the end: {' '.join(f.read().split()[:3])}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sample", type=int, default=24, help="designs per measurement")
@@ -55,7 +80,14 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=SAMPLE_SEED)
     ap.add_argument("--spring-natural-length", default="0.2", help="m or nominal (default 0.2)")
     ap.add_argument("--no-housing-contact", action="store_true", help="housings pass the ground")
+    ap.add_argument(
+        "--compare-housing", action="store_true",
+        help="only the CPU cost of the housing contact: each design with and without, interleaved",
+    )  # fmt: skip
     args = ap.parse_args()
+    if args.compare_housing:
+        compare_housing(grid_sample(GridSpec().designs(), args.sample, args.seed), args)
+        return
     designs = GridSpec().designs()
     sample = grid_sample(designs, args.sample, args.seed)
     print(f"{len(sample)} designs drawn from {len(designs)} (seed {args.seed}); "
