@@ -52,7 +52,7 @@ from tqdm import tqdm
 from trajopt.design.evaluate import JumpProtocol
 from trajopt.design.pool import run_tasks
 from trajopt.design.space import GridSpec, Sweep, make_design
-from trajopt.design.store import COLUMNS, GridStore, read_grid_csv
+from trajopt.design.store import COLUMNS, GridStore, read_grid_csv, read_wall_times
 from trajopt.design.summary import PAPER_BEST_RATIO, PAPER_DESIGN, best_ratio, compare_maps
 from trajopt.sim.controllers import PAPER_GAINS, Gains, JumpTiming
 
@@ -145,8 +145,11 @@ def full_grid_summary(gravity: str, results: Path) -> dict | None:
 
 
 def against_committed_grid(rows: list[dict], gravity: str, results: Path) -> dict | None:
-    """The baseline's rows against the committed pre-issue-20 full grid (same reading): how
-    many apexes agree exactly and which statuses differ (`cannot_squat` is now `partial_squat`)."""
+    """The baseline's simulated rows (not those copied from the grid, NaN wall time) against
+    the committed pre-issue-20 full grid (same reading): how many apexes agree exactly and
+    which statuses differ (`cannot_squat` is now `partial_squat`)."""
+    walls = read_wall_times(results / "grid_sensitivity" / f"{gravity}_baseline.wall_time.csv")
+    rows = [r for r in rows if math.isfinite(walls.get(key_of(r), math.nan))]
     meta_path = results / f"grid_{gravity}.meta.json"
     if (
         not meta_path.exists()
@@ -469,7 +472,8 @@ def reasoning(gravity_summaries: dict, full: dict) -> list[str]:
     for g, f in full.items():
         if f is None:
             lines.append(
-                f"- {g}: the full default grid is not complete yet (results/grid_{g}.csv)."
+                f"- full {g} grid: not yet regenerated with the default (results/grid_{g}.csv is the"
+                f" pre-issue-20 one); `trajopt grid --gravity {g} --restart` does it."
             )
             continue
         br = f["best_ratio"]
@@ -524,7 +528,7 @@ def markdown(summary: dict) -> str:
         c = s.get("baseline_vs_committed_grid")
         if c:
             lines.append(
-                f"Check ({g}): the baseline's {c['designs']} rows against the committed pre-issue-20"
+                f"Check ({g}): the baseline's {c['designs']} simulated rows against the committed pre-issue-20"
                 f" results/grid_{g}.csv: {c['apex_identical']} of {c['apex_compared']} apexes identical"
                 f" (largest difference {c['max_apex_difference_m']:.3g} m), {c['same_status']} statuses"
                 f" the same, {c['renamed_cannot_squat']} cannot_squat now partial_squat,"
