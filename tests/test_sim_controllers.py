@@ -145,10 +145,14 @@ def test_calibrated_missing_file_raises(tmp_path):
 
 
 def test_simulate_paper_jump_reports_failures_without_numbers():
-    weak = simulate_paper_jump(paper_params(), 2.0, 120.0, "earth", LOSS)
-    assert not weak["ok"]
-    assert weak["failure"]
+    weak = simulate_paper_jump(paper_params(), 0.5, 120.0, "earth", LOSS)
+    assert not weak["ok"] and weak["failure"].startswith("no lift-off")
     assert weak["apex_body_height_m"] is None and weak["paw_clearance_m"] is None
+    # A squat that falls short keeps the hop from where it got (2 Nm: 30 deg of 120), flagged.
+    short = simulate_paper_jump(paper_params(), 2.0, 120.0, "earth", LOSS)
+    assert not short["ok"] and short["partial_squat"]
+    assert short["failure"].startswith("could not squat") and short["squat_reached_deg"] < 40.0
+    assert short["apex_body_height_m"] > short["body_nominal_height_m"]
     bad = simulate_paper_jump(
         paper_params().with_(geometry=paper_params().geometry.__class__(l3=0.02, l4=0.02)),
         20.0, 90.0, "earth", LOSS,
