@@ -211,7 +211,12 @@ class Simulator:
         options: SimOptions | None = None,
         base_frame: str | None = None,
         contacts: list[Contact] | None = None,
+        contact_spheres: tuple[tuple[str, float], ...] = (),
     ):
+        """`base_frame`, `contacts`: another body and other contact spheres than the
+        description's; `contact_spheres`: extra (frame, radius) spheres that meet the ground
+        with the paws' contact law (e.g. motor housings that a deep squat puts on the ground);
+        they follow the paws in every per-paw series and contact flag."""
         self.robot = robot
         self.loss = loss if loss is not None else LossModel()
         self.options = options or SimOptions()
@@ -264,7 +269,7 @@ class Simulator:
         self.paws = [
             _Paw(c.name, c.frame_id if c.frame_id >= 0 else robot.frame_id(c.frame), c.radius_m)
             for c in contacts
-        ]
+        ] + [_Paw(frame, robot.frame_id(frame), float(radius)) for frame, radius in contact_spheres]
         self.closures = [
             _Closure(c.name, c.frame1_id, c.frame2_id, c.plane_frame_id) for c in robot.closures
         ]
