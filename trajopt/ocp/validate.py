@@ -25,6 +25,7 @@ from scipy.interpolate import CubicHermiteSpline
 from trajopt.dynamics.forces import spring_energy_numeric
 from trajopt.ocp.solve import OcpResult
 from trajopt.ocp.transcription import JumpTranscription
+from trajopt.sim.losses import near_rigid_paw
 
 REPLAY_MODES = ("open-loop", "feedforward-pd", "feedforward-lqr")
 
@@ -214,16 +215,6 @@ def mean_torque(breaks: np.ndarray, values: np.ndarray, t0: float, t1: float) ->
 
 def _scheme(result: OcpResult) -> str:
     return str(result.trajectory.metadata.get("scheme_name", "implicit-euler"))
-
-
-def near_rigid_paw(loss, stiffness_n_per_m: float = 1e6):
-    """`loss` with a near-rigid paw contact: the own contact model of a rigid-paw OCP
-    (`paw_contact="rigid"`), so a replay on it checks that transcription."""
-    return loss.with_(
-        contact_stiffness_n_per_m=stiffness_n_per_m,
-        contact_tangential_stiffness_n_per_m=stiffness_n_per_m,
-        contact_tangential_damping_ns_per_m=2500.0 * stiffness_n_per_m / 1e6,
-    )
 
 
 def feedforward_pd(ff, q_ref, v_ref, q, v, kp: float, kd: float, limit: float):

@@ -91,3 +91,13 @@ class LossModel:
         if "loss_model" not in data:
             raise ValueError(f"{path}: no 'loss_model' entry")
         return cls.from_dict(data["loss_model"])
+
+
+def near_rigid_paw(loss: LossModel, stiffness_n_per_m: float = 1e6) -> LossModel:
+    """`loss` with a near-rigid paw contact: the own contact model of a rigid-contact OCP,
+    so a replay on it checks that transcription."""
+    return loss.with_(
+        contact_stiffness_n_per_m=stiffness_n_per_m,
+        contact_tangential_stiffness_n_per_m=stiffness_n_per_m,
+        contact_tangential_damping_ns_per_m=2500.0 * stiffness_n_per_m / 1e6,
+    )

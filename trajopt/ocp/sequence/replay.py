@@ -95,9 +95,8 @@ def replay(result, mode: str = "ffpd", gains=None, paw: str = "compliant", settl
     near-rigid one (`paw="rigid"`: the rigid-contact OCP's own contact model); returns
     (simulated Trajectory, body metrics), the run ending at the OCP's final time (plus
     `settle_s`)."""
-    from trajopt.ocp.validate import near_rigid_paw
     from trajopt.sim.controllers import FeedforwardPD, Gains, TorqueReplay
-    from trajopt.sim.losses import LossModel
+    from trajopt.sim.losses import LossModel, near_rigid_paw
     from trajopt.sim.simulator import SimOptions, Simulator
 
     if paw not in PAWS:
