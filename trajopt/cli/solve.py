@@ -13,13 +13,18 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import json
 import math
 import sys
 from pathlib import Path
 
 from trajopt.cli import UsageError, WorkFailed
-from trajopt.cli.solve_sequence import add_sequence_arguments, run_sequence, wants_sequence
+from trajopt.cli.solve_sequence import (
+    add_sequence_arguments,
+    gravity_name,
+    print_result,
+    run_sequence,
+    wants_sequence,
+)
 from trajopt.paths import exclusive, output_path, trajectory_output
 
 HELP = "solve a jump OCP (vertical-jump, forward-jump, jump-and-land, hops, bound or problems/*.py; --robot ROBOT for any robot)"
@@ -232,12 +237,6 @@ def problem_options(args: argparse.Namespace) -> dict:
     return opts
 
 
-def _finite(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
-
-
 def run(args: argparse.Namespace) -> int:
     from trajopt.ocp.solve import load_warm_start
     from trajopt.units import gravity_m_s2
@@ -293,7 +292,7 @@ def run(args: argparse.Namespace) -> int:
             )
     if out_path is None:
         out_path = trajectory_output(
-            DEFAULT_OUT_DIR / f"{problem.name}_{_gname(args.gravity)}.npz", "--out", (".warm.npz",)
+            DEFAULT_OUT_DIR / f"{problem.name}_{gravity_name(args.gravity)}.npz", "--out", (".warm.npz",)
         )
     with exclusive(out_path, "--out"):
         return _solve(args, problem, warm, out_path)
@@ -416,7 +415,7 @@ def _solve(args: argparse.Namespace, problem, warm: dict | None, path: Path) -> 
                 f"{h_max * 1e3:.2f} ms = {n * h_max * 1e3:.0f} ms{where}: if the push needs "
                 "longer, raise --knots (or --rigid-paw)"
             )
-        _print(out, args.json)
+        print_result(out, args.json)
         print(f"error: {out['message']}", file=sys.stderr)
         return 1
     from trajopt.ocp.transcription import JumpTranscription
@@ -493,12 +492,8 @@ def _solve(args: argparse.Namespace, problem, warm: dict | None, path: Path) -> 
         if sim_traj is not None:
             sim_traj.metadata["label"] = "simulator"
         out["html_file"] = str(write_html(result.trajectory, args.html, compare=sim_traj))
-    _print(out, args.json)
+    print_result(out, args.json)
     return 0
-
-
-def _gname(gravity: str) -> str:
-    return str(gravity).strip().lower().replace(".", "p")
 
 
 def landing_pitch_warning(out: dict, bound_deg: float, transcribed: bool = False) -> str | None:
@@ -542,14 +537,3 @@ def landing_pitch_warning(out: dict, bound_deg: float, transcribed: bool = False
         f"in the simulator the body lands pitched beyond the {bound_deg:g} deg bound ({listed}; "
         f"OCP {out.get('pitch_touchdown_deg', float('nan')):.1f} deg): {why}"
     )
-
-
-def _print(out: dict, as_json: bool) -> None:
-    if as_json:
-        print(json.dumps({k: _finite(v) for k, v in out.items()}))
-        return
-    for k, v in out.items():
-        if isinstance(v, float):
-            v = f"{v:.4f}"
-        print(f"{k:32s} {v}")
-    sys.stdout.flush()

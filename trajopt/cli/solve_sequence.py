@@ -115,7 +115,7 @@ def run_sequence(args: argparse.Namespace, out_path: Path | None = None) -> int:
     problem = build_problem(args, robot)
     if out_path is None:
         out_path = trajectory_output(
-            Path("results") / "ocp" / f"{problem.name}_{robot.name}_{_gname(args.gravity)}.npz", "--out"
+            Path("results") / "ocp" / f"{problem.name}_{robot.name}_{gravity_name(args.gravity)}.npz", "--out"
         )
     with exclusive(out_path, "--out"):
         return _solve(args, robot, problem, out_path)
@@ -139,7 +139,7 @@ def _solve(args: argparse.Namespace, robot, problem, out_path: Path) -> int:
     }
     if not result.success:
         print(f"IPOPT did not converge: {result.status} after {result.iterations} iterations", file=sys.stderr)
-        _print(out, args.json)
+        print_result(out, args.json)
         return 1
     plan = to_trajectory(result)
     ocp = body_metrics(robot, plan, problem.heading_deg)
@@ -172,29 +172,32 @@ def _solve(args: argparse.Namespace, robot, problem, out_path: Path) -> int:
         if sim_traj is not None:
             sim_traj.metadata["label"] = "simulator (FF+PD)"
         out["html_file"] = str(write_html(plan, args.html, compare=sim_traj, robots=robots))
-    _print(out, args.json)
+    print_result(out, args.json)
     return 0
 
 
-def _gname(gravity: str) -> str:
+def gravity_name(gravity: str) -> str:
+    """A gravity option as it appears in default result names (mars, 3p71)."""
     return str(gravity).strip().lower().replace(".", "p")
 
 
-def _finite(v):
+def finite(v):
+    """`v` with every non-finite float (in nested dicts and lists too) replaced by None."""
     if isinstance(v, float):
         return v if math.isfinite(v) else None
     if isinstance(v, dict):
-        return {k: _finite(x) for k, x in v.items()}
+        return {k: finite(x) for k, x in v.items()}
     if isinstance(v, list):
-        return [_finite(x) for x in v]
+        return [finite(x) for x in v]
     return v
 
 
-def _print(out: dict, as_json: bool) -> None:
-    clean = {k: _finite(v) for k, v in out.items()}
+def print_result(out: dict, as_json: bool) -> None:
+    """A solve's report: one JSON object (no NaN), or one aligned line per key."""
+    clean = {k: finite(v) for k, v in out.items()}
     if as_json:
         print(json.dumps(clean))
         return
     for k, v in clean.items():
-        print(f"{k:36s} {v:.4f}" if isinstance(v, float) else f"{k:36s} {v}")
+        print(f"{k:32s} {v:.4f}" if isinstance(v, float) else f"{k:32s} {v}")
     sys.stdout.flush()

@@ -74,6 +74,22 @@ def base_axis(model: pin.Model, joint: int) -> tuple[str, np.ndarray]:
     return ("prismatic" if name.startswith("P") else "revolute"), rot @ local
 
 
+def base_turns(robot: RobotModel) -> bool:
+    """True when the base can turn (a free flyer, a gantry's pitch joint): the bases whose
+    angular momentum a flight conserves and a take-off's spin constraint concerns."""
+    from trajopt.model.posture import base_velocity_count
+
+    if base_kind(robot) == "free_flyer":
+        return True
+    nb = base_velocity_count(robot)
+    model = robot.model
+    return any(
+        base_axis(model, j)[0] == "revolute"
+        for j in range(1, model.njoints)
+        if model.joints[j].idx_v < nb
+    )
+
+
 class ContactFunctions:
     """SX functions (common subexpressions eliminated) of one robot, gravity and contact set."""
 

@@ -56,20 +56,9 @@ class PushGrid:
 
 def no_spin(robot: RobotModel) -> list[Term]:
     """The take-off spin constraint, for a base that can turn (free flyer, planar)."""
-    from trajopt.ocp.sequence.functions import base_kind
+    from trajopt.ocp.sequence.functions import base_turns
 
-    turns = base_kind(robot) == "free_flyer" or any(
-        robot.model.joints[j].shortname()[10:11] == "R"
-        for j in range(1, robot.model.njoints)
-        if robot.model.joints[j].idx_v < _base_nv(robot)
-    )
-    return [Term("takeoff_spin", lower=0.0, upper=0.0)] if turns else []
-
-
-def _base_nv(robot: RobotModel) -> int:
-    from trajopt.model.posture import base_velocity_count
-
-    return base_velocity_count(robot)
+    return [Term("takeoff_spin", lower=0.0, upper=0.0)] if base_turns(robot) else []
 
 
 def vertical_jump(

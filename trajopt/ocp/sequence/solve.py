@@ -240,7 +240,6 @@ def solve(
     for name, expr in exprs.items():
         val = np.asarray(value(expr)).ravel()
         terms[name] = float(val[0]) if val.size == 1 else float(np.min(val))
-    t_ipopt = float(sum(v for k, v in stats.items() if k.startswith("t_wall_")) or 0.0)
     return SequenceResult(
         problem=problem,
         phases=phases,
@@ -248,7 +247,7 @@ def solve(
         status=status,
         success=success,
         iterations=int(stats.get("iter_count", -1)),
-        solve_time_s=float(stats.get("t_wall_total", t_ipopt)),
+        solve_time_s=float(stats["t_wall_total"]),  # recorded: plugin option record_time
         wall_time_s=time.perf_counter() - start,
         x=np.asarray(value(tr.opti.x)).ravel(),
     )
