@@ -7,7 +7,7 @@ rail (symmetric one-leg rig, hips locked):
 2. the paper's protocol (PID to 17.5 deg, 1.3 s squat, 0.5 s hold, saturated jump) and the
    max-effort heuristic (full torque until lift-off), both in our simulator on the same robot;
 3. the paper's measured or simulated height.
-The loss model is the simulator's calibrated fit (results/loss_fit.json) when it exists,
+The loss model is the simulator's calibrated fit (trajopt/sim/loss_fit.json) when it exists,
 otherwise the simulator's default LossModel (knee damping 0.1 Nms/rad, no motor friction):
 the table says which. A PD squat can overshoot the commanded angle under the
 spring and the weight, so the OCP is also solved with the squat limit the protocol actually
@@ -58,7 +58,7 @@ def loss_model():
         loss = LossModel.calibrated()
         digest = hashlib.sha256(LOSS_FIT_FILE.read_bytes()).hexdigest()[:12]
         return loss, (
-            f"calibrated (results/loss_fit.json, sha256 {digest}...: motor damping "
+            f"calibrated (trajopt/sim/loss_fit.json, sha256 {digest}...: motor damping "
             f"{loss.motor_damping_nms_per_rad:.4g} Nms/rad, motor friction "
             f"{loss.motor_friction_nm:.3g} Nm, knee damping {loss.knee_damping_nms_per_rad:.3g} "
             f"Nms/rad)"

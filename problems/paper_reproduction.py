@@ -1,9 +1,9 @@
 """Reproduce the paper's jumps in the simulator: fit the losses, predict, tabulate, plot.
 
-    python problems/paper_reproduction.py          # fit (results/loss_fit.json), then predict
+    python problems/paper_reproduction.py          # fit (trajopt/sim/loss_fit.json), then predict
     python problems/paper_reproduction.py --no-fit # predict with the committed calibration
 
-Writes results/loss_fit.json, results/paper_reproduction.md, results/paper_*.png and two small
+Writes trajopt/sim/loss_fit.json, results/paper_reproduction.md, results/paper_*.png and two small
 trajectories in results/paper_jumps/. The biped is on the vertical rail with its hips locked
 (the paper's setting); forward jumps use the pitch-locked planar gantry (see
 trajopt.sim.protocol). Experiments are fitted; every other case is predicted without refitting.
@@ -138,7 +138,7 @@ def identifiability(fitted: dict) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--no-fit", action="store_true", help="use the committed results/loss_fit.json")
+    ap.add_argument("--no-fit", action="store_true", help="use the committed trajopt/sim/loss_fit.json")
     args = ap.parse_args(argv)
     RESULTS.mkdir(exist_ok=True)
     wall0 = time.perf_counter()
@@ -421,7 +421,7 @@ def main(argv=None) -> int:
         "ground (in flight nothing loads the joints; the PD part holds nominal). See "
         "trajopt/sim/controllers.py.",
         "",
-        "## Loss calibration (results/loss_fit.json)",
+        "## Loss calibration (trajopt/sim/loss_fit.json)",
         "",
         "Least squares on the relative apex errors of the four experiments over three parameters "
         "(motor viscous damping, motor Coulomb friction, knee Coulomb friction):",

@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 from trajopt.cli import UsageError
+from trajopt.model.olympus import committed_path
 from trajopt.paths import output_path
 
 HELP = (
     "export a robot (.urdf, .yaml, .xml) to MuJoCo MJCF (same bodies, inertias, closures, motors)"
 )
-DEFAULT_URDF = Path(__file__).resolve().parents[2] / "urdf" / "olympus_biped.urdf"
+DEFAULT_URDF = committed_path("olympus_biped.urdf")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -56,7 +56,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--squat-deg", type=float, default=120.0, help="squat angle (default 120)")
     p.add_argument(
         "--loss-model", choices=("default", "calibrated"), default="default",
-        help="simulator losses: default (knee damping 0.1 Nms/rad) or calibrated (results/loss_fit.json)",
+        help="simulator losses: default (knee damping 0.1 Nms/rad) or calibrated (trajopt/sim/loss_fit.json)",
     )  # fmt: skip
     p.add_argument(
         "--spring-natural-length", default="0.2", metavar="M|nominal",

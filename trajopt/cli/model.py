@@ -10,8 +10,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from trajopt.model.olympus import committed_path
+
 HELP = "describe a robot (.urdf, .yaml side file or .xml MJCF; default: urdf/olympus_biped.urdf)"
-DEFAULT_URDF = Path(__file__).resolve().parents[2] / "urdf" / "olympus_biped.urdf"
+DEFAULT_URDF = committed_path("olympus_biped.urdf")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -3,7 +3,7 @@ robot standing or squat-jumping.
 
 Without --robot: the OLYMPUS biped on the vertical rail with its hips locked (the paper's
 setting); with --forward-deg it is on a pitch-locked planar gantry and pushes along a line
-that many degrees behind the vertical. Losses: the calibrated LossModel (results/loss_fit.json)
+that many degrees behind the vertical. Losses: the calibrated LossModel (trajopt/sim/loss_fit.json)
 unless --loss. --protocol stand or squat-jump run the generic protocols
 (trajopt.sim.generic_protocols) on it.
 

@@ -30,7 +30,7 @@ from trajopt.paths import exclusive, output_path, trajectory_output
 HELP = "solve a jump OCP (vertical-jump, forward-jump, jump-and-land, hops, bound or problems/*.py; --robot ROBOT for any robot)"
 ROOT = Path(__file__).resolve().parents[2]
 MAX_KNOTS = 500  # per phase grid (the studies use up to 160): more is refused, not run for hours
-DEFAULT_OUT_DIR = ROOT / "results" / "ocp"
+DEFAULT_OUT_DIR = Path("results") / "ocp"  # relative to the current directory, never the package
 SCRIPTS = {
     "vertical-jump": "vertical_jump.py",
     "forward-jump": "forward_jump.py",
@@ -132,7 +132,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="calibrated",
         choices=("calibrated", "urdf"),
         help="joint losses: the simulator's fit to the paper's experiments "
-        "(results/loss_fit.json, default) or the URDF's <dynamics>",
+        "(trajopt/sim/loss_fit.json, default) or the URDF's <dynamics>",
     )
     paw = parser.add_mutually_exclusive_group()
     paw.add_argument(

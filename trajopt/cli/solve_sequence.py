@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from trajopt.cli import UsageError
+from trajopt.model.olympus import committed_path
 from trajopt.paths import exclusive, trajectory_output
 
 PROBLEMS = ("vertical-jump", "forward-jump", "jump-and-land", "hops", "bound")
@@ -102,7 +103,7 @@ def run_sequence(args: argparse.Namespace, out_path: Path | None = None) -> int:
     from trajopt.model.load import load_robot
 
     if args.robot is None:
-        args.robot = str(Path(__file__).resolve().parents[2] / "urdf" / DEFAULT_ROBOTS[args.problem])
+        args.robot = str(committed_path(DEFAULT_ROBOTS[args.problem]))
     if not 1 <= args.hops <= 10:
         raise UsageError(f"--hops must be in [1, 10], got {args.hops}")
     if not 1 <= args.strides <= 6:

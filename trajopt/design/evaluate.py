@@ -38,7 +38,7 @@ class JumpProtocol:
     torque_limit_nm: float = 21.6
     squat_deg: float = 120.0
     nominal_deg: float = 17.5
-    loss_model: str = "default"  # simulator losses: default | calibrated (results/loss_fit.json)
+    loss_model: str = "default"  # simulator losses: default | calibrated (trajopt/sim/loss_fit.json)
     spring_natural_length: float | str = 0.2  # m, or "nominal"
     housing_contact: bool = True
 

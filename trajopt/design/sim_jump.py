@@ -35,7 +35,7 @@ def _loss_model(name: str):
     if name == "default":
         return LossModel()
     if name == "calibrated":
-        return LossModel.calibrated()  # raises if results/loss_fit.json is missing
+        return LossModel.calibrated()  # raises if trajopt/sim/loss_fit.json is missing
     raise ValueError(f"loss model must be default or calibrated, got {name!r}")
 
 

@@ -17,6 +17,7 @@ The body frame's origin is on the 5-bar motor axes: the paper's body reference f
 from __future__ import annotations
 
 import math
+import os
 import typing
 from dataclasses import asdict, dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
@@ -758,8 +759,28 @@ def write_committed(directory: str | Path = "urdf") -> list[Path]:
     return written
 
 
+CHECKOUT_URDF_DIR = Path(__file__).resolve().parents[2] / "urdf"
+
+
+def committed_path(filename: str) -> Path:
+    """The committed description `filename` (a key of `COMMITTED`): the checkout's `urdf/`
+    file when the package runs from a checkout, else the generator's identical output written
+    once into ``$TRAJOPT_CACHE/urdf`` (default ``~/.cache/trajopt/urdf``), so that an installed
+    package finds its default robots without the repository."""
+    if filename not in COMMITTED:
+        raise ValueError(f"no committed OLYMPUS description {filename!r}: one of {sorted(COMMITTED)}")
+    checkout = CHECKOUT_URDF_DIR / filename
+    if checkout.is_file():
+        return checkout
+    cache = Path(os.environ.get("TRAJOPT_CACHE", Path.home() / ".cache" / "trajopt")) / "urdf"
+    path = cache / filename
+    if not path.is_file() or path.read_text() != generate_urdf(COMMITTED[filename]):
+        write_committed(cache)
+    return path
+
+
 if __name__ == "__main__":
-    for path in write_committed(Path(__file__).resolve().parents[2] / "urdf"):
+    for path in write_committed(CHECKOUT_URDF_DIR):
         print(path)
 
 

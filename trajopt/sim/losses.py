@@ -3,7 +3,7 @@
 One `LossModel` describes these for the simulator and the OCP alike, so both see the same
 robot. The paper gives no values ("tuned to match the experiments"); the calibrated model is
 fitted by :mod:`trajopt.sim.calibration` to the paper's four experiments and stored in
-``results/loss_fit.json``; :meth:`LossModel.calibrated` loads it (and raises if it is missing:
+``trajopt/sim/loss_fit.json``; :meth:`LossModel.calibrated` loads it (and raises if it is missing:
 no silent fallback to defaults).
 
 Joint friction on each motor and knee joint: tau_f = -(b v + tau_c tanh(v / v_eps)). The
@@ -19,8 +19,7 @@ from pathlib import Path
 from trajopt.jsonfile import read_json
 from trajopt.sim.contact import ContactModel
 
-RESULTS_DIR = Path(__file__).resolve().parents[2] / "results"
-LOSS_FIT_FILE = RESULTS_DIR / "loss_fit.json"
+LOSS_FIT_FILE = Path(__file__).with_name("loss_fit.json")  # package data, written by the fit
 
 
 @dataclass(frozen=True)
@@ -80,7 +79,7 @@ class LossModel:
 
     @classmethod
     def calibrated(cls, path: str | Path = LOSS_FIT_FILE) -> LossModel:
-        """The model fitted to the paper's experiments (``results/loss_fit.json``)."""
+        """The model fitted to the paper's experiments (``trajopt/sim/loss_fit.json``)."""
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(
