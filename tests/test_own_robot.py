@@ -1,6 +1,7 @@
 """Bring your own closed-chain robot: a hopper unlike OLYMPUS, and the OLYMPUS quadruped.
 
-The hopper is written here as a plain URDF plus a YAML side file: a torso on a vertical rail,
+The hopper (examples/robots/fourbar_hopper.urdf + .yaml, the tutorial's robot) is a plain URDF
+plus a YAML side file: a torso on a vertical rail,
 an actuated hip, and a knee that is a four-bar linkage (a motor on the thigh turns one crank;
 the other crank and the shank close one planar point loop), one foot. Nothing in it is named
 like OLYMPUS (no frame `body`, no base_x / base_z joints, no 5-bar legs), and the knee motor's
@@ -28,92 +29,14 @@ from trajopt.sim.losses import LossModel
 from trajopt.sim.simulator import SimOptions, Simulator
 
 MARS = 3.71
-HOPPER_URDF = """<?xml version="1.0"?>
-<robot name="fourbar_hopper">
-  <link name="ground"/>
-  <joint name="slider" type="prismatic">
-    <parent link="ground"/><child link="torso"/>
-    <axis xyz="0 0 1"/><limit lower="-2" upper="20" effort="0" velocity="50"/>
-  </joint>
-  <link name="torso">
-    <inertial><origin xyz="0 0 0.05"/><mass value="3.0"/>
-      <inertia ixx="0.02" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.01"/></inertial>
-    <visual><origin xyz="0 0 0.05"/><geometry><box size="0.2 0.15 0.1"/></geometry></visual>
-  </link>
-  <joint name="hip" type="revolute">
-    <parent link="torso"/><child link="thigh"/>
-    <axis xyz="0 1 0"/><limit lower="-1.2" upper="1.2" effort="30" velocity="30"/>
-  </joint>
-  <link name="thigh">
-    <inertial><origin xyz="0 0 -0.15"/><mass value="0.6"/>
-      <inertia ixx="0.005" ixy="0" ixz="0" iyy="0.005" iyz="0" izz="0.0005"/></inertial>
-    <visual><origin xyz="0 0 -0.15"/><geometry><box size="0.03 0.03 0.3"/></geometry></visual>
-  </link>
-  <joint name="crank_drive" type="revolute">
-    <origin xyz="0 0 -0.30"/>
-    <parent link="thigh"/><child link="crank"/>
-    <axis xyz="0 -1 0"/><limit lower="-1.4" upper="1.0" effort="30" velocity="30"/>
-  </joint>
-  <link name="crank">
-    <inertial><origin xyz="0 0 -0.05"/><mass value="0.05"/>
-      <inertia ixx="5e-5" ixy="0" ixz="0" iyy="5e-5" iyz="0" izz="1e-5"/></inertial>
-    <visual><origin xyz="0 0 -0.05"/><geometry><box size="0.01 0.01 0.1"/></geometry></visual>
-  </link>
-  <joint name="shank_pivot" type="revolute">
-    <origin xyz="0 0 -0.10"/>
-    <parent link="crank"/><child link="shank"/>
-    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="0" velocity="50"/>
-  </joint>
-  <link name="shank">
-    <inertial><origin xyz="0.02 0 -0.15"/><mass value="0.4"/>
-      <inertia ixx="0.004" ixy="0" ixz="0" iyy="0.004" iyz="0" izz="0.0004"/></inertial>
-    <visual><origin xyz="0.02 0 -0.15"/><geometry><box size="0.02 0.02 0.35"/></geometry></visual>
-  </link>
-  <joint name="shank_rocker_end" type="fixed">
-    <origin xyz="0.05 0 0"/><parent link="shank"/><child link="shank_pin"/>
-  </joint>
-  <link name="shank_pin"/>
-  <joint name="foot_fixed" type="fixed">
-    <origin xyz="0.02 0 -0.33"/><parent link="shank"/><child link="foot"/>
-  </joint>
-  <link name="foot">
-    <visual><geometry><sphere radius="0.02"/></geometry></visual>
-  </link>
-  <joint name="rocker_pivot" type="revolute">
-    <origin xyz="0.06 0 -0.28"/>
-    <parent link="thigh"/><child link="rocker"/>
-    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="0" velocity="50"/>
-  </joint>
-  <link name="rocker">
-    <inertial><origin xyz="-0.005 0 -0.06"/><mass value="0.05"/>
-      <inertia ixx="6e-5" ixy="0" ixz="0" iyy="6e-5" iyz="0" izz="1e-5"/></inertial>
-    <visual><origin xyz="-0.005 0 -0.06"/><geometry><box size="0.01 0.01 0.12"/></geometry></visual>
-  </link>
-  <joint name="rocker_tip_fixed" type="fixed">
-    <origin xyz="-0.01 0 -0.12"/><parent link="rocker"/><child link="rocker_tip"/>
-  </joint>
-  <link name="rocker_tip"/>
-</robot>
-"""
-HOPPER_SIDE_FILE = """urdf: hopper.urdf
-base: {type: rail, frame: torso}
-closures:
-  - {name: knee_loop, frame1: rocker_tip, frame2: shank_pin, type: point, plane_frame: thigh}
-actuators:
-  - {joint: hip, gear_ratio: 9, rotor_inertia_kg_m2: 3.0e-5}
-  - {joint: crank_drive, peak_torque_nm: 18.0, full_torque_speed_rad_s: 20.0,
-     no_load_speed_rad_s: 35.0, gear_ratio: 9, rotor_inertia_kg_m2: 3.0e-5}
-contacts:
-  - {name: foot, frame: foot, radius_m: 0.02}
-nominal_posture: {hip: 0.15, crank_drive: -0.35}
-"""
+ROBOTS = Path(__file__).resolve().parents[1] / "examples" / "robots"
 
 
 def write_hopper(directory: Path) -> Path:
-    (directory / "hopper.urdf").write_text(HOPPER_URDF)
-    side = directory / "hopper.yaml"
-    side.write_text(HOPPER_SIDE_FILE)
-    return side
+    """The tutorial's four-bar hopper (examples/robots), copied into `directory`."""
+    for name in ("fourbar_hopper.urdf", "fourbar_hopper.yaml"):
+        shutil.copy(ROBOTS / name, directory / name)
+    return directory / "fourbar_hopper.yaml"
 
 
 @pytest.fixture(scope="module")

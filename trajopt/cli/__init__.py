@@ -37,7 +37,8 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
-def _subcommands() -> dict[str, object]:
+def subcommands() -> dict[str, object]:
+    """The subcommand modules by command name (`solve_sequence` -> `solve-sequence`)."""
     found = {}
     for info in pkgutil.iter_modules(__path__):
         if info.name.startswith("_"):
@@ -51,7 +52,7 @@ def _subcommands() -> dict[str, object]:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="trajopt", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name, module in _subcommands().items():
+    for name, module in subcommands().items():
         p = sub.add_parser(name, help=getattr(module, "HELP", ""), description=module.__doc__)
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
