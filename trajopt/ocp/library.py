@@ -21,7 +21,7 @@ from trajopt.ocp.problem import JumpLimits, JumpProblem
 
 SHORT_NAMES = ("vertical-jump", "forward-jump", "jump-and-land")
 PAPER_TAKEOFF_ANGLE_DEG = 30.0  # paper: forward jumps at 30 deg from vertical
-LEAN_MIN_S, LEAN_MAX_S = 0.02, 1.0  # forward jumps' lean durations (the push: <= 0.2 s more)
+LEAN_MIN_S, LEAN_MAX_S = 0.02, 1.0  # forward jumps' lean durations (the stance bound adds 0.2 s for the push)
 LEAN_BAND_GANTRY = 0.5  # forward jumps' lean load band (share of the weight), on the gantry
 LEAN_BAND_FREE_PITCH = 0.25  # and free in pitch (see forward_jump)
 # A transcribed forward flight (see forward_jump): its release grid and velocity-step bound
@@ -59,8 +59,9 @@ def vertical_jump(
 ) -> JumpProblem:
     """Highest vertical jump from a standing squat (rail: like the paper's grid search).
 
-    `knots` 60: the compliant paw's step bound (<= 2.2 ms) then leaves the push its natural
-    length (Mars: 0.089 s against the bound's 0.133 s; at 40 knots the bound is reached)."""
+    `knots` 60: the compliant paw's step bound (<= 2.2 ms, `Stance`) then leaves the push its
+    natural length, where at 40 knots the bound itself would end the push early
+    (problems/vertical_jump.py -> results/ocp/vertical_jump.md lists the push durations)."""
     if base not in ("rail", "planar"):
         raise ValueError(f"base must be 'rail' or 'planar' for a vertical jump, got {base!r}")
     return JumpProblem(
@@ -102,18 +103,15 @@ def forward_jump(
     Forward jumps prepare before they push (they rise, pitch the body and drop into a
     countermovement: ~1 s): `lean_knots` of the `knots` stance knots are this lean (the paw
     held under a near-standing load, `Stance.lean_load_fraction`), the rest the push, whose
-    step resolves the compliant paw (<= 2.2 ms: PUSH_KNOTS = 80 push knots allow 0.18 s; the
-    pushes take 0.09-0.16 s). `lean_knots` None: 80 (12.5 ms steps over a 1 s lean) free in
-    pitch with the flight transcribed, else 40 (25 ms). Free in pitch the lean over the paw is
-    unstable (time constant ~0.2 s on Earth) and amplifies the scheme's error, which the
-    replays from rest measure (with the closed-form flight their error is the flight's
-    anyway). On the
-    free-pitch forward jumps (1 s lean, flight transcribed) the feedforward + PD replay's COM
-    is 1.5-2.7 mm behind the OCP's over the paw at the lean's end with 40 lean knots, and the
-    push turns that into -9.1 to -0.4 % of distance and +1.9 to +5.1 % of apex (0 of 4 within
-    2 %); with 80, solved from the 40-knot optimum (`continuation`), it is within 0.32 mm and
-    the replays within -0.8..+1.9 % and -0.2..+0.7 % (4 of 4; `python
-    problems/lean_study.py`), at the same optima (to 0.002 %) in 1.5-2.0 x the time.
+    step resolves the compliant paw (<= 2.2 ms: PUSH_KNOTS = 80 push knots leave room for
+    pushes of up to 0.18 s, longer than the optima's). `lean_knots` None: 80 (12.5 ms steps over
+    a 1 s lean) free in pitch with the flight transcribed, else 40 (25 ms). Free in pitch the
+    lean over the paw is unstable (time constant sqrt(l / g)) and amplifies the scheme's error,
+    which the replays from rest measure (with the closed-form flight their error is the
+    flight's anyway): with 40 lean knots the feedforward + PD replay's COM drifts behind the
+    OCP's over the paw and the push turns that drift into a few % of distance and apex; with
+    80, solved from the 40-knot optimum (`continuation`), the replays keep the jump at the same
+    optimum (problems/lean_study.py -> results/ocp/lean_study.md measures both).
     `knots` None: `lean_knots` + PUSH_KNOTS (120 with `lean_knots=0`: one uniform grid, the
     whole stance within knots x 2.2 ms). (`Stance` checks the lean's knots, durations and
     band.)
@@ -121,19 +119,20 @@ def forward_jump(
     `Stance.lean_load_fraction`); None: half on the gantry, a quarter free in pitch (at half,
     a tracked replay's paw unloads in the drop and the robot hops mid-stance; `continuation`
     reaches a quarter from half). `lean_max_s`: the lean's longest duration (the distance is
-    flat in it: `trajopt solve forward-jump --lean-max-s 2` gives 2.6309 m with a 1.96 s
-    lean, 2.6310 m with a 0.99 s one at the default 1 s).
+    nearly flat in it: compare `trajopt solve forward-jump --lean-max-s 2` with the default;
+    problems/lean_study.py sweeps shorter bounds).
     `flight_knots` 0: the closed-form flight (the legs in the apex posture from lift-off, the
     body turning at L / I: exact on the gantry); > 0: a transcribed flight to touchdown
     (RATTLE, the legs moving under their torque limits, the body turning with them: the
     free-pitch landing pitch the simulator sees), solved cold (see `continuation`); None:
-    FREE_PITCH_FLIGHT_KNOTS free in pitch, 0 on the gantry (the closed form's free-pitch
-    landing is 2.7-20 deg more pitched in the simulator than it says). Its first
-    min(10, flight_knots // 2) knots are the release (`Flight.release_knots`, up to 0.2 s),
-    and a leg's velocity changes by at most 10 rad/s a step (`Flight.max_velocity_step_rad_s`):
-    at 50 knots a simulator tracking the flight from the OCP's take-off lands within 0.22 % of
-    its distance and 0.05-1.1 deg of its pitch, 1.9 deg on the Mars free angle
-    (problems/forward_jump.py's optima; the 30-knot flight without them: 0.1-15 deg).
+    FREE_PITCH_FLIGHT_KNOTS free in pitch, 0 on the gantry (free in pitch the simulator's legs,
+    driven to the apex posture by PD, turn the body further than the closed form says). Its
+    first min(10, flight_knots // 2) knots are the release (`Flight.release_knots`, their own
+    grid of up to 0.2 s), and a leg's velocity changes by at most 10 rad/s a step
+    (`Flight.max_velocity_step_rad_s`): without them the legs whip within a step and a
+    simulator tracking the flight lands off its pitch; with them it lands near the OCP's
+    distance and pitch (problems/forward_jump.py -> results/ocp/forward_jump.md replays the
+    flights alone from the OCP's take-off).
     """
     if lean_load_fraction is None:
         lean_load_fraction = LEAN_BAND_GANTRY if gantry else LEAN_BAND_FREE_PITCH
@@ -198,14 +197,13 @@ def jump_and_land(
 
     `paw_contact` of the push: rigid by default (the landing's impulse map and stance are rigid
     anyway). The compliant paw needs the vertical jump's stance knots (60; at 30 the paw's step
-    bound caps the push: 2.46 m on Mars) and solves from a cold start on Earth and Mars at
-    40-80 knots (`python problems/jump_and_land.py`, 60 knots: Mars 3.979 m in 188 iterations,
-    3.0 s); replayed on the simulator's compliant paw it reaches 0.4-0.9 % below the OCP's apex
-    but rests 0.6 mm (Mars) / 2.1 mm (Earth) lower, the paw's static compression (the OCP's
-    landing is rigid), where the rigid push's replay on its own paw rests within 0.2 mm: the
-    rigid paw stays the default. (The cold compliant Mars solves that ended
-    Infeasible_Problem_Detected at 30-80 knots stalled on the landing's rest knot, whose
-    position rows repeated knot N-1's: `transcription.schemes.implicit_euler_dynamics(at_rest=True)`.)"""
+    bound caps the push) and solves from a cold start; replayed on the simulator's compliant
+    paw it comes to rest lower than the OCP says by about the paw's static compression (the
+    OCP's landing is rigid), where the rigid push's replay on its own paw rests where the OCP
+    does: the rigid paw stays the default (problems/jump_and_land.py ->
+    results/ocp/jump_and_land.md measures both). The landing's rest knot leaves out the
+    position rows that would repeat knot N-1's: with them the cold compliant solves stalled
+    there as infeasible (`transcription.schemes.implicit_euler_dynamics(at_rest=True)`)."""
     return JumpProblem(
         name="jump_and_land",
         robot=leg_rig("rail", spring_n_per_m),
@@ -235,24 +233,18 @@ def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
     """The problems to solve in turn, each warm-starting the next, the last being `problem`
     (solved from a cold start when there is only it). A lean finer than LEAN_KNOTS is first
     solved at LEAN_KNOTS and then refined from there (`JumpTranscription.lean_refined_x`; no
-    design variables): cold at 80 lean knots the Mars 30 deg jump free in pitch (flight
-    transcribed) took 258 iterations (12.4 s) to an optimum 0.25 % shorter, refined 138 + 70
-    (7.8 s) to the 40-knot one. A lean band tighter than the gantry's
-    is first solved at the gantry's (a cold start at a quarter of the weight hits the iteration
-    limit on the Mars forward jump free in pitch); a free take-off angle first at the paper's
-    30 deg (a feasible point of the free-angle problem: its optimum is at least as long). A
-    forward jump whose flight is transcribed solves cold, at its own band and angle: the four
-    of problems/forward_jump.py at 40 lean knots in 83-138 iterations (2.6-5.0 s; at
-    19de71b, with IPOPT's monotone barrier, 139-363), where the closed-form optimum's seed
-    (`JumpTranscription.set_flight_seed`, `solve(flight_seed=)`) reached the monotone
-    barrier's optima in 315-543 (now Mars 30 deg is 0.26 % longer cold; on the Mars free
-    angle the seeded optimum is 0.006 % longer). A rigid-paw jump-and-land is
-    seeded by its closed-form twin (Earth, Mars, 30 knots, calibrated losses: 1.6883 /
-    3.9978 m in 0.5-0.6 s for both solves, where `problem` alone takes 0.8-1.0 s and stops
-    lower, at 1.6882 / 3.9721 m). A compliant-paw jump-and-land starts cold: it reaches the
-    seeded optimum at 40-50 knots and a higher one at 60-80 (on Mars the closed-form twin, and
-    so the seeded solve, stops 1.3-2.5 cm lower), in 1.2-3.3 s at 40-60 knots (Earth seeded:
-    slower, 1.7-3.5 s)."""
+    design variables): a cold start on the fine lean is slower and can stop at a shorter
+    optimum than the refined coarse one. A lean band tighter than the gantry's is first solved
+    at the gantry's (a cold start at a quarter of the weight can hit the iteration limit free
+    in pitch); a free take-off angle first at the paper's 30 deg (a feasible point of the
+    free-angle problem: its optimum is at least as long). A forward jump whose flight is
+    transcribed solves cold, at its own band and angle: seeding it with the closed-form
+    optimum (`JumpTranscription.set_flight_seed`, `solve(flight_seed=)`) was slower and
+    reached no longer jumps. A rigid-paw jump-and-land is seeded by its closed-form twin (its
+    stance is the twin's; alone from a cold start it is slower and can stop lower). A
+    compliant-paw jump-and-land starts cold: the twin, and so the seeded solve, can stop lower
+    than the cold solve. The forward and jump-and-land studies (problems/forward_jump.py,
+    problems/jump_and_land.py -> results/ocp/) record the iterations and solve time of each row."""
     stance = problem.stance
     if stance.lean_knots > LEAN_KNOTS and problem.design_variables is None:
         coarse = replace(stance, knots=stance.push_knots + LEAN_KNOTS, lean_knots=LEAN_KNOTS)

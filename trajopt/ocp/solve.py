@@ -301,38 +301,32 @@ def solve(
     if problem.landing is not None:
         # Set when the rest knot still carried dependent rows (see transcription: the landing),
         # which made the KKT matrices singular: with MUMPS's default pivot tolerance (1e-6) it
-        # kept reallocating its memory (Earth jump-and-land: 332 iterations at ~0.3 s each),
-        # and IPOPT crawled through the flat valley of the flight and landing motions (Mars:
-        # the apex converged to 1e-7 m by iteration ~600, then 1300 more). Without those rows
-        # IPOPT's defaults solve too, a little slower (measured at 4b7b41c: rigid Earth 0.76 s,
-        # Mars 0.63 s; compliant Mars 60 knots 4.2 s, against 0.53, 0.58 and 3.0 s with them).
+        # kept reallocating its memory, and IPOPT crawled through the flat valley of the flight
+        # and landing motions long after the apex had converged (hence the shorter
+        # acceptable_iter). Without those rows IPOPT's defaults solve too, a little slower; the
+        # jump-and-land study (problems/jump_and_land.py -> results/ocp/jump_and_land.md)
+        # records the iterations and solve time with these settings.
         options["mumps_pivtol"] = LANDING_MUMPS_PIVTOL
         options["acceptable_iter"] = LANDING_ACCEPTABLE_ITER
     plugin = plugin_options(verbose)
     if problem.stance.lean_knots:
-        # A lean's KKT matrices (free in pitch at 40 lean knots: ~3400 variables, 3100
-        # equalities, 3600 inequalities) dominate its solves. Measured on the Mars forward jump
-        # at 30 deg free in pitch, flight transcribed, URDF losses, 40 lean knots (then
-        # benchmarks/bench_ocp.py's default), against IPOPT's
-        # monotone barrier solved to 0.3 x mu and MUMPS's defaults (443 iterations, 19.8 s,
-        # 45 ms an iteration, 72 % in IPOPT and MUMPS):
-        # - the variables' bounds handed to IPOPT as bounds (`detect_simple_bounds`: 1554
-        #   general inequalities instead of 3600, so a smaller KKT system): 246 iterations, 8.6 s;
-        # - MUMPS's AMF ordering (METIS or SCOTCH factorise in ~49 ms, AMF ~30 ms) without its
-        #   permuting scaling: 33 ms an iteration;
-        # - the adaptive barrier, never monotone: 162 iterations, 5.2 s.
-        # In the forward study (python problems/forward_jump.py, calibrated losses, 40 lean
-        # knots) the transcribed flights took 83-138 iterations, 2.6-5.0 s, against 139-363,
-        # 7.0-16.0 s
-        # (Mars 30 deg at an optimum 0.26 % longer, the others the same to 0.1 mm), and the
-        # gantry 63-171 against 112-296 (Mars 30 deg 0.08 % longer, free angle 0.09 % shorter).
+        # A lean's KKT matrices (thousands of variables, equalities and inequalities free in
+        # pitch) dominate its solves. Against IPOPT's monotone barrier solved to 0.3 x mu and
+        # MUMPS's defaults, each of these made the transcribed forward jumps faster, at the
+        # same optima:
+        # - the variables' bounds handed to IPOPT as bounds (`detect_simple_bounds`: fewer
+        #   general inequalities, so a smaller KKT system, and fewer iterations);
+        # - MUMPS's AMF ordering (it factorises these matrices faster than METIS or SCOTCH)
+        #   without its permuting scaling;
+        # - the adaptive barrier, never monotone (fewer iterations).
         # The closed-form flight free in pitch keeps MUMPS's AMF ordering alone and IPOPT's
         # monotone barrier, each barrier problem of a cold solve solved to 0.3 x mu (from the
         # closed-form guess IPOPT otherwise settles on a small hop at mu ~ 0.1-0.02 and grows
-        # the jump in ~500 short steps near the bounds: the forward study's solves took 1750
-        # iterations instead of 2202). With the simple bounds and without the permuting
-        # scaling its study rows took 148-600 iterations against 158-359, and the adaptive
-        # barrier stepped into NaNs of its touchdown formula.
+        # the jump in many short steps near the bounds). With the simple bounds and without the
+        # permuting scaling it was no faster, and the adaptive barrier stepped into NaNs of
+        # its touchdown formula. The forward study (problems/forward_jump.py ->
+        # results/ocp/forward_jump.md) and benchmarks/bench_ocp.py (-> results/benchmarks.md)
+        # record the iterations and solve times with these settings.
         options["mumps_pivot_order"] = LEAN_MUMPS_PIVOT_ORDER
         if problem.flight.closed_form and not problem.lock_pitch:
             if warm_start is None:
