@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 CACHE_DIR = Path(os.environ.get("TRAJOPT_CACHE", Path.home() / ".cache" / "trajopt")) / "casadi"
-COMPILE_FLAGS = ("-O1",)  # -O2 takes ~4x longer on the expanded NLP for ~10 % faster code
+COMPILE_FLAGS = ("-O1",)  # -O2 compiles the expanded NLP much longer for little faster code
 
 
 class NotCompiled(RuntimeError):

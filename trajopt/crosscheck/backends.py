@@ -43,7 +43,8 @@ nominal or a free apex posture, body-apex or paw-clearance objective).
 Compiled backends: the NLP's functions (objective, constraints, their derivatives and the
 Lagrangian Hessian) are generated as C by CasADi, compiled once with gcc (COMPILE_FLAGS) into a
 cache directory keyed by the hash of the generated source, and loaded back as the solver's
-NLP. The expanded NLP is 4-8 MB of C: a first compilation takes about a minute.
+NLP. The expanded NLP is megabytes of C, so a first compilation is slow (benchmarks/bench_backends.py
+reports it as `compile_s`); later runs load the cached library.
 """
 
 from __future__ import annotations
@@ -350,7 +351,7 @@ class _StageWriter:
         the next knot's, q_{k+1} = q_k + h u_k, as a function of (x_k, u_k). The same rows as
         phi(q_{k+1}) = 0 at stage k+1 (the gap row makes them equal), but FATROP's Riccati
         recursion then has no state-only equality to push back a stage (with them at their own
-        stage it picked another local optimum at N = 40, 1.3e-4 lower)."""
+        stage it could pick another, slightly lower local optimum)."""
         out = [x["q"]] if k == 0 else []
         if u is not None and k < self.n:
             out.append(x["q"] + x["T"] / self.n * u["vel"])
@@ -473,10 +474,11 @@ def _compiled_nlp(nlp: dict, solver: str, options: dict, allow_compile: bool) ->
 # Both backends decrease the barrier parameter one step at a time. With the fast monotone
 # decrease (IPOPT's and FATROP's default) mu falls from 0.1 to 2e-6 in one iteration once the
 # first barrier problem is solved, and the long step that follows decides between local optima
-# of this nonconvex NLP that lie 1e-4 apart in apex: the two solvers, whose iterates agree to
-# 4-5 digits up to that point, then part (at its iterate FATROP finds a slight negative
+# of this nonconvex NLP that lie close together in apex: the two solvers, whose iterates agree
+# closely up to that point, can then part (at its iterate FATROP finds a slight negative
 # curvature and regularises the Hessian, IPOPT at its own does not). One step at a time, both
-# reach `trajopt solve`'s optimum at N = 20, 30 and 40 (not a guarantee: see the README).
+# reach `trajopt solve`'s optimum on the benchmarked grids (benchmarks/bench_backends.py
+# compares the optima; not a guarantee).
 
 
 def ipopt_stage_options(max_iter: int = 2000) -> dict:

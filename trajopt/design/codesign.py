@@ -8,8 +8,8 @@ placements, inertias and spring are exact polynomials of x (:mod:`trajopt.model.
 so IPOPT sees exact gradients of the apex with respect to the design and the trajectory at
 once. No design that cannot close is visited: the closures hold at every knot of the NLP.
 
-Local optima: the fixed-design OCP has poor ones (on Mars at l1 = 0.30 a cold start ends at
-1.0 m instead of 7.2 m). Multistart guards against them: the NLP is solved from the paper's
+Local optima: the fixed-design OCP has poor ones (a cold start at an extreme design, e.g. on
+Mars at l1 = 0.30, can end at a fraction of the apex a warm start reaches). Multistart guards against them: the NLP is solved from the paper's
 design and from the best designs of the OCP grid (distinct basins, `top_designs`); the best
 optimum is kept and every start's result is reported, so agreement between starts is visible.
 

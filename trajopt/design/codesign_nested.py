@@ -8,7 +8,7 @@ so far. Multistart from the best designs of the OCP grid; since Nelder-Mead only
 improvements, the result is at least as high as its best start. Continuation: each start is
 reached by warm-started solves along a line from the nearest design already solved (the
 paper's design first), because a cold start at an extreme design can fall into a poor local
-optimum (1.0 m instead of 7.2 m on Mars at l1 = 0.30). Designs whose 5-bar cannot close along
+optimum (see :mod:`trajopt.design.codesign`). Designs whose 5-bar cannot close along
 the squat, or whose OCP fails, count as -inf. It needs tens of OCP solves where the NLP of
 :mod:`trajopt.design.codesign` needs one per start.
 """

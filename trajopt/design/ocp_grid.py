@@ -39,10 +39,9 @@ from trajopt.model.olympus import OlympusParams
 
 OCP_EVALUATOR = "ocp"
 # The design studies' stance paw and knots. Not the OCP's default compliant paw: with it the
-# co-design NLP's optimum is not the fixed-design optimum at its own design (Mars, l1 l3 k
-# from the paper's design, spring natural length 0.2 m: compliant, 60 knots 8.471 m, the
-# fixed-design re-solve warm-started there 8.508 m; rigid, 40 knots 8.4975 m both), failing
-# the co-design's validation (tests/test_design_codesign.py).
+# co-design NLP's optimum is not the fixed-design optimum at its own design (the fixed-design
+# re-solve warm-started there jumps higher), failing the co-design's validation
+# (tests/test_design_codesign.py); with the rigid paw at 40 knots the two agree.
 OCP_STUDY_PAW = "rigid"
 OCP_STUDY_KNOTS = 40
 PAW_RADIUS_M = OlympusParams().paw_radius_m

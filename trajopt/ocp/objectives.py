@@ -28,7 +28,7 @@ from trajopt.model.closure import passive_joints, project_closure, project_veloc
 FLIGHT_RATE_HZ = 200.0  # sampling rate of the interpolated closed-form flight
 MAX_FLIGHT_SAMPLES = 5000  # at most: a longer flight is sampled coarser (25 s at 200 Hz)
 # Min-jerk blend of the legs to the apex posture (at most the time to apex): about as fast as
-# the simulator's PD hold (kp 85, kd 2) brings the motors to rest after lift-off (~0.04 s).
+# the simulator's PD hold (kp 85, kd 2) brings the motors to rest after lift-off.
 FLIGHT_BLEND_S = 0.05
 # An apex paw clearance this far below zero is still the NLP's clearance >= 0 within IPOPT's
 # constraint tolerance (1e-8 scaled): the paws touch down at the apex.
@@ -278,9 +278,9 @@ def ballistic_flight(
 
 def pitched_flight_metrics(fns, q0: np.ndarray, flight: FlightSamples) -> dict:
     """A body free in pitch: the jump's metrics from the sampled flight, which turns the body
-    at L / I(q_apex) (`flight_metrics` keeps the apex posture level: the NLP's objective, up
-    to 11 mm above the pitched apex and 1.2 % short of the pitched distance on the forward
-    jumps). Keys as flight_metrics'
+    at L / I(q_apex) (`flight_metrics` keeps the apex posture level: the NLP's objective, a
+    little above the pitched apex and short of the pitched distance on the forward jumps).
+    Keys as flight_metrics'
     apex_body_height_m, paw_clearance_m and, planar, distance_m and apogee_m."""
     out = {
         "apex_body_height_m": flight.body_apex_m,

@@ -101,8 +101,8 @@ class Flight:
     by the torque limit in a few tens of ms); `max_velocity_step_rad_s` bounds the change of
     every leg coordinate's velocity from one step to the next, so that each grid resolves the
     motion it carries. Unresolved, the optimiser swung the legs at the grid's own frequency
-    (chords of +-58 rad/s, the body pitching at +-20 rad/s) and a simulator tracking that
-    flight landed up to 15 deg off its pitch."""
+    (alternating chords, the body pitching back and forth with them) and a simulator tracking
+    that flight landed far off its pitch."""
 
     knots: int = 0
     duration_s: tuple[float, float] = (0.05, 4.0)

@@ -102,7 +102,7 @@ class JumpProblem:
     `ContactModel` in `loss_model().contact`; "rigid" keeps the paw on the ground at its
     anchor (no-slip, zero penetration). `level_start`: a body free in pitch starts level
     (the robot standing, as the forward jumps do; otherwise the OCP may start from any
-    balanced tilt, as the planar vertical jumps do: their start tilts 6.1-6.4 deg).
+    balanced tilt, as the planar vertical jumps do: their optima start a few degrees tilted).
     """
 
     name: str

@@ -3,7 +3,7 @@
 The OCP plans its flight from its own take-off. A robot, or the simulator replaying the OCP's
 push, leaves the ground in another state, and over a long flight a small error in the angular
 momentum becomes a large one in the landing pitch: tracking the OCP's flight, the simulator
-lands the Mars 30 deg jump free in pitch at 30 deg where the OCP lands at its 20 deg bound. At
+can land a Mars jump free in pitch well past the landing-pitch bound the OCP lands on. At
 lift-off the robot knows its state; `replan_flight` solves the same transcribed flight from it
 (the transcription's flight builders, `trajopt.ocp.transcription`: RATTLE for the legs, the
 momentum conserved exactly, the legs under their torque limits), at least effort with the OCP's
@@ -12,7 +12,9 @@ not a bound: where the legs cannot steer all of a take-off's extra spin away the
 closest), starting from the OCP's own flight. The legs hold the nominal posture over the last
 fifth of the knots after the release instead of half, so that they steer for longer. The
 replay re-plans once more half-way to the planned touchdown, from the state reached: the first
-plan's own discretisation error (~1 deg of pitch over a Mars flight) is then mostly corrected.
+plan's own discretisation error (of the order of a degree of pitch over a Mars flight) is
+then mostly corrected (problems/forward_jump.py -> results/ocp/forward_jump.md lists the
+replays' touchdown pitch with and without the re-plan).
 The COM's parabola is the take-off's, so the distance is what the push made it; what the legs
 can still choose is the landing pitch.
 """
@@ -35,18 +37,17 @@ from trajopt.ocp.transcription.variables import rattle_flight_variables
 PITCH_TARGET_TOL_RAD = 0.005  # the touchdown pitch's weight: 1 / tol^2 against the effort
 # The re-planned legs hold the nominal posture over the last fifth of the knots after the
 # release (the OCP: the last half), so they can steer a take-off's extra spin for longer: at
-# half, the free-angle jumps of problems/forward_jump.py landed at 23-28 deg, at a fifth 15-19
-# (tracked with TVLQR and open loop from the push)
+# half the free-angle jumps of problems/forward_jump.py, tracked with TVLQR and open loop from
+# the push, landed past the pitch bound, at a fifth within it
 REPLAN_HOLD_SHARE = 0.2
 # The flight is re-planned again half-way to the planned touchdown, from the state reached
-# (`validate.OcpReplay`): the simulator tracking one plan from the lift-off lands the Mars
-# 30 deg jump of problems/forward_jump.py 0.6-1.0 deg past the plan's pitch (the 50-knot
-# flight's own error: from the OCP's take-off its flight lands 1.1 deg past), with a second
-# plan 0.02-0.12 deg past
+# (`validate.OcpReplay`): the simulator tracking one plan from the lift-off lands past the
+# plan's pitch by about the transcribed flight's own error (as it does tracking the OCP's
+# flight from the OCP's take-off); a second plan removes most of it
 MID_FLIGHT_REPLAN_SHARE = 0.5
 # The re-plan aims this far inside the landing-pitch bound (the OCP's pitch sits on it): the
-# simulator tracking the two plans landed problems/forward_jump.py's jumps up to 0.12 deg
-# past their pitch, so aimed at the bound up to 20.12 deg
+# simulator tracking the two plans lands a little past their pitch (well within this margin
+# on problems/forward_jump.py's jumps), so aimed at the bound it would land past it
 PITCH_BOUND_MARGIN_DEG = 0.5
 
 

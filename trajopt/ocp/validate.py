@@ -38,13 +38,13 @@ def replay_lqr_weights(problem=None):
     """The TVLQR weights of the "feedforward-lqr" replay of `problem`: Bryson weights on the
     state, the torque weight 1 / (fraction x limit)^2. The fraction is the paw's load margin:
     - 1e-3 (a minimum-effort regulator) for one uniform stance grid: the free-pitch forward
-      jump then swings at the OCP's normal-force margin, and a stiffer feedback (0.01-0.1)
-      unloads the paw within 50 ms and the replay hops (the Mars rigid-paw jumps of
-      problems/lqr_replay.py: -99.8 % at 3e-2);
+      jump then swings at the OCP's normal-force margin, and a stiffer feedback unloads the
+      paw early in the push and the replay hops (problems/lqr_replay.py ->
+      results/ocp/lqr_replay.md measures the fractions on the Mars rigid-paw jumps);
     - 3e-2 for a stance with a lean (`Stance.lean_knots`), whose load band holds the paw
-      near the weight: the firmer hold of the unstable lean landed the eight forward jumps of
-      problems/forward_jump.py within 1.7 % (distance and apex, on the optima of its commit);
-      at 1e-3 the lean drifted 0.01 rad in pitch and they landed up to 4.1 % off."""
+      near the weight: the firmer hold of the unstable lean keeps the forward jumps' replays
+      closer to the OCP than 1e-3, under which the lean drifts in pitch
+      (problems/forward_jump.py -> results/ocp/forward_jump.md has the TVLQR replays)."""
     from trajopt.sim.lqr import LqrWeights
 
     lean = problem is not None and bool(problem.stance.lean_knots)
@@ -375,8 +375,8 @@ def _rattle_interpolant(t, q, v, grid):
     velocity between; second order like the scheme). It passes through the knots exactly: the
     scheme's other continuous model, accelerations constant on the torque cells
     [t_k - h/2, t_k + h/2] with q their integral from q_0, drifts by h^2 / 8 x the change in
-    acceleration, 4e-3 rad by the end of a 25 ms-step lean (Stance.lean_knots); on the
-    free-pitch forward optima a TVLQR that tracked it landed up to 6.1 % off, 3.7 % with this."""
+    acceleration, which adds up over a long-step lean (Stance.lean_knots); on the free-pitch
+    forward optima a TVLQR that tracked it landed further off than one tracking this."""
     spline = CubicHermiteSpline(t, q, v, axis=0)
     return spline(grid), spline(grid, 1)
 

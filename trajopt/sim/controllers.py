@@ -16,11 +16,11 @@ The OLYMPUS paper's squat-angle jump controllers (`PaperProtocol`, `MaxEffort`) 
 Gains (the paper gives none): kp = 85 Nm/rad, kd = 2 Nms/rad, the authors' later simulators.
 The paper's protocol is a PID ("PID at 500 Hz"): `PAPER_GAINS` adds ki = 400 Nm/(rad s), an
 integral time kp/ki = 0.21 s. Under the static spring and body load a PD squat goes deeper
-than commanded (92.5 deg for 90, ~126 for 120 at k 435); with this integral the error left at
-the end of the 0.5 s hold is below 0.2 deg at 90-120 deg and k 435-870 (a ramp load of
-a Nm/s leaves a/ki rad at the end of the 1.3 s squat, which then decays with kp/ki). On the
-design grid's corner designs (l1 0.1-0.3 m, l3 0.15-0.45 m, k 600-1000 N/m) the PID and the PD
-succeed or fail alike; none diverges.
+than commanded; with this integral the squat reaches the commanded angle by the end of the
+0.5 s hold (a ramp load of a Nm/s leaves a/ki rad at the end of the 1.3 s squat, which then
+decays with kp/ki; tests/test_sim_controllers.py asserts both). On the design grid's corner
+designs (l1 0.1-0.3 m, l3 0.15-0.45 m, k 600-1000 N/m) the PID and the PD succeed or fail
+alike; none diverges.
 Anti-windup: the integral only changes while the command is inside the torque limit (or where
 the change moves a saturated command back towards it), and its torque ki * I is clamped to
 the torque limit. At the jump command the integral is reset to zero: it held the squat's
@@ -30,8 +30,8 @@ just before lift-off the integral acts again. The integrator runs only while a p
 the ground (the contact flags the controller gets): a static load to remove exists only in
 stance; in flight the integral is zero and the PD part holds the nominal posture exactly
 (nothing loads the joints in free fall, the knee spring is slack at nominal).
-`integrate_in_flight=True` gives the always-on PID instead: it changes the apex by ~0.1 mm and
-the paw clearance by ~1 mm (tests/test_sim_controllers.py), but its slow integral mode keeps
+`integrate_in_flight=True` gives the always-on PID instead: it barely changes the apex and
+the paw clearance (tests/test_sim_controllers.py bounds the change), but its slow integral mode keeps
 the legs moving through an Earth flight, which disables the simulator's ballistic
 fast-forward. `JointPD` and `FeedforwardPD` default to PD (ki = 0).
 """

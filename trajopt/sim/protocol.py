@@ -248,8 +248,8 @@ def simulate_paper_jump(
     from the squat it reached (the paper's data keeps every design), with `partial_squat`.
     `housing_contact`: see `simulate_jump`.
     `gains`: the joint PID (default the paper protocol's, `controllers.PAPER_GAINS`).
-    `landing_time_s` is simulated after the first touchdown (the landing's penetration peak
-    comes within ~50 ms); the flight is filled in ballistically once the legs are at rest.
+    `landing_time_s` is simulated after the first touchdown (long enough for the landing's
+    penetration peak); the flight is filled in ballistically once the legs are at rest.
     """
     base = {
         "ok": False,

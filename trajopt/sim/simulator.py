@@ -21,14 +21,15 @@ within `contact_margin_m` of the ground. A run that produces NaN, lets a closure
 Cheaper options (`SimOptions.scheme`, `flight_scheme`, `quiet_scheme`): the explicit midpoint
 rule, two right-hand sides per step instead of four. Second order, and exact for a ballistic
 flight (constant acceleration) like RK4; its closure drift is larger (more projections). As
-`flight_scheme` it keeps the apex of the paper jump within 4e-5 of the converged value (RK4:
-also 4e-5, tests/test_sim_schemes.py) at 12 % fewer right-hand sides; RK4 stays the default
-everywhere (the results in results/ are made with it).
+`flight_scheme` it keeps the apex of the paper jump as close to the converged value as RK4 does
+(tests/test_sim_schemes.py asserts the bound) with fewer right-hand sides; RK4 stays the
+default everywhere (the results in results/ are made with it).
 
 Compiled dynamics (`SimOptions.dynamics="compiled"`, :mod:`trajopt.sim.compiled`): the same
 right-hand side written with CasADi on the model's twin and each control period (all its
-substeps) generated as C, compiled once with gcc (cached) and called once per period: about
-5x less wall time at the same settings, the same trajectory to round-off (closures solved as
+substeps) generated as C, compiled once with gcc (cached) and called once per period: less
+wall time at the same settings (benchmarks/bench_sim.py -> results/benchmarks.md), the same
+trajectory to round-off (closures solved as
 an exact KKT system of their in-plane rows, which is what Pinocchio's proximal solve converges
 to). It needs gcc (a clear error names the option otherwise); `acceleration` and the default
 stay on Pinocchio. In the compiled runs the friction anchors live in the compiled state, not

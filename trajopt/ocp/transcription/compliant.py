@@ -46,8 +46,8 @@ from trajopt.ocp.transcription.variables import PhaseVariables
 # Compliant paw: the stance step h resolves the fastest paw-contact mode, omega h <= this.
 # Stormer-Verlet is stable for omega h < 2 and shifts the mode's frequency by 1 % at 0.5 and
 # 4.7 % at 1; an unresolved contact mode aliases (knot-to-knot alternating forces) and lets the
-# optimiser gain from the discretisation: at omega h <= 1 the 40-knot Mars jump found a 0.16 s
-# countermovement "worth" +1.7 % that an 80-knot grid does not have (and the simulator not).
+# optimiser gain from the discretisation: at omega h <= 1 a 40-knot Mars jump found a short
+# countermovement "worth" some apex that an 80-knot grid does not have (and the simulator not).
 CONTACT_MODE_RESOLUTION = 0.5
 
 

@@ -13,18 +13,20 @@ Transcribed to touchdown (`Flight(knots=M)` ending the jump): RATTLE from the ta
 velocity (shared with the stance) to a last knot where the paw is on the ground. The closed
 form turns a body free in pitch at L / I(q_apex) from lift-off, as if the legs reached the apex
 posture at once; in the simulator the legs get there from their take-off speed and the shape
-change turns the body further (16-40 deg at touchdown where the closed form says 6.5-20).
+change turns the body further (problems/forward_jump.py -> results/ocp/forward_jump.md lists
+both touchdown pitches).
 Transcribed, the legs move under their torque limits and the body turns with them; the
 distance and the pitch bound are the touchdown knot's. The legs' rows are RATTLE's; the base's
 are replaced by the momentum, conserved exactly (`flight_momentum`: the COM on the parabola at
 the knots, the angular momentum at the chord midpoints): RNEA's base rows at Verlet's knot
 velocities are not a discrete conservation law, and legs alternating knot to knot (a mode the
-knot velocities do not see) propelled a 30-knot Earth jump to 25 m. Implicit Euler would drop
+knot velocities do not see) propelled a jump far beyond any the motors can make. Implicit
+Euler would drop
 the ballistic COM by g h T / 2 (8 cm over a 0.7 s flight at 30 knots). The flight resolves the
 legs' motion: its first `Flight.release_knots` steps have their own grid (the legs leave their
-take-off speed of ~30 rad/s there) and a leg's velocity changes by at most
+take-off speed, tens of rad/s, there) and a leg's velocity changes by at most
 `Flight.max_velocity_step_rad_s` a step (unresolved, the optimum swung the legs at the grid's
-frequency and a simulator tracking it landed up to 15 deg off its pitch).
+frequency and a simulator tracking it landed far off its pitch).
 """
 
 from __future__ import annotations
@@ -145,7 +147,7 @@ def flight_momentum(ctx: NlpContext, ph: PhaseVariables) -> None:
     (and its velocity at touchdown), and the angular momentum about the COM constant at
     every chord's midpoint (L(q_k+1/2, u_k)) and at touchdown. RNEA's base rows at Verlet's
     knot velocities do not conserve momentum: legs alternating knot to knot (a mode the
-    knot velocities do not see) propelled a 30-knot Earth jump to 25 m."""
+    knot velocities do not see) propelled a jump far beyond any the motors can make."""
     f, opti, g = ctx.fns, ctx.opti, ctx.g
     n = ph.knots
     q, u, v_end = ph.q, ph.extras["chords"], ph.extras["v_end"]

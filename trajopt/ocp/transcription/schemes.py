@@ -15,9 +15,9 @@ and RATTLE half steps at both ends: from rest at q_0, and to the take-off veloci
 J_c(q_N) v_N = 0, J_paw(q_N) v_N = 0 (the projection whose multipliers are the knot-N
 forces). The constraint forces act at a knot between two chords of the constraint manifold,
 so their work is O(h^3) per step; the scheme is second order and conserves energy to O(h^2)
-instead of damping it. Measured: the energy residue (motor work - losses - energy gained) is
-~0.1 % of the motor work at 40 knots, and a near-rigid-contact simulation reproduces the apex
-within 0.2 %. With two grids (a lean, a release) the steps vary: q_k+1 = q_k + h_k u_k and the
+instead of damping it: the energy residue (motor work - losses - energy gained) is a small
+share of the motor work, and a near-rigid-contact simulation reproduces the apex
+(tests/test_ocp_vertical.py bounds both; every result reports its residue). With two grids (a lean, a release) the steps vary: q_k+1 = q_k + h_k u_k and the
 knot balance takes acc = (u_k - u_k-1) / ((h_k-1 + h_k) / 2) (the variational integrator of
 the two grids; the same scheme where they are equal).
 
@@ -27,8 +27,9 @@ jump-and-land, whose impulse map takes the knot velocity before it):
     q_k+1 = q_k + h v_k+1,  rnea(q_k+1, v_k+1, (v_k+1 - v_k) / h) = forces at q_k+1.
 
 q_k and q_k+1 both satisfy phi = 0, so J_c(q_k+1) v_k+1 = O(h |v|^2): the constraint work
-vanishes with h and the scheme's own error is dissipative (~3 % of the motor work at 40
-knots, a 1-2 % lower apex), so the optimiser cannot gain energy from the discretisation.
+vanishes with h and the scheme's own error is dissipative (a few % of the motor work and a
+lower apex than RATTLE's; tests/test_ocp_vertical.py bounds it), so the optimiser cannot gain
+energy from the discretisation.
 
 Both impose the closures at position level only: the velocity level then holds to O(h) (and
 exactly at RATTLE's take-off); imposing both at every knot would over-determine the system
@@ -54,7 +55,7 @@ def rattle_dynamics(ctx: NlpContext, ph: PhaseVariables) -> None:
     two chords of the constraint manifold, their work is O(h^3) per step (second order,
     not dissipative). A lean's variable steps: h is (h_k-1 + h_k)/2 and the knot velocity
     Verlet's u_k-1 + (h_k-1 / 2) a_k, the chords weighted h_k : h_k-1 (their plain mean
-    would be ~0.3 rad/s off at the knees where the lean's long step meets the push's).
+    would be off at the knees where the lean's long step meets the push's short one).
     Start: half step from rest, u_0 = (h/2) a(q_0) (a flight: from the take-off
     velocity, u_0 = v_0 + (h/2) a(q_0)); end: half step to the take-off (touchdown)
     velocity v_end with J_c(q_N) v_end = 0 and, for a rigid stance, J_paw(q_N) v_end = 0
