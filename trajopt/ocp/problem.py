@@ -85,10 +85,10 @@ class JumpProblem:
     """What to optimise: a sequence of phases on a robot, under limits, for an objective.
 
     `robot`: the OLYMPUS variant (the rail one-leg rig for vertical jumps, the planar one-leg
-    rig for forward jumps; see `trajopt.ocp.problems`). `objective`: body-apex (maximise the
-    body's apex height), paw-clearance (maximise the paw's apex height), distance (maximise the
-    horizontal distance to touchdown), energy (least electrical energy reaching
-    `target_height_m` or `target_distance_m`). `flight_posture`: the legs hold the nominal
+    rig for forward jumps; :mod:`trajopt.ocp.library` builds the standard problems).
+    `objective`: body-apex (maximise the body's apex height), paw-clearance (maximise the paw's
+    apex height), distance (maximise the horizontal distance to touchdown), energy (least
+    electrical energy reaching `target_height_m` or `target_distance_m`). `flight_posture`: the legs hold the nominal
     posture in flight (the paper, like-for-like) or take the best posture at the apex.
     `takeoff_angle_deg`: the COM's take-off direction from vertical (None: free; planar only).
     `spring_smoothing_m`: softplus width of the tension-only spring; `friction_smoothing_rad_s`:
