@@ -6,7 +6,7 @@ default scheme) on the rigid stance paw (the stage-wise NLP does not write the c
 that `trajopt solve` models by default). Ours: the
 same NLP in stage order (`trajopt.crosscheck.backends.build_stagewise`) solved by IPOPT, FATROP
 (stage-wise Riccati), and both on CasADi-generated C compiled with gcc (cached under
-~/.cache/trajopt/casadi; a first compilation takes about a minute per N and solver and is
+~/.cache/trajopt/casadi; a first compilation is slow, once per N and solver, and is
 reported as `compile_s`, never inside the solve time), and the baseline's own NLP (Opti order,
 `trajopt solve`'s IPOPT options) on compiled C. Every row says whether the backend
 converged and how far its optimum (the body apex) is from the baseline's; a backend that did

@@ -2,11 +2,12 @@
 spent evaluating functions (CasADi, SX expanded) versus in IPOPT and MUMPS.
 
 Targets (2-core machine): rail vertical jump < 1 s, planar forward jump < 5 s (on the gantry;
-free in pitch too: with the closed-form flight `trajopt solve` runs a two-solve
-continuation, iterations and time their sums; with the flight transcribed, the default, one
-solve, with the URDF's losses and with the calibrated ones, `trajopt solve`'s default),
-jump-and-land < 10 s of solver time. Prints a table; `--repeat N` takes the
-median of N solves.
+free in pitch too, where `trajopt solve` runs a two-solve continuation, `library.continuation`,
+whose iterations and time are the sums: with the closed-form flight the lean band is reached
+from the gantry's; with the flight transcribed, the default, the 80-knot lean is refined from
+a cold 40-knot solve, with the URDF's losses and with the calibrated ones, `trajopt solve`'s
+default), jump-and-land < 10 s of solver time. Prints a table; `--repeat N` takes the median
+of N solves.
 
     python benchmarks/bench_ocp.py [--repeat 3]
 """
@@ -30,7 +31,8 @@ CASES = [
         lambda: continuation(forward_jump(gravity="mars", gantry=False, flight_knots=0)),
         5.0,
     ),
-    # free in pitch with the flight transcribed to touchdown (the default): one cold solve
+    # free in pitch with the flight transcribed to touchdown (the default): a cold solve at 40
+    # lean knots, then the default 80 refined from it (two solves)
     (
         "forward 30 deg, pitch + flight, Mars",
         lambda: continuation(forward_jump(gravity="mars", gantry=False, flight_knots=50)),

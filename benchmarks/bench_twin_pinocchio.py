@@ -7,7 +7,7 @@ is first checked against Pinocchio at the benchmark state (1e-9); a mismatch rai
 Per call: one Python call of the `ca.Function` (CasADi's virtual machine) against one Python
 call of the Pinocchio binding. Batched: `Function.map(B)` over B states, per state, in the
 virtual machine and as CasADi-generated C compiled once (cached), against the per-call
-Pinocchio time (a Python call, so the baseline includes the binding's ~1 us overhead and the
+Pinocchio time (a Python call, so the baseline includes the binding's call overhead and the
 ratio is a lower bound on twin / bare C++). Two more rows try the derivatives without
 compilation: the Jacobian built in reverse mode (one adjoint sweep per output row, fewer SX
 instructions than `ca.jacobian`'s choice) and the map evaluated by 2 threads (both cores,

@@ -15,8 +15,8 @@ Rows (see each bench_* module for what exactly is timed):
 Every time is a median of repeated runs; `ratio` = ours_s / baseline_s, both measured in this
 run (below 1: ours is faster). Rows whose dependency is missing say so.
 Usage: python benchmarks/run.py [--quick] [--json] [--only twin,mujoco,ocp,grid,codesign]
-`--quick` (fewer repeats, no first-time compilation) finishes within about a minute once the
-compiled-code cache is warm (one run without --quick warms it).
+`--quick` (fewer repeats, no first-time compilation) is a short run once the compiled-code
+cache is warm (one run without --quick warms it).
 """
 
 from __future__ import annotations

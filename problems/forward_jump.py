@@ -26,12 +26,12 @@ replayed without feedback: the check that the OCP's push is the simulator's, and
 feedforward + PD from there (`sim_push_feedforward-pd_*`). Joint PD does not feed back the
 body's state, so the FF+PD replay from rest carries the lean's drift over the paw into the
 push; the transcribed rows resolve the lean with 80 knots (`forward_jump`'s default there),
-which brings that replay within 2 % (with 40: -9.1 to -0.4 % in distance, up to +5.1 % in
-apex, `problems/lean_study.py`); the closed-form flight's rows keep 40 (their replays also
+which brings that replay close to the OCP's jump where 40 knots do not
+(`problems/lean_study.py` -> results/ocp/lean_study.md); the closed-form flight's rows keep 40 (their replays also
 carry the closed form's flight error). Free in pitch
 the table also lists the body's pitch at touchdown, the OCP's (its closed-form flight turns
 the body at L / I from lift-off, the legs switched to the apex posture at once) against the
-simulator's (the legs driven there by PD, which turns the body further: up to ~20 deg more).
+simulator's (the legs driven there by PD, which turns the body further).
 Each free-pitch jump is then solved with its flight transcribed to touchdown (`forward_jump`'s
 default free in pitch, 50 flight knots, solved cold at 40 lean knots and then at its 80 from
 there: "free pitch, flight transcribed"): the

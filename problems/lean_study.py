@@ -21,7 +21,7 @@ the FF+PD replay's drift at the lean's end: the COM's horizontal position over t
 simulator minus OCP (`ffpd_lean_end_com_error_mm`). Rows are written as they finish (an
 interrupted run keeps them).
 
-    python problems/lean_study.py          # -> results/ocp/lean_study.json, .md (~6 min)
+    python problems/lean_study.py          # -> results/ocp/lean_study.json, .md
 """
 
 from __future__ import annotations

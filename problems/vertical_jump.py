@@ -6,10 +6,10 @@ at rest in any posture up to the squat limit, its motors limited to the torque l
 AK70-10 torque-speed envelope, and pushes until lift-off; in flight the legs hold the nominal
 17.5 deg posture. Reported: body apex (5-bar motor axes) and paw clearance. Then the same
 robot free in the sagittal plane (planar base, pitch free) with a vertical take-off; Earth and
-Mars gravity. The stance paw is the simulator's compliant paw; 60 stance knots, so that the
-step that resolves its contact mode (<= 2.2 ms) leaves the push its natural ~0.09-0.11 s (the
-main job, `trajopt solve vertical-jump --gravity mars`, keeps the default 40: Mars pushes in
-0.088 s). Each optimum is replayed in the simulator open loop and with feedforward + PD.
+Mars gravity. The stance paw is the simulator's compliant paw; 60 stance knots (the library's
+default, also `trajopt solve vertical-jump`'s), so that the step that resolves its contact
+mode (<= 2.2 ms) leaves the push its natural length (`stance_duration_s` in the table). Each
+optimum is replayed in the simulator open loop and with feedforward + PD.
 
     python problems/vertical_jump.py            # the study -> results/ocp/vertical_jump.json
     trajopt solve vertical-jump --gravity mars  # one solve through the CLI

@@ -39,21 +39,28 @@ HASH_AFTER_WORD = re.compile(
 HASH_ANYWHERE = re.compile(rf"\b({_HEX})\b")
 COMMIT_WORD = re.compile(r"\bcommit(?:s|ted)?\b", re.IGNORECASE)
 
-# A number (a range "2.6-5.0", "~0.3") with a time unit.
+# A number (a range "2.6-5.0", "~0.3") with a time unit; a bound ("< 1 s", "<= 2.2 ms") is a
+# target or a parameter, not a measurement.
 _NUM = r"~?\d+(?:\.\d+)?(?:\s*(?:-|\.\.|to)\s*\d+(?:\.\d+)?)?"
-TIME = re.compile(rf"(?<![\w.])({_NUM})\s*(s|ms|us|µs|min|sec|secs|seconds|minutes)\b")
-# Words of a sentence that reports what a run measured (a solve, a benchmark, a compile).
+TIME = re.compile(rf"(?<![\w.<>=])(?<![<>=] )({_NUM})\s*(s|ms|us|µs|min|sec|secs|seconds|minutes)\b")
+# Words that report what a run measured (a solve, a benchmark, a compile), looked for within
+# NEAR characters of the time: a parameter in a long sentence about solves stays legal.
 MEASURED = re.compile(
     r"\b(?:took|takes|taking|take|measured|iterations?|solves?|solved|faster|slower|"
-    r"wall|elapsed|timings?|per\s+call|per\s+iteration|an\s+iteration|IPOPT|MUMPS|"
+    r"wall|elapsed|per\s+call|per\s+iteration|an\s+iteration|IPOPT|MUMPS|"
     r"factori[sz]e|compilation|to\s+compile|CPU)\b",
     re.IGNORECASE,
 )
+NEAR = 45
 # "in 0.6 s", "0.3 s each", "33 ms an iteration": a result's duration, whatever the verb.
 _UNIT = r"(?:s|ms|us|µs|min|sec|secs|seconds|minutes)"
 IN_TIME = re.compile(rf"\bin\s+{_NUM}\s*{_UNIT}\b|{_NUM}\s*{_UNIT}\s+(?:each|per|an|a)\s+(?!control)")
 # An iteration count reported as a result: "258 iterations", "in 83-138 iterations".
-ITERATIONS = re.compile(rf"(?<![\w.])({_NUM}(?:\s*\+\s*\d+)*)\s+iterations\b", re.IGNORECASE)
+# A cap ("at most 3000 iterations") is a parameter.
+ITERATIONS = re.compile(
+    rf"(?<!at most )(?<!up to )(?<![\w.<>=])({_NUM}(?:\s*\+\s*\d+)*)\s+iterations\b",
+    re.IGNORECASE,
+)
 
 
 @dataclass(frozen=True)
@@ -113,9 +120,15 @@ def offences(t: Text) -> list[str]:
         rules = []
         if HASH_AFTER_WORD.search(s) or (COMMIT_WORD.search(s) and HASH_ANYWHERE.search(s)):
             rules.append("commit hash")
-        times = TIME.findall(s)
-        if times and (MEASURED.search(s) or IN_TIME.search(s)):
-            rules.append("timing " + ", ".join(" ".join(x) for x in times))
+        reported = [m.span() for m in IN_TIME.finditer(s)]
+        times = [
+            m.group(0)
+            for m in TIME.finditer(s)
+            if MEASURED.search(s[max(0, m.start() - NEAR) : m.end() + NEAR])
+            or any(a < m.end() and m.start() < b for a, b in reported)
+        ]
+        if times:
+            rules.append("timing " + ", ".join(times))
         counts = ITERATIONS.findall(s)
         if counts:
             rules.append("iteration count " + ", ".join(counts))
@@ -165,6 +178,10 @@ def test_the_rules_catch_measurements(sentence: str) -> None:
         "a solve gives up after `timeout_s` and says so.",
         "the robot_sha256 hash e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855.",
         "its steps of 12.5 ms over a 1 s lean resolve the paw (see problems/lean_study.py).",
+        "the OCP takes the longest lean it may (`forward_jump(lean_max_s)`, 1 s by default).",
+        "``slow_squat``: the squat over 2.6 s instead of 1.3 s (the hold 0.5 s), the timing candidate;",
+        "rail vertical jump < 1 s, planar forward jump < 5 s (a two-solve continuation).",
+        "a search stops after at most 3000 iterations and says so.",
     ],
 )
 def test_the_rules_pass_parameters(sentence: str) -> None:
