@@ -22,11 +22,8 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "trajopt"
 
-# TEMPORARY: modules other developers were changing while this test was written; drop each
-# entry once the module has been swept (none of them had a hit when the test was added).
-EXEMPT_TEMPORARILY: dict[str, str] = {}
-
-# Sentences that match a rule but state a parameter or a behaviour, not a measurement, with why.
+# Sentences (whitespace collapsed) that match a rule but state a parameter or a behaviour, not
+# a measurement: sentence -> why. Empty: every sentence of the package passes the rules.
 ALLOWED: dict[str, str] = {}
 
 # A git hash: 7-40 hex digits with at least one digit and one letter a-f ...
@@ -101,48 +98,55 @@ def _comment(path: Path, block: list[tokenize.TokenInfo]) -> Text:
 
 
 def sentences(text: str) -> list[tuple[int, str]]:
-    """(line offset, sentence): split at '.' or ';' followed by a space, and at blank lines."""
+    """(start, sentence): split at '.' or ';' followed by a space, and at blank lines."""
     out, start = [], 0
     for m in re.finditer(r"[.;](?=\s)|\n\s*\n", text):
-        out.append((text.count("\n", 0, start), text[start : m.end()]))
+        out.append((start, text[start : m.end()]))
         start = m.end()
-    out.append((text.count("\n", 0, start), text[start:]))
-    return [(line, s) for line, s in out if s.strip()]
+    out.append((start, text[start:]))
+    return [(i, s) for i, s in out if s.strip()]
+
+
+def rule_hits(s: str) -> list[tuple[int, str]]:
+    """(position in `s`, rule and what matched) for each rule the sentence `s` breaks."""
+    hits = []
+    commit = COMMIT_WORD.search(s)
+    for m in HASH_AFTER_WORD.finditer(s) if not commit else HASH_ANYWHERE.finditer(s):
+        hits.append((m.start(1), f"commit hash {m.group(1)}"))
+    reported = [m.span() for m in IN_TIME.finditer(s)]
+    times = [
+        m
+        for m in TIME.finditer(s)
+        if MEASURED.search(s[max(0, m.start() - NEAR) : m.end() + NEAR])
+        or any(a < m.end() and m.start() < b for a, b in reported)
+    ]
+    if times:
+        hits.append((times[0].start(), "timing " + ", ".join(m.group(0) for m in times)))
+    counts = list(ITERATIONS.finditer(s))
+    if counts:
+        hits.append((counts[0].start(), "iteration count " + ", ".join(m.group(1) for m in counts)))
+    return hits
 
 
 def offences(t: Text) -> list[str]:
-    """'file:line: rule: sentence' for each rule a sentence of `t` breaks."""
+    """'file:line: rule: sentence' for each rule a sentence of `t` breaks (the line of its
+    first match)."""
     found = []
-    for offset, s in sentences(t.text):
+    for start, s in sentences(t.text):
         flat = " ".join(s.split())
         if flat in ALLOWED:
             continue
-        rules = []
-        if HASH_AFTER_WORD.search(s) or (COMMIT_WORD.search(s) and HASH_ANYWHERE.search(s)):
-            rules.append("commit hash")
-        reported = [m.span() for m in IN_TIME.finditer(s)]
-        times = [
-            m.group(0)
-            for m in TIME.finditer(s)
-            if MEASURED.search(s[max(0, m.start() - NEAR) : m.end() + NEAR])
-            or any(a < m.end() and m.start() < b for a, b in reported)
-        ]
-        if times:
-            rules.append("timing " + ", ".join(times))
-        counts = ITERATIONS.findall(s)
-        if counts:
-            rules.append("iteration count " + ", ".join(counts))
-        line = t.line + offset + (1 if s.startswith("\n") else 0)
-        found += [f"{t.path.relative_to(PACKAGE.parent)}:{line}: {r}: {flat}" for r in rules]
+        for pos, rule in rule_hits(s):
+            line = t.line + t.text.count("\n", 0, start + pos)
+            found.append(f"{t.path.relative_to(PACKAGE.parent)}:{line}: {rule}: {flat}")
     return found
 
 
 def package_offences(root: Path = PACKAGE) -> list[str]:
     found = []
     for path in sorted(root.rglob("*.py")):
-        if str(path.relative_to(root.parent)) not in EXEMPT_TEMPORARILY:
-            for t in texts(path):
-                found += offences(t)
+        for t in texts(path):
+            found += offences(t)
     return found
 
 

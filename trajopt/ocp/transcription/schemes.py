@@ -1,8 +1,8 @@
 """The two integration schemes of a phase's dynamics: RATTLE and implicit Euler.
 
 Both evaluate the constrained dynamics only where the closures and contacts hold (an explicit
-step with the position constraints at k+1 lets the constraint forces do work: the notes' fake
-9.8 m jump). Knots q_k satisfy phi(q_k) = 0 (closures, position level); the contact rows are
+step with the position constraints at k+1 lets the constraint forces do work, and the optimiser
+turns that work into a fake jump far higher than the motors can make). Knots q_k satisfy phi(q_k) = 0 (closures, position level); the contact rows are
 the contact's (`contact`, `compliant`).
 
 RATTLE (default for the stance, `scheme="rattle"`): chord velocities u_k = (q_k+1 - q_k) / h;
