@@ -110,8 +110,9 @@ def forward_jump(
     which the replays from rest measure (with the closed-form flight their error is the
     flight's anyway): with 40 lean knots the feedforward + PD replay's COM drifts behind the
     OCP's over the paw and the push turns that drift into a few % of distance and apex; with
-    80, solved from the 40-knot optimum (`continuation`), the replays keep the jump at the same
-    optimum (problems/lean_study.py -> results/ocp/lean_study.md measures both).
+    80, solved from the 40-knot optimum (`continuation`), the OCP reaches the same optimum and
+    the replays stay close to it, at the cost of a longer solve (problems/lean_study.py ->
+    results/ocp/lean_study.md measures both).
     `knots` None: `lean_knots` + PUSH_KNOTS (120 with `lean_knots=0`: one uniform grid, the
     whole stance within knots x 2.2 ms). (`Stance` checks the lean's knots, durations and
     band.)
@@ -230,21 +231,22 @@ def closed_form_twin(problem: JumpProblem) -> JumpProblem:
 
 
 def continuation(problem: JumpProblem) -> tuple[JumpProblem, ...]:
-    """The problems to solve in turn, each warm-starting the next, the last being `problem`
-    (solved from a cold start when there is only it). A lean finer than LEAN_KNOTS is first
-    solved at LEAN_KNOTS and then refined from there (`JumpTranscription.lean_refined_x`; no
-    design variables): a cold start on the fine lean is slower and can stop at a shorter
-    optimum than the refined coarse one. A lean band tighter than the gantry's is first solved
-    at the gantry's (a cold start at a quarter of the weight can hit the iteration limit free
-    in pitch); a free take-off angle first at the paper's 30 deg (a feasible point of the
-    free-angle problem: its optimum is at least as long). A forward jump whose flight is
-    transcribed solves cold, at its own band and angle: seeding it with the closed-form
-    optimum (`JumpTranscription.set_flight_seed`, `solve(flight_seed=)`) was slower and
-    reached no longer jumps. A rigid-paw jump-and-land is seeded by its closed-form twin (its
-    stance is the twin's; alone from a cold start it is slower and can stop lower). A
+    """The problems to solve in turn, each warm-starting the next, the last being `problem` (solved
+    from a cold start when there is only it). A lean finer than LEAN_KNOTS is first solved at
+    LEAN_KNOTS and then refined from there (`JumpTranscription.lean_refined_x`; no design
+    variables): a cold start on the fine lean is slower and can stop at a shorter optimum than
+    the refined coarse one. A lean band tighter than the gantry's is first solved at the
+    gantry's (a cold start at a quarter of the weight can hit the iteration limit free in
+    pitch); a free take-off angle first at the paper's 30 deg (a feasible point of the
+    free-angle problem: its optimum is at least as long). A forward jump whose flight is transcribed
+    solves cold, at its own band and angle: seeding it with the closed-form optimum
+    (`JumpTranscription.set_flight_seed`, `solve(flight_seed=)`) was slower and reached
+    practically the same optima. A rigid-paw jump-and-land is seeded by its closed-form twin
+    (its stance is the twin's; alone from a cold start it is slower and can stop lower). A
     compliant-paw jump-and-land starts cold: the twin, and so the seeded solve, can stop lower
-    than the cold solve. The forward and jump-and-land studies (problems/forward_jump.py,
-    problems/jump_and_land.py -> results/ocp/) record the iterations and solve time of each row."""
+    than the cold solve, and seeding is no faster. The forward and jump-and-land studies
+    (problems/forward_jump.py, problems/jump_and_land.py -> results/ocp/) record the iterations
+    and solve time of each row."""
     stance = problem.stance
     if stance.lean_knots > LEAN_KNOTS and problem.design_variables is None:
         coarse = replace(stance, knots=stance.push_knots + LEAN_KNOTS, lean_knots=LEAN_KNOTS)
