@@ -27,7 +27,7 @@ from _rows import row, unavailable  # noqa: E402
 
 KNOTS = (20, 40)
 SAME_OPTIMUM_RTOL = 1e-6
-MAX_ITER = 500  # IPOPT needs ~40, FATROP ~90; a backend still iterating at 500 has not converged
+MAX_ITER = 500  # several times the iterations the rows report; a backend still iterating has not converged
 
 
 def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
