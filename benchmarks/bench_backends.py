@@ -6,7 +6,7 @@ default scheme) on the rigid stance paw (the stage-wise NLP does not write the c
 that `trajopt solve` models by default). Ours: the
 same NLP in stage order (`trajopt.crosscheck.backends.build_stagewise`) solved by IPOPT, FATROP
 (stage-wise Riccati), and both on CasADi-generated C compiled with gcc (cached under
-~/.cache/trajopt/casadi; a first compilation takes about a minute per N and solver and is
+~/.cache/trajopt/casadi; a first compilation is slow, once per N and solver, and is
 reported as `compile_s`, never inside the solve time), and the baseline's own NLP (Opti order,
 `trajopt solve`'s IPOPT options) on compiled C. Every row says whether the backend
 converged and how far its optimum (the body apex) is from the baseline's; a backend that did
@@ -27,7 +27,7 @@ from _rows import row, unavailable  # noqa: E402
 
 KNOTS = (20, 40)
 SAME_OPTIMUM_RTOL = 1e-6
-MAX_ITER = 500  # IPOPT needs ~40, FATROP ~90; a backend still iterating at 500 has not converged
+MAX_ITER = 500  # several times the iterations the rows report; a backend still iterating has not converged
 
 
 def rows(quick: bool = False, allow_compile: bool | None = None) -> list[dict]:
