@@ -2,7 +2,7 @@
 
 The generator is the only place where the robot's numbers live; the URDF it writes is the
 single source of truth for every other layer (loop closures, springs and motors are declared
-in custom elements that Pinocchio ignores, see the README). Units are SI.
+in custom elements that Pinocchio ignores, see docs/robot-description.md). Units are SI.
 
 Geometry (zero joint angles = every link straight down; +y rotations swing a link backwards):
 
