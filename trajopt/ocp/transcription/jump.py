@@ -5,9 +5,9 @@ A stance (`stance_phase`: its variables, scheme, contact and start), then the fl
 closed form from the stance's last knot, and, transcribed, its knots to touchdown:
 `transcribed_flight`, `flight.flight_touchdown`), then a landing (`landing.landing_phase`),
 then the cost (`cost.objective`). Each phase shares its first knot with the previous one's
-last. The variables and rows are created in the order of this assembly, which the committed
-results were solved with: on these multimodal NLPs IPOPT's path, and so the local optimum,
-depends on it.
+last. The variables and rows are created in the order of this assembly; on these multimodal
+NLPs IPOPT's path, and so the local optimum, can depend on that order, which is why results are
+guarded by physical tolerances (tests) rather than by bitwise equality with a stored run.
 """
 
 from __future__ import annotations
@@ -57,7 +57,6 @@ def stance_phase(ctx: NlpContext, spec: Stance, expr: dict) -> PhaseVariables:
     # Contact kept with a margin until the lift-off knot: a paw may sit at zero force
     # "on" the ground (rigid: any force; compliant: zero penetration, grazing), which is a
     # hop, a flight this phase does not model (the simulator sees a lift-off, a touchdown).
-    # (Each contact keeps the constraint order its committed results were solved with.)
     if ctx.paw is None:
         statics = rigid_stance(ctx, stance, anchor)
     else:  # compliant paws need the RATTLE scheme (JumpProblem checks)

@@ -79,9 +79,7 @@ def rattle_dynamics(ctx: NlpContext, ph: PhaseVariables) -> None:
     res0 = f.dynamics_residual(
         q[:, 0], v0, (u[:, 0] - v0) / (0.5 * h_first), ph.tau[:, 0], ph.lam[:, 0], force[:, 0]
     )
-    # Verlet's knot velocities (ph.v); on a uniform grid written as the chords' mean, as
-    # the committed uniform-grid results were solved with
-    v_mid = ph.v[:, 1:-1] if "steps" in ph.extras else 0.5 * (u[:, :-1] + u[:, 1:])
+    v_mid = ph.v[:, 1:-1]  # Verlet's knot velocities (on a uniform grid the chords' mean)
     acc = (u[:, 1:] - u[:, :-1]) / h_knot
     res = f.dynamics_residual.map(n - 1)(
         q[:, 1:-1], v_mid, acc, ph.tau[:, 1:-1], ph.lam[:, 1:-1], force[:, 1:-1]
