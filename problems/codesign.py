@@ -83,7 +83,9 @@ def write_summary(out: Path = Path("results/codesign.md")) -> None:
         COLUMNS,
         rows,
         f"One-leg rail rig (moves like the biped), {p.torque_limit_nm} Nm, squat {p.squat_deg:g} deg,"
-        f" AK70-10 envelope, {OCP_STUDY_PAW} stance paw with {OCP_STUDY_KNOTS} stance knots,"
+        f" AK70-10 envelope, {OCP_STUDY_PAW} stance paw with {OCP_STUDY_KNOTS} stance knots"
+        " (not the OCP's default compliant paw: with it the co-design NLP's optimum is not the"
+        " fixed-design optimum at its own design, which the validation requires),"
         f" spring natural length {p.spring_natural_length}{' m' if p.spring_natural_length_m else ''};"
         " the co-design NLP does not bound the squat by the housings (the design moves):"
         " housings_clear says whether its optimum's squat keeps them off the ground. "
