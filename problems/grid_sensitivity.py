@@ -54,7 +54,8 @@ from trajopt.design.pool import run_tasks
 from trajopt.design.space import GridSpec, Sweep, make_design
 from trajopt.design.store import COLUMNS, GridStore, read_grid_csv, read_wall_times
 from trajopt.design.summary import PAPER_BEST_RATIO, PAPER_DESIGN, best_ratio, compare_maps
-from trajopt.sim.controllers import PAPER_GAINS, Gains, JumpTiming
+from trajopt.sim.controllers import PAPER_GAINS, Gains
+from trajopt.sim.paper_controllers import JumpTiming
 
 COARSE = GridSpec(l1=Sweep(0.10, 0.30, 0.02), l3=Sweep(0.15, 0.45, 0.02))
 BASELINE = {"spring_natural_length": "nominal", "housing_contact": False}
