@@ -2,8 +2,9 @@
 biped on a free-flyer base against its one-leg rail rig.
 
 Each case is solved with IPOPT, audited (motor work - losses = energy gained) and replayed in
-the simulator with feedforward + PD from the OCP's initial state, on the simulator's near-rigid
-paw (the OCP's own rigid contact) and on its default compliant paw. Writes
+the simulator from the OCP's initial state with feedforward + PD, on the simulator's near-rigid
+paw (the OCP's own rigid contact) and on its default compliant paw, and with feedforward +
+TVLQR through the stance (mode "tvlqr") on the near-rigid paw. Writes
 results/ocp/sequence_study.md and .json, each case as soon as it is done (an interrupted run
 keeps the finished cases; `--only NAME` re-runs one and keeps the others).
 
@@ -64,6 +65,14 @@ CASES = {
 }
 
 
+# (replay mode, simulator paw, column prefix)
+REPLAYS = (
+    ("ffpd", "rigid", "sim_rigid"),
+    ("ffpd", "compliant", "sim_compliant"),
+    ("tvlqr", "rigid", "sim_lqr_rigid"),
+)
+
+
 def run_case(name: str) -> dict:
     make_robot, make_problem = CASES[name]
     robot = make_robot()
@@ -83,19 +92,19 @@ def run_case(name: str) -> dict:
     row.update({f"ocp_{k}": v for k, v in ocp.items()})
     row.update(energy_audit(result).as_dict())
     row.pop("phase_energy_residues_j")
-    for paw in ("rigid", "compliant"):
+    for mode, paw, tag in REPLAYS:
         try:
-            _, sim = replay(result, "ffpd", paw=paw)
+            _, sim = replay(result, mode, paw=paw)
         except SimulationError as exc:  # a replay that diverged is reported, never measured
-            row[f"sim_{paw}_error"] = str(exc)
+            row[f"{tag}_error"] = str(exc)
             continue
-        row[f"sim_{paw}_apex_m"] = sim["apex_body_height_m"]
-        row[f"sim_{paw}_apex_error"] = sim["apex_body_height_m"] / ocp["apex_body_height_m"] - 1
+        row[f"{tag}_apex_m"] = sim["apex_body_height_m"]
+        row[f"{tag}_apex_error"] = sim["apex_body_height_m"] / ocp["apex_body_height_m"] - 1
         if problem.name == "forward_jump":
-            row[f"sim_{paw}_distance_m"] = sim["distance_m"]
-            row[f"sim_{paw}_distance_error"] = sim["distance_m"] / ocp["distance_m"] - 1
+            row[f"{tag}_distance_m"] = sim["distance_m"]
+            row[f"{tag}_distance_error"] = sim["distance_m"] / ocp["distance_m"] - 1
         for angle in ("roll", "pitch", "yaw"):
-            row[f"sim_{paw}_{angle}_end_deg"] = sim[f"{angle}_end_deg"]
+            row[f"{tag}_{angle}_end_deg"] = sim[f"{angle}_end_deg"]
     return row
 
 
@@ -104,6 +113,8 @@ COLUMNS = [
     "energy_residue_relative", "sim_rigid_apex_error", "sim_rigid_distance_error",
     "sim_rigid_roll_end_deg", "sim_rigid_pitch_end_deg", "sim_rigid_yaw_end_deg",
     "sim_compliant_apex_error", "sim_compliant_distance_error",
+    "sim_lqr_rigid_apex_error", "sim_lqr_rigid_distance_error", "sim_lqr_rigid_roll_end_deg",
+    "sim_lqr_rigid_pitch_end_deg", "sim_lqr_rigid_yaw_end_deg",
 ]  # fmt: skip
 
 
@@ -123,14 +134,15 @@ def write(rows: dict[str, dict]) -> None:
         )
     write_markdown_table(
         OUT / "sequence_study.md",
-        "Contact-sequence OCP: free-flyer jumps on Mars, replayed with feedforward + PD",
+        "Contact-sequence OCP: free-flyer jumps on Mars, replayed with feedforward + PD and TVLQR",
         "problems/quadruped_jumps.py",
         COLUMNS,
         list(rows.values()),
         note="Errors are simulator / OCP - 1; the rigid paw is the simulator's near-rigid "
         "contact (1e6 N/m, the OCP's own contact model), the compliant one its default TPU "
-        "paw (2e4 N/m), which the rigid-contact OCP does not model; angles are the body's at "
-        "the end of the replay (the apex of a vertical jump, the touchdown of a forward one)."
+        "paw (2e4 N/m), which the rigid-contact OCP does not model; sim_lqr_rigid is "
+        "feedforward + TVLQR through the stance (trajopt.ocp.sequence.stabilise), then FF+PD, "
+        "on the near-rigid paw; angles are the body's at the end of the replay (the apex of a vertical jump, the touchdown of a forward one)."
         + consistency,
     )
 

@@ -2,7 +2,8 @@
 
 PROBLEM is vertical-jump, forward-jump, jump-and-land, hops or bound; ROBOT a description
 file (.urdf with elements, .yaml side file, .xml MJCF). The optimum is replayed in the
-simulator with feedforward + PD (the stabilised replay) and saved as .npz + .json; a solve
+simulator with feedforward + PD and with feedforward + TVLQR through the stance (keys
+sim_pd_*, sim_pd_rigid_paw_*, sim_lqr_rigid_paw_*) and saved as .npz + .json; a solve
 that did not converge prints its IPOPT status, exits 1 and saves nothing.
 """
 
@@ -22,6 +23,12 @@ PROBLEMS = ("vertical-jump", "forward-jump", "jump-and-land", "hops", "bound")
 
 
 DEFAULT_ROBOTS = {"hops": "olympus_biped.urdf", "bound": "olympus_quadruped.urdf"}
+# (replay mode, simulator paw, JSON key prefix) of the replays a solve reports
+SIM_REPLAYS = (
+    ("ffpd", "compliant", "sim_pd"),
+    ("ffpd", "rigid", "sim_pd_rigid_paw"),
+    ("tvlqr", "rigid", "sim_lqr_rigid_paw"),
+)
 
 
 def add_sequence_arguments(parser: argparse.ArgumentParser) -> None:
@@ -150,9 +157,16 @@ def _solve(args: argparse.Namespace, robot, problem, out_path: Path) -> int:
     plan.metrics.update({k: v for k, v in out.items() if isinstance(v, float)})
     hops = hop_report(result) if problem.name.startswith("hops") else None
     sim_traj = None
-    if not args.no_sim:  # the simulator's own paw, then its near-rigid one (the OCP's contact)
-        for paw, prefix in (("compliant", "sim_pd"), ("rigid", "sim_pd_rigid_paw")):
-            run, sim = replay(result, "ffpd", paw=paw)
+    if not args.no_sim:  # FF+PD on the simulator's own paw, then on its near-rigid one (the
+        # OCP's contact); TVLQR (the stabilised replay) on the near-rigid paw
+        from trajopt.sim.simulator import SimulationError
+
+        for mode, paw, prefix in SIM_REPLAYS:
+            try:
+                run, sim = replay(result, mode, paw=paw)
+            except SimulationError as exc:  # a replay that diverged is reported, never measured
+                out[f"{prefix}_error"] = str(exc)
+                continue
             sim_traj = sim_traj or run
             for hop in hops or []:
                 hop[f"{prefix}_apex_body_height_m"] = window_apex(robot, run, hop["takeoff_time_s"], hop["touchdown_time_s"])

@@ -80,9 +80,9 @@ class LqrWeights:
                 raise ValueError(f"LqrWeights.{name} must be > 0, got {value}")
 
 
-def _coordinate_kinds(robot: RobotModel, idx_v: np.ndarray) -> list[str]:
-    """'position' (a prismatic base joint), 'angle' (a revolute base joint) or 'joint' for
-    each velocity index."""
+def coordinate_kinds(robot: RobotModel, idx_v: np.ndarray) -> list[str]:
+    """'position' (a prismatic base joint or a free flyer's translation), 'angle' (a revolute
+    base joint or a free flyer's rotation) or 'joint' for each velocity index."""
     model = robot.model
     actuated = {a.idx_v for a in robot.actuators}
     base = set(base_coordinates(robot).joint_ids)
@@ -100,8 +100,10 @@ def _coordinate_kinds(robot: RobotModel, idx_v: np.ndarray) -> list[str]:
             kinds.append("position")
         elif "JointModelR" in short:
             kinds.append("angle")
+        elif short == "JointModelFreeFlyer":  # v: linear (local frame), then angular
+            kinds.append("position" if i - model.joints[j].idx_v < 3 else "angle")
         else:
-            raise ValueError(f"TVLQR supports rail and planar bases, got joint {short!r}")
+            raise ValueError(f"TVLQR supports rail, planar and free-flyer bases, got joint {short!r}")
     return kinds
 
 
@@ -124,7 +126,7 @@ class ClosureChart:
         for j in passive_joints(robot):
             jm = robot.model.joints[j]
             dependent.extend(range(jm.idx_v, jm.idx_v + jm.nv))
-        kinds = _coordinate_kinds(robot, np.arange(robot.nv))
+        kinds = coordinate_kinds(robot, np.arange(robot.nv))
         # pinned paws: their x (with a horizontal base translation) and z rows; the base
         # translations follow
         self.paw_rows = [0, 2] if 0 in base_coordinates(robot).translation_v else [2]
@@ -247,6 +249,7 @@ class PinnedDynamics:
     def __call__(self, q: np.ndarray, v: np.ndarray, tau_cmd: np.ndarray) -> np.ndarray:
         a = self.sim.acceleration(q, v, tau_cmd)
         if not self.chart.pinned_paws:
+            self.force = np.zeros(0)
             return a
         m, d = self.model, self.data
         pin.computeJointJacobians(m, d, q)
@@ -267,7 +270,9 @@ class PinnedDynamics:
         acc = np.concatenate(
             [pin.getFrameClassicalAcceleration(m, d, f, LWA).linear[rows] for f in paws]
         )
-        return a + resp @ np.linalg.solve(jac @ resp, -acc)
+        lam = np.linalg.solve(jac @ resp, -acc)
+        self.force = lam  # the pinned paws' constraint force (N, world rows per paw)
+        return a + resp @ lam
 
 
 def linearise(
@@ -277,21 +282,29 @@ def linearise(
     v: np.ndarray,
     tau: np.ndarray,
     eps: float = 1e-6,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    output=None,
+) -> tuple[np.ndarray, ...]:
     """Continuous-time (A, B, f0) in the chart at (q, v) under the delivered actuator torque
     `tau` (ideal torque sources, see the module docstring): dz/dt = f0 + A z + B du, f0 the
     chart velocity of the nominal state itself (independent v and acceleration).
 
     `dynamics(q, v, tau_cmd)`: `Simulator.acceleration` or a `PinnedDynamics`. Central
     differences (step `eps` in rad, m, rad/s, m/s); the simulator's paw stick anchors are those
-    set in `sim.paws`."""
+    set in `sim.paws`. `output()`: a quantity affine in the torque that the last dynamics call
+    left (e.g. `PinnedDynamics.force`); then (A, B, f0, C, D) with dy = C z + D du."""
     ni, idx = chart.ni, chart.independent_v
     tau = np.asarray(tau, dtype=float)
     m = len(tau)
     zero = np.zeros(m)
     n_ref = chart.basis(q)
     q, v = chart.state(q, v, np.zeros(2 * ni), n_ref)  # v on the constraints' tangent space
+    def call(q_, v_, cmd_):  # the acceleration, and the output the call left
+        acc = dynamics(q_, v_, cmd_)[idx]
+        return acc, (np.asarray(output(), dtype=float) if output is not None else np.zeros(0))
+
     a = np.zeros((ni, 2 * ni))
+    a0, y0 = call(q, v, zero)
+    c = np.zeros((len(y0), 2 * ni))
     for j in range(2 * ni):
         dz = np.zeros(2 * ni)
         dz[j] = eps
@@ -301,20 +314,27 @@ def linearise(
         # on a torque delivered at that speed); v columns: the drift, the torque term does not
         # depend on v
         cmd = tau if j < ni else zero
-        a[:, j] = (dynamics(qp, vp, cmd) - dynamics(qm, vm, cmd))[idx] / (2 * eps)
+        (ap, yp), (am, ym) = call(qp, vp, cmd), call(qm, vm, cmd)
+        a[:, j] = (ap - am) / (2 * eps)
+        c[:, j] = (yp - ym) / (2 * eps)
     # input: affine in the delivered torque; braking-sign unit torques stay inside the envelope
-    a0 = dynamics(q, v, zero)[idx]
     b = np.zeros((ni, m))
+    d = np.zeros((len(y0), m))
     speeds = v[[act.idx_v for act in chart.robot.actuators]]
     for i in range(m):
         step = zero.copy()
         step[i] = -1.0 if speeds[i] > 0.0 else 1.0
-        b[:, i] = (dynamics(q, v, step)[idx] - a0) / step[i]
+        ai, yi = call(q, v, step)
+        b[:, i] = (ai - a0) / step[i]
+        d[:, i] = (yi - y0) / step[i]
     big_a = np.zeros((2 * ni, 2 * ni))
     big_a[:ni, ni:] = np.eye(ni)  # d(dq_i)/dt = dv_i on the independent (nq = nv) joints
     big_a[ni:] = a
     f0 = np.concatenate([v[idx], a0 + b @ tau])
-    return big_a, np.vstack([np.zeros((ni, m)), b]), f0
+    big_b = np.vstack([np.zeros((ni, m)), b])
+    if output is None:
+        return big_a, big_b, f0
+    return big_a, big_b, f0, c, d
 
 
 def discretise(a: np.ndarray, b: np.ndarray, period_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -329,8 +349,8 @@ def discretise(a: np.ndarray, b: np.ndarray, period_s: float) -> tuple[np.ndarra
 def riccati_gains(
     a_d: list[np.ndarray],
     b_d: list[np.ndarray],
-    q: np.ndarray,
-    r: np.ndarray,
+    q: np.ndarray | list[np.ndarray],
+    r: np.ndarray | list[np.ndarray],
     q_final: np.ndarray,
     defects: list[np.ndarray] | None = None,
 ) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
@@ -338,26 +358,29 @@ def riccati_gains(
     z_k+1 = A_k z_k + B_k u_k + e_k: gains K_k and offsets k_k (u_k = -K_k z_k - k_k) for
     k = 0..N-1 and the cost-to-go matrix P_0. The defects e_k (default zero) are the
     reference's own mismatch with the linearised dynamics (`TvlqrController.design`); their
-    offsets are the affine LQR's feedforward correction."""
+    offsets are the affine LQR's feedforward correction. `q`: one running cost, or one per
+    step (a chart whose dimension changes along the horizon: A_k is n_k+1 x n_k, q[k] n_k x n_k)."""
     n = len(a_d)
-    e = defects if defects is not None else [np.zeros(len(q))] * n
-    p_mat, p_vec = q_final, np.zeros(len(q))
+    qs = q if isinstance(q, list) else [q] * n
+    rs = r if isinstance(r, list) else [r] * n
+    e = defects if defects is not None else [np.zeros(a.shape[0]) for a in a_d]
+    p_mat, p_vec = q_final, np.zeros(len(q_final))
     gains, offsets = [None] * n, [None] * n
     for k in range(n - 1, -1, -1):
         a, b = a_d[k], b_d[k]
         bp = b.T @ p_mat
-        s = r + bp @ b
+        s = rs[k] + bp @ b
         gain = np.linalg.solve(s, bp @ a)
         offset = np.linalg.solve(s, b.T @ (p_mat @ e[k] + p_vec))
         closed = a - b @ gain
-        p_vec = gain.T @ r @ offset + closed.T @ (p_mat @ (e[k] - b @ offset) + p_vec)
-        p_mat = q + a.T @ p_mat @ closed
+        p_vec = gain.T @ rs[k] @ offset + closed.T @ (p_mat @ (e[k] - b @ offset) + p_vec)
+        p_mat = qs[k] + a.T @ p_mat @ closed
         p_mat = 0.5 * (p_mat + p_mat.T)
         gains[k], offsets[k] = gain, offset
     return gains, offsets, p_mat
 
 
-def _com_velocity_cost(sim, chart: ClosureChart, q: np.ndarray, w: LqrWeights) -> np.ndarray:
+def com_velocity_cost(sim, chart: ClosureChart, q: np.ndarray, w: LqrWeights) -> np.ndarray:
     """C^T C / speed^2 with C the chart's COM-velocity Jacobian at q (d v_com / d dv)."""
     jcom = pin.jacobianCenterOfMass(sim.model, sim.model.createData(), q)
     c = np.zeros((3, 2 * chart.ni))
@@ -452,7 +475,7 @@ class TvlqrController:
         if self.terminal == "dare":  # the infinite-horizon cost-to-go at the final point
             q_final = solve_discrete_are(a_d[-1], b_d[-1], q, r)
         else:
-            q_final = w.final_factor * q + _com_velocity_cost(sim, chart, ref.q[-1], w)
+            q_final = w.final_factor * q + com_velocity_cost(sim, chart, ref.q[-1], w)
         self.gains, self.offsets, self.cost_to_go = riccati_gains(
             a_d, b_d, q, r, q_final, defects if self.affine else None
         )

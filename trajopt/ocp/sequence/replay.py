@@ -89,11 +89,24 @@ def window_apex(robot, traj: Trajectory, t0: float, t1: float) -> float:
     return float(max(heights)) if heights else float("nan")
 
 
-def replay(result, mode: str = "ffpd", gains=None, paw: str = "compliant", settle_s: float = 0.0):
-    """Simulate the OCP's torques from its initial state: `mode` "ffpd" (feedforward + PD on
-    the actuated joints) or "open-loop", on the simulator's default compliant paw or its
+MODES = ("ffpd", "open-loop", "tvlqr")
+
+
+def replay(result, mode: str = "ffpd", gains=None, paw: str = "compliant", settle_s: float = 0.0,
+           lqr_weights=None):
+    """Simulate the OCP's torques from its initial state (`replay_plan` on its trajectory)."""
+    return replay_plan(result.problem, to_trajectory(result), mode, gains, paw, settle_s, lqr_weights)
+
+
+def replay_plan(problem, plan: Trajectory, mode: str = "ffpd", gains=None, paw: str = "compliant",
+                settle_s: float = 0.0, lqr_weights=None):
+    """Simulate the plan's torques (a solved `problem`'s `to_trajectory`, or its saved .npz)
+    from its initial state: `mode` "ffpd" (feedforward + PD on the actuated joints),
+    "open-loop", or "tvlqr" (feedforward + TVLQR on the full state through the stance, pinned
+    paws switching as the OCP loads them, :mod:`trajopt.ocp.sequence.stabilise`; then
+    feedforward + PD from the take-off), on the simulator's default compliant paw or its
     near-rigid one (`paw="rigid"`: the rigid-contact OCP's own contact model); returns
-    (simulated Trajectory, body metrics), the run ending at the OCP's final time (plus
+    (simulated Trajectory, body metrics), the run ending at the plan's final time (plus
     `settle_s`)."""
     from trajopt.sim.controllers import FeedforwardPD, Gains, TorqueReplay
     from trajopt.sim.losses import LossModel, near_rigid_paw
@@ -101,18 +114,19 @@ def replay(result, mode: str = "ffpd", gains=None, paw: str = "compliant", settl
 
     if paw not in PAWS:
         raise ValueError(f"paw must be one of {PAWS}, got {paw!r}")
+    if mode not in MODES:
+        raise ValueError(f"replay mode must be one of {MODES}, got {mode!r}")
     loss = near_rigid_paw(LossModel()) if paw == "rigid" else None
     # the near-rigid paw is stiff: more integration steps per control period near the ground
     options = SimOptions(contact_substeps=RIGID_PAW_SUBSTEPS) if paw == "rigid" else None
-
-    p = result.problem
-    plan = to_trajectory(result)
-    sim = Simulator(p.robot, loss=loss, gravity=p.gravity_m_s2, options=options)
-    if mode == "ffpd":  # saturated at each actuator's peak
-        controller = FeedforwardPD(plan, gains or Gains())
-    elif mode == "open-loop":
+    sim = Simulator(problem.robot, loss=loss, gravity=problem.gravity_m_s2, options=options)
+    if mode == "open-loop":
         controller = TorqueReplay(plan)
-    else:
-        raise ValueError(f"replay mode must be 'ffpd' or 'open-loop', got {mode!r}")
+    else:  # saturated at each actuator's peak
+        controller = FeedforwardPD(plan, gains or Gains())
+    if mode == "tvlqr":
+        from trajopt.ocp.sequence.stabilise import tvlqr_replay_controller
+
+        controller = tvlqr_replay_controller(problem, plan, sim, controller, lqr_weights)
     run = sim.run(controller, plan.q[0], plan.v[0], duration_s=plan.t[-1] + settle_s)
-    return run, body_metrics(p.robot, run, p.heading_deg)
+    return run, body_metrics(problem.robot, run, problem.heading_deg)
