@@ -50,6 +50,9 @@ from trajopt.sim.lqr import (
     linearise,
     riccati_gains,
 )
+from trajopt.sim.simulator import SimulationError
+
+BASE_LAST = 1e-3  # column scale of the base coordinates in the dependent-coordinate pivoting
 
 
 class ContactChart(ClosureChart):
@@ -90,15 +93,18 @@ class ContactChart(ClosureChart):
         self.paw_rows = moving
         reduced = np.vstack([reduced[3 * i + r] for i in range(len(self.pinned_paws)) for r in moving])
         base = set(base_coordinates(self.robot).idx_v)
-        candidates = [c for c, i in enumerate(self.independent_v) if int(i) not in base]
-        _, r, order = qr(reduced[:, candidates], pivoting=True, mode="economic")
+        # the legs' joints first: a base coordinate becomes dependent only where the legs'
+        # joints cannot hold the paws (e.g. a free-flyer biped with locked hips: 4 motors for
+        # 6 paw rows); its column scaled down, pivoting picks it last
+        scale = np.array([BASE_LAST if int(i) in base else 1.0 for i in self.independent_v])
+        _, r, order = qr(reduced * scale, pivoting=True, mode="economic")
         n = len(reduced)
-        if n > len(candidates) or abs(r[n - 1, n - 1]) < 1e-6 * abs(r[0, 0]):
-            raise ValueError(
+        if n > len(scale) or abs(r[n - 1, n - 1]) < 1e-9 * abs(r[0, 0]):
+            raise SimulationError(
                 f"ContactChart: the {len(self.pinned_paws)} pinned paws' Jacobian is singular "
-                "at this configuration (a leg stretched, or more paws than its joints can hold)"
+                "at this configuration (a leg stretched, or more paw rows than coordinates)"
             )
-        return [int(self.independent_v[candidates[c]]) for c in order[:n]]
+        return [int(self.independent_v[c]) for c in order[:n]]
 
 
 @dataclass
