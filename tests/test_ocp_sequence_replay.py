@@ -130,3 +130,28 @@ def test_tvlqr_replay_of_the_rail_rig_is_within_2_percent_and_no_worse_than_ffpd
         errors[mode] = abs(sim["apex_body_height_m"] / apex - 1)
     assert errors["tvlqr"] < 0.02, errors
     assert errors["tvlqr"] <= errors["ffpd"] + 1e-3, errors
+
+
+def test_riccati_cost_to_go_across_a_dimension_change() -> None:
+    """The Riccati recursion on a chart that loses a coordinate half way (A_k of n_k+1 x n_k,
+    per-step Q and R): the closed loop's accumulated cost from z0 equals z0' P0 z0."""
+    from trajopt.sim.lqr import riccati_gains
+
+    rng = np.random.default_rng(11)
+    n_steps, switch = 40, 20
+    dims = [4 if k <= switch else 2 for k in range(n_steps + 1)]
+    a_d = [np.eye(dims[k + 1], dims[k]) + 0.05 * rng.standard_normal((dims[k + 1], dims[k])) for k in range(n_steps)]
+    b_d = [0.1 * rng.standard_normal((dims[k + 1], 2)) for k in range(n_steps)]
+    q = [np.diag(rng.uniform(0.5, 2.0, dims[k])) for k in range(n_steps)]
+    r = [np.diag(rng.uniform(0.1, 1.0, 2)) for _ in range(n_steps)]
+    q_final = np.eye(dims[-1]) * 3.0
+    gains, offsets, p0 = riccati_gains(a_d, b_d, q, r, q_final)
+    start = rng.standard_normal(4)
+    z, cost = start, 0.0
+    for k in range(n_steps):
+        u = -gains[k] @ z - offsets[k]
+        cost += z @ q[k] @ z + u @ r[k] @ u
+        z = a_d[k] @ z + b_d[k] @ u
+    cost += z @ q_final @ z
+    assert np.allclose(offsets[0], 0.0)
+    assert cost == pytest.approx(start @ p0 @ start, rel=1e-10)
