@@ -99,7 +99,7 @@ def replay(result, mode: str = "ffpd", gains=None, paw: str = "compliant", settl
 
 
 def replay_plan(problem, plan: Trajectory, mode: str = "ffpd", gains=None, paw: str = "compliant",
-                settle_s: float = 0.0, lqr_weights=None):
+                settle_s: float = 0.0, lqr_weights=None, reference: dict | None = None):
     """Simulate the plan's torques (a solved `problem`'s `to_trajectory`, or its saved .npz)
     from its initial state: `mode` "ffpd" (feedforward + PD on the actuated joints),
     "open-loop", or "tvlqr" (feedforward + TVLQR on the full state through the stance, pinned
@@ -107,7 +107,8 @@ def replay_plan(problem, plan: Trajectory, mode: str = "ffpd", gains=None, paw: 
     feedforward + PD from the take-off), on the simulator's default compliant paw or its
     near-rigid one (`paw="rigid"`: the rigid-contact OCP's own contact model); returns
     (simulated Trajectory, body metrics), the run ending at the plan's final time (plus
-    `settle_s`)."""
+    `settle_s`). `lqr_weights`, `reference`: the TVLQR's `LqrWeights` and the options of its
+    reference (`stabilise.contact_reference`)."""
     from trajopt.sim.controllers import FeedforwardPD, Gains, TorqueReplay
     from trajopt.sim.losses import LossModel, near_rigid_paw
     from trajopt.sim.simulator import SimOptions, Simulator
@@ -127,6 +128,6 @@ def replay_plan(problem, plan: Trajectory, mode: str = "ffpd", gains=None, paw: 
     if mode == "tvlqr":
         from trajopt.ocp.sequence.stabilise import tvlqr_replay_controller
 
-        controller = tvlqr_replay_controller(problem, plan, sim, controller, lqr_weights)
+        controller = tvlqr_replay_controller(problem, plan, sim, controller, lqr_weights, **(reference or {}))
     run = sim.run(controller, plan.q[0], plan.v[0], duration_s=plan.t[-1] + settle_s)
     return run, body_metrics(problem.robot, run, problem.heading_deg)
