@@ -142,8 +142,13 @@ def write(rows: dict[str, dict]) -> None:
         "contact (1e6 N/m, the OCP's own contact model), the compliant one its default TPU "
         "paw (2e4 N/m), which the rigid-contact OCP does not model; sim_lqr_rigid is "
         "feedforward + TVLQR through the stance (trajopt.ocp.sequence.stabilise), then FF+PD, "
-        "on the near-rigid paw; angles are the body's at the end of the replay (the apex of a vertical jump, the touchdown of a forward one)."
-        + consistency,
+        "on the near-rigid paw (a dash where the replay diverged or its chart was singular: the "
+        ".json says why in sim_lqr_rigid_error; reported, never measured); angles are the body's at the end of the replay (the apex of a vertical jump, the touchdown of a forward one)."
+        + consistency
+        + " Why the quadruped's replays fall: `python problems/sequence_replay_diagnosis.py PLAN` "
+        "prints a plan's stance and replay side by side (its squat's normal forces alternate "
+        "from one interval to the next, two paws stay on the ground unloaded and leave it in "
+        "the replay, the push is saturated).",
     )
 
 
