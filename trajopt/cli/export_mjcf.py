@@ -6,13 +6,12 @@ import argparse
 import json
 
 from trajopt.cli import UsageError
-from trajopt.model.olympus import committed_path
+from trajopt.cli.model import default_robot_file
 from trajopt.paths import output_path
 
 HELP = (
     "export a robot (.urdf, .yaml, .xml) to MuJoCo MJCF (same bodies, inertias, closures, motors)"
 )
-DEFAULT_URDF = committed_path("olympus_biped.urdf")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -59,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--contact-timeconst must be in (0, 1] s, got {args.contact_timeconst}")
     if args.urdf is not None and args.robot is not None and args.urdf != args.robot:
         raise UsageError(f"give the robot once: {args.urdf!r} and --robot {args.robot!r}")
-    robot_file = args.robot or args.urdf or str(DEFAULT_URDF)
+    robot_file = args.robot or args.urdf or default_robot_file()
     robot = load_robot(robot_file)
     options = MjcfOptions(
         timestep_s=args.timestep,

@@ -10,21 +10,25 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from trajopt.model.olympus import committed_path
-
 HELP = "describe a robot (.urdf, .yaml side file or .xml MJCF; default: urdf/olympus_biped.urdf)"
-DEFAULT_URDF = committed_path("olympus_biped.urdf")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "urdf",
         nargs="?",
-        default=str(DEFAULT_URDF),
+        default=None,
         metavar="ROBOT",
         help="robot file: URDF (custom elements inside), YAML side file or MJCF",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def default_robot_file() -> str:
+    """The OLYMPUS biped (imported only when no robot is named)."""
+    from trajopt.model.olympus import committed_path
+
+    return str(committed_path("olympus_biped.urdf"))
 
 
 def describe(path: str) -> dict:
@@ -94,7 +98,7 @@ def describe(path: str) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    facts = describe(args.urdf)
+    facts = describe(args.urdf or default_robot_file())
     for warning in facts["warnings"]:
         print(f"warning: {warning}", file=sys.stderr)
     if args.json:

@@ -16,7 +16,6 @@ import sys
 from pathlib import Path
 
 from trajopt.cli import UsageError
-from trajopt.model.olympus import committed_path
 from trajopt.paths import exclusive, trajectory_output
 
 PROBLEMS = ("vertical-jump", "forward-jump", "jump-and-land", "hops", "bound")
@@ -110,6 +109,8 @@ def run_sequence(args: argparse.Namespace, out_path: Path | None = None) -> int:
     from trajopt.model.load import load_robot
 
     if args.robot is None:
+        from trajopt.model.olympus import committed_path  # the default robots are OLYMPUS's
+
         args.robot = str(committed_path(DEFAULT_ROBOTS[args.problem]))
     if not 1 <= args.hops <= 10:
         raise UsageError(f"--hops must be in [1, 10], got {args.hops}")
