@@ -125,6 +125,14 @@ def forward_jump(
     )
 
 
+ENERGY_COSTS = ("electrical_energy", "motor_energy")
+
+
+def energy_seed(cost: str) -> tuple[Term, ...]:
+    """The smooth seed of a cost that counts only positive power (see `solve`): copper losses."""
+    return (Term("copper_energy", weight=1.0),) if cost in ENERGY_COSTS else ()
+
+
 def hop_phases(names, n_hops: int, grid: PushGrid) -> list[ContactPhase]:
     """A quasi-static squat and a push; then, n times, a release, a rise to the apex and a fall
     to touchdown, each touchdown followed by a stance that absorbs it and pushes again on the
@@ -165,7 +173,7 @@ def hops(
     own.append(Term("rest", lower=0.0, upper=0.0))
     return SequenceProblem(
         robot, phases, own + list(terms), gravity=gravity, limits=limits or SequenceLimits(),
-        name=f"hops_{n_hops}",
+        name=f"hops_{n_hops}", seed_costs=energy_seed(cost),
     )
 
 

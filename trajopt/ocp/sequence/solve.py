@@ -5,6 +5,12 @@ list of terms and the limits. `solve` transcribes it, seeds it, runs IPOPT (MUMP
 a `SequenceResult` with the knots, every term's value, IPOPT's status and the energy audit. A
 solve that did not converge says so (`success` False, its status); callers must not save it
 as a success.
+
+A problem whose cost is hard to start from the static guess (the electrical energy without
+regeneration: a motor's braking is free, so its torque is undetermined there and IPOPT, from a
+robot standing still, ran to the iteration limit even on one vertical jump) names smooth
+`seed_costs`: `solve` first solves the same constraints with those costs (copper losses, a sum
+of squares) and starts the problem's own cost from that optimum. Both stages are reported.
 """
 
 from __future__ import annotations
@@ -41,6 +47,7 @@ class SequenceProblem:
     takeoff_speed_guess_m_s: float = 2.0
     heading_deg: float = 0.0
     takeoff_angle_guess_deg: float = 0.0
+    seed_costs: tuple[Term, ...] = ()  # solved first (same constraints); its optimum seeds the cost
 
     @property
     def gravity_m_s2(self) -> float:
@@ -48,6 +55,16 @@ class SequenceProblem:
 
     def initial_q(self) -> np.ndarray:
         return nominal_configuration(self.robot) if self.q0 is None else np.asarray(self.q0, float)
+
+    def seed_problem(self) -> SequenceProblem:
+        """The same phases, variables and constraints with `seed_costs` in place of the costs
+        (the problem's own costs kept at weight 0, so that the two NLPs have the same
+        variables)."""
+        from dataclasses import replace
+
+        own = [replace(t, weight=0.0) if t.is_cost else t for t in self.terms]
+        seeds = [replace(t, label=f"seed_{t.key}") for t in self.seed_costs]
+        return replace(self, terms=[*own, *seeds], seed_costs=(), name=f"{self.name}_seed")
 
 
 @dataclass
@@ -75,6 +92,7 @@ class SequenceResult:
     solve_time_s: float
     wall_time_s: float
     x: np.ndarray  # the NLP's primal solution (a warm start)
+    stages: list[dict] = field(default_factory=list)  # each IPOPT run: problem, status, iterations, time
 
     def phase(self, name: str) -> PhaseResult:
         for ph in self.phases:
@@ -205,10 +223,31 @@ def solve(
     verbose: bool = False,
     warm_start: SequenceResult | None = None,
 ) -> SequenceResult:
-    """Transcribe, seed (or warm-start from a result of the same problem shape), solve."""
+    """Transcribe, seed (or warm-start from a result of the same problem shape), solve.
+
+    With `seed_costs` and no warm start, the seed problem is solved first and starts this one
+    (its status is in `stages`; `iterations` and `solve_time_s` are the sum of both runs,
+    `status` and `success` this problem's own)."""
+    if problem.seed_costs and warm_start is None:
+        seed = solve(problem.seed_problem(), max_iter, verbose)
+        result = _solve_once(problem, max_iter, verbose, seed)
+        result.stages = seed.stages + result.stages
+        result.iterations += seed.iterations
+        result.solve_time_s += seed.solve_time_s
+        result.wall_time_s += seed.wall_time_s
+        return result
+    return _solve_once(problem, max_iter, verbose, warm_start)
+
+
+def _solve_once(problem: SequenceProblem, max_iter: int, verbose: bool, warm_start) -> SequenceResult:
     start = time.perf_counter()
     tr, exprs = build(problem)
     if warm_start is not None:
+        if warm_start.x.size != tr.opti.nx:
+            raise ValueError(
+                f"warm start of {warm_start.x.size} variables for a problem of {tr.opti.nx}: "
+                "not the same problem shape"
+            )
         tr.opti.set_initial(tr.opti.x, warm_start.x)
     plugin, solver = ipopt_options(max_iter, verbose)
     tr.opti.solver("ipopt", plugin, solver)
@@ -250,4 +289,6 @@ def solve(
         solve_time_s=float(stats["t_wall_total"]),  # recorded: plugin option record_time
         wall_time_s=time.perf_counter() - start,
         x=np.asarray(value(tr.opti.x)).ravel(),
+        stages=[{"problem": problem.name, "status": status, "iterations": int(stats.get("iter_count", -1)),
+                 "solve_time_s": float(stats["t_wall_total"])}],
     )

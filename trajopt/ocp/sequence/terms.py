@@ -142,9 +142,24 @@ def _powers(tr: SequenceTranscription, ph: PhaseVariables) -> ca.MX:
     return ph.tau * ph.v_mid[idx, :]
 
 
+POWER_SMOOTHING_W = 0.1  # default `smoothing_w` of the positive-power terms
+
+
 def smooth_positive(x, eps: float = 1e-3):
-    """max(x, 0), smoothed over eps (same units as x)."""
+    """max(x, 0), smoothed over eps (same units as x): above max(x, 0) by at most eps / 2
+    (at x = 0), by ~eps^2 / (4 |x|) away from it."""
     return 0.5 * (x + ca.sqrt(x * x + eps * eps))
+
+
+def _smoothing(term: Term) -> float:
+    """The positive-power terms' smoothing (W, params `smoothing_w`). 0.1 W: with 1e-3 W the
+    kink at every sign change of a motor's power stalled IPOPT on the hops and on a
+    least-energy vertical jump (0.01 W too, from the 0.1 W optimum), while 0.1 W adds at most
+    0.05 W per motor; the audit reports the exact (unsmoothed) energy beside it."""
+    eps = float(term.params.get("smoothing_w", POWER_SMOOTHING_W))
+    if not eps > 0.0:
+        raise ValueError(f"term {term.name!r}: smoothing_w must be > 0 W, got {eps}")
+    return eps
 
 
 def _phases_of(tr: SequenceTranscription, term: Term) -> list[PhaseVariables]:
@@ -153,7 +168,8 @@ def _phases_of(tr: SequenceTranscription, term: Term) -> list[PhaseVariables]:
 
 @register_term("motor_energy", "positive mechanical work of the motors (J)")
 def motor_energy(tr: SequenceTranscription, term: Term) -> ca.MX:
-    return sum(ph.step * ca.sum2(ca.sum1(smooth_positive(_powers(tr, ph)))) for ph in _phases_of(tr, term))
+    eps = _smoothing(term)
+    return sum(ph.step * ca.sum2(ca.sum1(smooth_positive(_powers(tr, ph), eps))) for ph in _phases_of(tr, term))
 
 
 def copper_power(tr: SequenceTranscription, ph: PhaseVariables) -> ca.MX:
@@ -170,12 +186,18 @@ def copper_power(tr: SequenceTranscription, ph: PhaseVariables) -> ca.MX:
     return ca.vertcat(*rows)
 
 
+@register_term("copper_energy", "copper losses (J) of the motors: 1.5 R (tau / k_t)^2 over time")
+def copper_energy(tr: SequenceTranscription, term: Term) -> ca.MX:
+    """Smooth (a sum of squares): the seed cost of the energy problems (`SequenceProblem.seed_costs`)."""
+    return sum(ph.step * ca.sum2(ca.sum1(copper_power(tr, ph))) for ph in _phases_of(tr, term))
+
+
 @register_term("electrical_energy", "battery energy (J): motor power plus copper losses, no regeneration")
 def electrical_energy(tr: SequenceTranscription, term: Term) -> ca.MX:
-    total = 0
+    total, eps = 0, _smoothing(term)
     for ph in _phases_of(tr, term):
         power = _powers(tr, ph) + copper_power(tr, ph)
-        total = total + ph.step * ca.sum2(ca.sum1(smooth_positive(power)))
+        total = total + ph.step * ca.sum2(ca.sum1(smooth_positive(power, eps)))
     return total
 
 
@@ -263,10 +285,43 @@ def lateral_takeoff_velocity(tr: SequenceTranscription, term: Term) -> ca.MX:
     return ca.dot(vc, ca.DM([-np.sin(psi), np.cos(psi), 0.0]))
 
 
-@register_term("rest", "every velocity (m/s, rad/s) at the end of the last phase (a constraint: 0)")
+def free_coordinates(tr: SequenceTranscription, ph: PhaseVariables) -> np.ndarray:
+    """Rows of the identity that complete the phase's closure and contact Jacobian at q0 to
+    full rank (greedily: base, actuated joints, then the others): the velocities that its
+    closures and contacts leave free."""
+    f = tr.fns
+    q0 = tr.q0
+    rows = [np.asarray(f.closure_jacobian(q0))] if f.nc else []
+    if ph.spec.contacts:
+        rows.append(np.asarray(f.contact_jacobian(q0))[f.contact_rows(ph.spec.contacts), :])
+    jac = np.vstack(rows) if rows else np.zeros((0, f.nv))
+    rank = np.linalg.matrix_rank(jac, tol=1e-8) if jac.size else 0
+    actuated = [a.idx_v for a in f.actuators]
+    order = [*range(f.base_nv), *actuated, *(i for i in range(f.base_nv, f.nv) if i not in actuated)]
+    picked = []
+    for i in order:
+        trial = np.vstack([jac, np.eye(f.nv)[[*picked, i]]])
+        r = np.linalg.matrix_rank(trial, tol=1e-8)
+        if r > rank:
+            picked.append(i)
+            rank = r
+        if rank == f.nv:
+            break
+    return np.eye(f.nv)[sorted(picked)]
+
+
+@register_term(
+    "rest",
+    "the velocities (m/s, rad/s) the last phase's closures and contacts leave free, at its end "
+    "(a constraint: 0)",
+)
 def rest(tr: SequenceTranscription, term: Term) -> ca.MX:
+    """With every closure and contact holding at the knots, the knot velocity's components
+    along their Jacobian follow from the phase's first knot (the midpoint rule), so zeroing
+    all nv of them repeats those rows to O(h^2): IPOPT's multipliers of the closure rows grew
+    to ~1e5 with alternating signs and the hops stalled. Only the free ones are set."""
     ph, k = _knot(tr, term, tr.phases[-1], -1)
-    return ph.v[:, k]
+    return ca.mtimes(ca.DM(free_coordinates(tr, ph)), ph.v[:, k])
 
 
 @register_term("contact_heights", "height (m) of every contact sphere's bottom at the end of the last flight")
@@ -326,6 +381,11 @@ def add_terms(tr: SequenceTranscription, terms: list[Term]) -> dict[str, ca.MX]:
             objective = objective + term.weight * expr
         exprs[term.key] = expr  # a cost's value is what it adds (over its weight)
         if not term.is_cost:
+            if term.lower is not None and term.lower == term.upper:
+                # one equality: the pair value >= c, value <= c has no interior, and IPOPT's
+                # multipliers of the two grew without bound (the hops stalled at 1e5 there)
+                tr.opti.subject_to(ca.vec(expr) == term.lower)
+                continue
             if term.lower is not None:
                 tr.opti.subject_to(ca.vec(expr) >= term.lower)
             if term.upper is not None:

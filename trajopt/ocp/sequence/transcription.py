@@ -268,6 +268,7 @@ class SequenceTranscription:
         pos = f.contact_position.map(n + 1)(ph.q)
         radius = {c.name: c.radius_m for c in f.contacts}
         before = self.specs[ph.index - 1].contacts if ph.index > 0 else ph.spec.contacts
+        after = self.specs[ph.index + 1].contacts if ph.index + 1 < len(self.specs) else ()
         for c in f.contacts:
             r = f.contact_rows([c.name])
             if c.name in ph.spec.contacts:  # on the ground where the phase starts, no slip
@@ -275,7 +276,12 @@ class SequenceTranscription:
                     opti.subject_to(pos[r[2], 0] == radius[c.name])
                 opti.subject_to(ca.vec(pos[r, 1:] - ca.repmat(pos[r, 0], 1, n)) == 0)
             else:
-                opti.subject_to(pos[r[2], 1:] >= radius[c.name])
+                # above the ground; at a touchdown's knot the next phase's equality holds
+                # instead (an inequality that an equality keeps active has no interior, and
+                # IPOPT's multipliers of the pair grew without bound there)
+                last = n if c.name in after else n + 1
+                if last > 1:
+                    opti.subject_to(pos[r[2], 1:last] >= radius[c.name])
         if ph.spec.contacts:
             self._cone(ph.force)
 
