@@ -10,11 +10,13 @@ Rows (see each bench_* module for what exactly is timed):
   iterations, same optimum;
 - the grid search (bench_grid.measure): designs per second, local pool against one core;
 - co-design (bench_codesign): one NLP over design and trajectory against one fixed-design
-  OCP solve.
+  OCP solve;
+- the contact-sequence OCP (bench_sequence): the quadruped's jumps, the rail rig's three hops
+  and the quadruped's bound against the rail rig's vertical jump.
 
 Every time is a median of repeated runs; `ratio` = ours_s / baseline_s, both measured in this
 run (below 1: ours is faster). Rows whose dependency is missing say so.
-Usage: python benchmarks/run.py [--quick] [--json] [--only twin,mujoco,ocp,grid,codesign]
+Usage: python benchmarks/run.py [--quick] [--json] [--only twin,mujoco,ocp,grid,codesign,sequence]
 `--quick` (fewer repeats, no first-time compilation) is a short run once the compiled-code
 cache is warm (one run without --quick warms it).
 """
@@ -38,7 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _rows import fmt_seconds, row, unavailable  # noqa: E402
 
-SECTIONS = ("twin", "mujoco", "ocp", "grid", "codesign")
+SECTIONS = ("twin", "mujoco", "ocp", "grid", "codesign", "sequence")
 
 
 def grid_rows(quick: bool) -> list[dict]:
@@ -93,6 +95,8 @@ def collect(sections: list[str], quick: bool) -> list[dict]:
                 from bench_backends import rows
             elif section == "codesign":
                 from bench_codesign import rows
+            elif section == "sequence":
+                from bench_sequence import rows
             else:
                 rows = grid_rows
             got = rows(quick)

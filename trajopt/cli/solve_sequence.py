@@ -22,7 +22,9 @@ from trajopt.paths import exclusive, trajectory_output
 PROBLEMS = ("vertical-jump", "forward-jump", "jump-and-land", "hops", "bound")
 
 
-DEFAULT_ROBOTS = {"hops": "olympus_biped.urdf", "bound": "olympus_quadruped.urdf"}
+# hops: the one-leg rail rig (the biped's leg on the paper's vertical rail; the free biped's
+# COM is 13.8 mm behind its paws, so it pitches in a vertical hop: problems/hop_study.py)
+DEFAULT_ROBOTS = {"hops": "olympus_leg.urdf", "bound": "olympus_quadruped.urdf"}
 # (replay mode, simulator paw, JSON key prefix) of the replays a solve reports
 SIM_REPLAYS = (
     ("ffpd", "compliant", "sim_pd"),
@@ -38,7 +40,7 @@ def add_sequence_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="ROBOT",
         help="solve the contact-sequence OCP for this robot (.urdf, .yaml side file or .xml MJCF); "
-        "hops default to urdf/olympus_biped.urdf, bound to urdf/olympus_quadruped.urdf",
+        "hops default to urdf/olympus_leg.urdf (the rail rig), bound to urdf/olympus_quadruped.urdf",
     )
     parser.add_argument("--heading-deg", type=float, default=0.0, help="--robot forward jump: direction from +x, deg")
     parser.add_argument("--hops", type=int, default=3, help="hops: number of consecutive hops (1-10)")
@@ -130,8 +132,14 @@ def run_sequence(args: argparse.Namespace, out_path: Path | None = None) -> int:
 
 
 def _solve(args: argparse.Namespace, robot, problem, out_path: Path) -> int:
-    from trajopt.ocp.sequence.audit import energy_audit, hop_report
-    from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory, window_apex
+    from trajopt.ocp.sequence.audit import (
+        energy_audit,
+        hop_report,
+        landing_report,
+        total_electrical_energy_j,
+    )
+    from trajopt.ocp.sequence.hop_replay import replay_hops
+    from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
     from trajopt.ocp.sequence.solve import solve
 
     result = solve(problem, max_iter=args.max_iter, verbose=args.verbose)
@@ -144,6 +152,7 @@ def _solve(args: argparse.Namespace, robot, problem, out_path: Path) -> int:
         "iterations": result.iterations,
         "solve_time_s": result.solve_time_s,
         "wall_time_s": result.wall_time_s,
+        "stages": result.stages,
     }
     if not result.success:
         print(f"IPOPT did not converge: {result.status} after {result.iterations} iterations", file=sys.stderr)
@@ -154,22 +163,34 @@ def _solve(args: argparse.Namespace, robot, problem, out_path: Path) -> int:
     out.update(ocp)
     out.update({f"term_{k}": v for k, v in result.terms.items()})
     out.update(energy_audit(result).as_dict())
+    out["electrical_energy_j"] = total_electrical_energy_j(result)
     plan.metrics.update({k: v for k, v in out.items() if isinstance(v, float)})
     hops = hop_report(result) if problem.name.startswith("hops") else None
+    if hops is not None:
+        out.update(landing_report(result))
     sim_traj = None
     if not args.no_sim:  # FF+PD on the simulator's own paw, then on its near-rigid one (the
         # OCP's contact); TVLQR (the stabilised replay) on the near-rigid paw
         from trajopt.sim.simulator import SimulationError
 
         for mode, paw, prefix in SIM_REPLAYS:
+            if hops is not None and mode == "tvlqr":  # its stance reference is one push's
+                out[f"{prefix}_error"] = "no TVLQR replay of a multi-hop plan"
+                continue
             try:
-                run, sim = replay(result, mode, paw=paw)
+                if hops is None:
+                    run, sim = replay(result, mode, paw=paw)
+                else:  # FF+PD re-timed at each touchdown; per hop, sim_pd_* is the near-rigid paw's
+                    run, sim, apexes, flights = replay_hops(result, paw=paw)
+                    hop_prefix = "sim_pd" if paw == "rigid" else "sim_pd_compliant_paw"
+                    out[f"{hop_prefix}_flights"] = flights
+                    for hop, apex in zip(hops, apexes, strict=True):
+                        hop[f"{hop_prefix}_apex_body_height_m"] = apex
+                        hop[f"{hop_prefix}_apex_relative_error"] = apex / hop["apex_body_height_m"] - 1
             except SimulationError as exc:  # a replay that diverged is reported, never measured
                 out[f"{prefix}_error"] = str(exc)
                 continue
             sim_traj = sim_traj or run
-            for hop in hops or []:
-                hop[f"{prefix}_apex_body_height_m"] = window_apex(robot, run, hop["takeoff_time_s"], hop["touchdown_time_s"])
             for k, v in sim.items():
                 out[f"{prefix}_{k}"] = v
             out[f"{prefix}_apex_relative_error"] = sim["apex_body_height_m"] / ocp["apex_body_height_m"] - 1

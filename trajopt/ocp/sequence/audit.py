@@ -85,6 +85,14 @@ def electrical_energy_j(fns: ContactFunctions, ph) -> float:
     return total
 
 
+def total_electrical_energy_j(result, fns: ContactFunctions | None = None) -> float:
+    """Battery energy (J) of every phase of a `SequenceResult` (exact: no smoothing)."""
+    if fns is None:
+        p = result.problem
+        fns = ContactFunctions(p.robot, p.gravity_m_s2, p.losses)
+    return sum(electrical_energy_j(fns, ph) for ph in result.phases)
+
+
 def spring_energy_j(fns: ContactFunctions, q: np.ndarray) -> float:
     """Elastic energy (J) of every spring at q (the exact tension-only law)."""
     from trajopt.dynamics.forces import spring_energy_numeric
@@ -93,33 +101,97 @@ def spring_energy_j(fns: ContactFunctions, q: np.ndarray) -> float:
     return sum(spring_energy_numeric(fns.model, data, q, s) for s in fns.robot.springs)
 
 
+def hop_phases(result) -> list[list]:
+    """The solved phases of each hop of a `hops` problem (phases named *_1, *_2, ...)."""
+    out, i = [], 1
+    while any(ph.name.endswith(f"_{i}") for ph in result.phases):
+        out.append([ph for ph in result.phases if ph.name.endswith(f"_{i}")])
+        i += 1
+    return out
+
+
 def hop_report(result, fns: ContactFunctions | None = None) -> list[dict]:
-    """Per hop of a `hops` problem (phases named *_1, *_2, ...): apex, motor work, electrical
-    energy, and the springs' energy stored in its stance (from the touchdown, or from rest
-    for the first hop, to its largest) and returned in its push (from the largest to the
-    take-off)."""
+    """Per hop of a `hops` problem: its apex, motor work, losses, electrical energy (exact,
+    no smoothing), the kinetic energy its touchdown impact took (hop 2 on: the touchdown that
+    starts its stance), the energy balance over its phases (`energy_residue_j`: energy gained
+    - motor work - losses; relative: of the motor work), and its springs' energy: stored in
+    its stance (the largest less the value at its start: the touchdown, or rest for hop 1),
+    returned in its push (the largest less the value at take-off), the returned fraction of
+    the stored, and the springs' share of the push (returned / (returned + the stance's
+    motor work))."""
     if fns is None:
         p = result.problem
         fns = ContactFunctions(p.robot, p.gravity_m_s2, p.losses)
+    audit = energy_audit(result, fns)
     hops = []
-    i = 1
-    while any(ph.name.endswith(f"_{i}") for ph in result.phases):
-        phases = [ph for ph in result.phases if ph.name.endswith(f"_{i}")]
+    for i, phases in enumerate(hop_phases(result), start=1):
         stance = [ph for ph in phases if ph.contacts]
         energy = [spring_energy_j(fns, q) for ph in stance for q in ph.q]
         works = [phase_work(fns, ph) for ph in phases]
+        stance_work = sum(phase_work(fns, ph)[0] for ph in stance)
+        motor = sum(w[0] for w in works)
+        residue = sum(audit.phase_residues_j[ph.name] for ph in phases)
+        first = phases[0]
+        impact = 0.0
+        if first.v_minus is not None:
+            impact = float(fns.kinetic_energy(first.q[0], first.v[0])) - float(fns.kinetic_energy(first.q[0], first.v_minus))
+        stored = max(energy) - energy[0]
+        returned = max(energy) - energy[-1]
         hops.append(
             {
                 "hop": i,
                 "apex_body_height_m": result.terms.get(f"apex_{i}"),
-                "motor_work_j": sum(w[0] for w in works),
+                "motor_work_j": motor,
                 "loss_work_j": sum(w[1] for w in works),
                 "electrical_energy_j": sum(electrical_energy_j(fns, ph) for ph in phases),
-                "spring_energy_stored_j": max(energy) - energy[0],
-                "spring_energy_returned_j": max(energy) - energy[-1],
+                "impact_j": impact,
+                "energy_residue_j": residue,
+                "energy_residue_relative": abs(residue) / max(abs(motor), 1e-12),
+                "spring_energy_stored_j": stored,
+                "spring_energy_returned_j": returned,
+                "spring_returned_fraction": returned / stored if stored > 1e-9 else float("nan"),
+                "spring_share_of_push": returned / (returned + stance_work) if returned + stance_work > 1e-9 else float("nan"),
+                "stance_s": float(stance[-1].t[-1] - stance[0].t[0]),
                 "takeoff_time_s": float(stance[-1].t[-1]),
                 "touchdown_time_s": float(phases[-1].t[-1]),
             }
         )
-        i += 1
     return hops
+
+
+def landing_report(result, fns: ContactFunctions | None = None) -> dict:
+    """Motor work and electrical energy (J) of the phases after the last hop (the landing to
+    rest), which no hop's figures include."""
+    if fns is None:
+        p = result.problem
+        fns = ContactFunctions(p.robot, p.gravity_m_s2, p.losses)
+    in_hops = {ph.name for phases in hop_phases(result) for ph in phases}
+    rest = [ph for ph in result.phases if ph.name not in in_hops]
+    return {
+        "landing_motor_work_j": sum(phase_work(fns, ph)[0] for ph in rest),
+        "landing_electrical_energy_j": sum(electrical_energy_j(fns, ph) for ph in rest),
+    }
+
+
+def wall_clearance_m(robot, q: np.ndarray, distance_m: float, height_m: float, width_m: float,
+                     heading_deg: float = 0.0) -> float:
+    """Smallest height (m) of a contact sphere's bottom over a wall `height_m` high whose
+    centre is `distance_m` ahead of the body's start (along `heading_deg`) and `width_m`
+    thick, over the configurations `q` (a trajectory's samples): the `clearance` term's
+    measure (a sphere counts while its centre is over the wall), without its smoothed edges.
+    Infinite when no sample has a contact over the wall."""
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    psi = np.radians(heading_deg)
+    d = np.array([np.cos(psi), np.sin(psi), 0.0])
+    pin.framesForwardKinematics(model, data, q[0])
+    start = d @ data.oMf[robot.base_frame_id].translation
+    best = np.inf
+    for qk in q:
+        pin.framesForwardKinematics(model, data, qk)
+        for c in robot.contacts:
+            p = data.oMf[c.frame_id].translation
+            if abs(d @ p - start - distance_m) <= 0.5 * width_m:
+                best = min(best, p[2] - c.radius_m - height_m)
+    return float(best)

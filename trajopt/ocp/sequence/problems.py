@@ -177,6 +177,49 @@ def hops(
     )
 
 
+def obstacle_hop(
+    robot: RobotModel,
+    gravity: str | float = "earth",
+    wall_distance_m: float = 1.5,
+    wall_height_m: float = 1.0,
+    wall_width_m: float = 0.1,
+    heading_deg: float = 0.0,
+    cost: str = "electrical_energy",
+    grid: PushGrid = PushGrid(flight_knots=40),
+    contacts=None,
+    limits: SequenceLimits | None = None,
+    terms: list[Term] = (),
+) -> SequenceProblem:
+    """A hop over a wall `wall_height_m` high and `wall_width_m` thick whose centre stands
+    `wall_distance_m` ahead (along `heading_deg`): squat, push, fly with every contact
+    sphere above the wall at every flight knot (`clearance`), touch down with every contact
+    beyond the wall's far face; minimises `cost`. The flight's knots are 40 so that a contact
+    crossing the wall meets a knot in it (the simulator's replay checks between knots)."""
+    if not (wall_distance_m > 0.0 and wall_height_m > 0.0 and wall_width_m > 0.0):
+        raise ValueError(
+            f"wall_distance_m, wall_height_m and wall_width_m must be > 0, got "
+            f"{wall_distance_m}, {wall_height_m}, {wall_width_m}"
+        )
+    names = _names(robot, contacts)
+    phases = [*grid.stance(names), *grid.flight()]
+    heading = {"heading_deg": heading_deg}
+    wall = {**heading, "distance_m": wall_distance_m, "height_m": wall_height_m, "width_m": wall_width_m}
+    radius = max(c.radius_m for c in robot.contacts if c.name in names)
+    own = [
+        Term(cost, weight=1.0),
+        Term("clearance", lower=0.0, params=wall),
+        Term("contact_heights", lower=0.0, upper=0.0),
+        Term("contact_travel", lower=wall_distance_m + 0.5 * wall_width_m + radius, params=heading),
+        Term("lateral_takeoff_velocity", lower=0.0, upper=0.0, params=heading),
+        *no_spin(robot),
+    ]
+    return SequenceProblem(
+        robot, phases, own + list(terms), gravity=gravity, limits=limits or SequenceLimits(),
+        name="obstacle_hop", heading_deg=heading_deg, takeoff_angle_guess_deg=35.0,
+        takeoff_speed_guess_m_s=3.0, seed_costs=energy_seed(cost),
+    )
+
+
 def jump_and_land(
     robot: RobotModel,
     gravity: str | float = "earth",

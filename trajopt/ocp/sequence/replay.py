@@ -93,13 +93,14 @@ MODES = ("ffpd", "open-loop", "tvlqr")
 
 
 def replay(result, mode: str = "ffpd", gains=None, paw: str = "compliant", settle_s: float = 0.0,
-           lqr_weights=None):
+           lqr_weights=None, controller=None):
     """Simulate the OCP's torques from its initial state (`replay_plan` on its trajectory)."""
-    return replay_plan(result.problem, to_trajectory(result), mode, gains, paw, settle_s, lqr_weights)
+    return replay_plan(result.problem, to_trajectory(result), mode, gains, paw, settle_s, lqr_weights,
+                       controller=controller)
 
 
 def replay_plan(problem, plan: Trajectory, mode: str = "ffpd", gains=None, paw: str = "compliant",
-                settle_s: float = 0.0, lqr_weights=None, reference: dict | None = None):
+                settle_s: float = 0.0, lqr_weights=None, reference: dict | None = None, controller=None):
     """Simulate the plan's torques (a solved `problem`'s `to_trajectory`, or its saved .npz)
     from its initial state: `mode` "ffpd" (feedforward + PD on the actuated joints),
     "open-loop", or "tvlqr" (feedforward + TVLQR on the full state through the stance, pinned
@@ -108,7 +109,8 @@ def replay_plan(problem, plan: Trajectory, mode: str = "ffpd", gains=None, paw: 
     near-rigid one (`paw="rigid"`: the rigid-contact OCP's own contact model); returns
     (simulated Trajectory, body metrics), the run ending at the plan's final time (plus
     `settle_s`). `lqr_weights`, `reference`: the TVLQR's `LqrWeights` and the options of its
-    reference (`stabilise.contact_reference`)."""
+    reference (`stabilise.contact_reference`). `controller`: one of your own in place of
+    `mode`'s (e.g. the hops' touchdown-synchronised FF+PD, :mod:`trajopt.ocp.sequence.hop_replay`)."""
     from trajopt.sim.controllers import FeedforwardPD, Gains, TorqueReplay
     from trajopt.sim.losses import LossModel, near_rigid_paw
     from trajopt.sim.simulator import SimOptions, Simulator
@@ -121,7 +123,9 @@ def replay_plan(problem, plan: Trajectory, mode: str = "ffpd", gains=None, paw: 
     # the near-rigid paw is stiff: more integration steps per control period near the ground
     options = SimOptions(contact_substeps=RIGID_PAW_SUBSTEPS) if paw == "rigid" else None
     sim = Simulator(problem.robot, loss=loss, gravity=problem.gravity_m_s2, options=options)
-    if mode == "open-loop":
+    if controller is not None:
+        mode = "own"
+    elif mode == "open-loop":
         controller = TorqueReplay(plan)
     else:  # saturated at each actuator's peak
         controller = FeedforwardPD(plan, gains or Gains())

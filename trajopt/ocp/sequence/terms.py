@@ -285,43 +285,45 @@ def lateral_takeoff_velocity(tr: SequenceTranscription, term: Term) -> ca.MX:
     return ca.dot(vc, ca.DM([-np.sin(psi), np.cos(psi), 0.0]))
 
 
-def free_coordinates(tr: SequenceTranscription, ph: PhaseVariables) -> np.ndarray:
-    """Rows of the identity that complete the phase's closure and contact Jacobian at q0 to
-    full rank (greedily: base, actuated joints, then the others): the velocities that its
+def free_coordinates(fns, q: np.ndarray, contacts) -> np.ndarray:
+    """Rows of the identity that complete the closure and `contacts`' Jacobian at q to full
+    rank (picked greedily: base, actuated joints, then the others): the velocities that the
     closures and contacts leave free."""
-    f = tr.fns
-    q0 = tr.q0
-    rows = [np.asarray(f.closure_jacobian(q0))] if f.nc else []
-    if ph.spec.contacts:
-        rows.append(np.asarray(f.contact_jacobian(q0))[f.contact_rows(ph.spec.contacts), :])
-    jac = np.vstack(rows) if rows else np.zeros((0, f.nv))
+    rows = [np.asarray(fns.closure_jacobian(q))] if fns.nc else []
+    if contacts:
+        rows.append(np.asarray(fns.contact_jacobian(q))[fns.contact_rows(contacts), :])
+    jac = np.vstack(rows) if rows else np.zeros((0, fns.nv))
     rank = np.linalg.matrix_rank(jac, tol=1e-8) if jac.size else 0
-    actuated = [a.idx_v for a in f.actuators]
-    order = [*range(f.base_nv), *actuated, *(i for i in range(f.base_nv, f.nv) if i not in actuated)]
+    actuated = [a.idx_v for a in fns.actuators]
+    order = [*range(fns.base_nv), *actuated, *(i for i in range(fns.base_nv, fns.nv) if i not in actuated)]
     picked = []
     for i in order:
-        trial = np.vstack([jac, np.eye(f.nv)[[*picked, i]]])
-        r = np.linalg.matrix_rank(trial, tol=1e-8)
+        if rank == fns.nv:
+            break
+        r = np.linalg.matrix_rank(np.vstack([jac, np.eye(fns.nv)[[*picked, i]]]), tol=1e-8)
         if r > rank:
             picked.append(i)
             rank = r
-        if rank == f.nv:
-            break
-    return np.eye(f.nv)[sorted(picked)]
+    return np.eye(fns.nv)[sorted(picked)]
 
 
 @register_term(
     "rest",
     "the velocities (m/s, rad/s) the last phase's closures and contacts leave free, at its end "
-    "(a constraint: 0)",
+    "and over its last interval (a constraint: 0)",
 )
 def rest(tr: SequenceTranscription, term: Term) -> ca.MX:
     """With every closure and contact holding at the knots, the knot velocity's components
     along their Jacobian follow from the phase's first knot (the midpoint rule), so zeroing
     all nv of them repeats those rows to O(h^2): IPOPT's multipliers of the closure rows grew
-    to ~1e5 with alternating signs and the hops stalled. Only the free ones are set."""
+    to ~1e5 with alternating signs and the hops stalled. Only the free ones are set, picked
+    at q0 (the nominal stance a landing returns near)."""
     ph, k = _knot(tr, term, tr.phases[-1], -1)
-    return ca.mtimes(ca.DM(free_coordinates(tr, ph)), ph.v[:, k])
+    free = ca.DM(free_coordinates(tr.fns, tr.q0, ph.spec.contacts))
+    if k == 0:
+        return ca.mtimes(free, ph.v[:, 0])
+    # and over the interval before: its two knots' configurations equal, the robot still
+    return ca.vertcat(ca.mtimes(free, ph.v[:, k]), ca.mtimes(free, ph.v_mid[:, k - 1]))
 
 
 @register_term("contact_heights", "height (m) of every contact sphere's bottom at the end of the last flight")
@@ -329,6 +331,19 @@ def contact_heights(tr: SequenceTranscription, term: Term) -> ca.MX:
     ph, k = _knot(tr, term, tr.last_flight(), -1)
     z = tr.fns.contact_position(ph.q[:, k])[2::3]
     return z - ca.DM([c.radius_m for c in tr.fns.contacts])
+
+
+@register_term(
+    "contact_travel",
+    "travel (m) along heading_deg of every contact from q0 to the end of the last flight (the "
+    "value: the smallest)",
+)
+def contact_travel(tr: SequenceTranscription, term: Term) -> ca.MX:
+    ph, k = _knot(tr, term, tr.last_flight(), -1)
+    n = tr.fns.n_contacts
+    start = ca.reshape(tr.fns.contact_position(ca.DM(tr.q0)), 3, n)
+    end = ca.reshape(tr.fns.contact_position(ph.q[:, k]), 3, n)
+    return ca.mtimes(heading(term).T, end - start).T
 
 
 @register_term(

@@ -1,0 +1,336 @@
+"""Consecutive hops, a hop over a wall and a quadruped bound on Mars (issue 19's numbers).
+
+Rows (each solved with IPOPT, audited, replayed in the simulator with feedforward + PD on the
+near-rigid paw, the OCP's own contact model, and on the default compliant paw):
+- hops3_rig: three consecutive hops of the OLYMPUS rail rig (one 5-bar leg on the vertical
+  rail, urdf/olympus_leg.urdf: the paper's experiments run the biped on this rail), each to at
+  least 1 m of body apex, least electrical energy; per hop: motor work, electrical energy, the
+  springs' energy, the replay's apex.
+- single_1..3: one jump from rest of the same rig to each hop's apex (hops 1 at that apex,
+  least electrical energy), the baseline the consecutive hops save energy against.
+- hops3_biped_rail: the two-leg biped on the same rail (both legs alike: twice the rig).
+- hops3_biped_planar: the biped free to pitch (planar base x, z, pitch): its COM is 13.8 mm
+  behind its paws, so it pitches in a vertical jump; reported as IPOPT ends.
+- obstacle_biped_planar: the planar biped over a 1 m wall 1.5 m ahead, least electrical
+  energy; the replay's clearance over the wall.
+- bound_quadruped: the quadruped (urdf/olympus_quadruped.urdf) bounding 2 strides; the
+  replay's distance and whether it stays up.
+
+Writes results/ocp/hops_study.md and .json after each row (an interrupted run keeps the
+finished rows; `--only ROW` re-runs one and keeps the others). A row that did not converge
+says so and carries no values.
+
+    python problems/hop_study.py [--only hops3_rig] [--only single_1 ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from trajopt.model.olympus import OlympusParams, build_robot
+from trajopt.ocp.sequence.audit import (
+    energy_audit,
+    hop_report,
+    landing_report,
+    total_electrical_energy_j,
+    wall_clearance_m,
+)
+from trajopt.ocp.sequence.hop_replay import hop_apexes, replay_hops
+from trajopt.ocp.sequence.problems import bound, hops, obstacle_hop
+from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
+from trajopt.ocp.sequence.solve import solve
+from trajopt.report import cell
+from trajopt.robots.olympus import posture_term
+from trajopt.sim.simulator import SimulationError
+
+OUT = Path("results") / "ocp"
+GRAVITY = "mars"
+MIN_APEX_M = 1.0
+WALL = {"wall_distance_m": 1.5, "wall_height_m": 1.0, "wall_width_m": 0.1}
+PAWS = {"rigid": "sim_pd", "compliant": "sim_pd_compliant_paw"}
+
+
+def rig():
+    return build_robot(OlympusParams(legs=1, base="rail", lock_hips=True, name="olympus_leg"))
+
+
+def biped(base: str):
+    return build_robot(OlympusParams(legs=2, base=base, lock_hips=True, name=f"olympus_biped_{base}"))
+
+
+def quadruped():
+    return build_robot(OlympusParams(legs=4, base="free_flyer", lock_hips=False, name="olympus_quadruped"))
+
+
+class Heartbeat:
+    """Prints '[row] still solving, N s' every `period_s` while a solve runs."""
+
+    def __init__(self, name: str, period_s: float = 60.0) -> None:
+        self.name, self.period_s = name, period_s
+        self.stop = threading.Event()
+
+    def __enter__(self):
+        t0 = time.perf_counter()
+
+        def beat():
+            while not self.stop.wait(self.period_s):
+                print(f"[{self.name}] still solving, {time.perf_counter() - t0:.0f} s", flush=True)
+
+        threading.Thread(target=beat, daemon=True).start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop.set()
+
+
+def solved(name: str, robot, problem, max_iter: int = 1500):
+    """Solve and start the row: status, iterations, IPOPT's time (both stages if seeded)."""
+    with Heartbeat(name):
+        result = solve(problem, max_iter=max_iter)
+    row = {
+        "row": name,
+        "robot": robot.name,
+        "problem": problem.name,
+        "status": result.status,
+        "success": result.success,
+        "iterations": result.iterations,
+        "solve_time_s": result.solve_time_s,
+        "stages": result.stages,
+    }
+    if result.success:
+        audit = energy_audit(result)
+        row.update({k: v for k, v in audit.as_dict().items() if k != "phase_energy_residues_j"})
+        row.update({f"term_{k}": v for k, v in result.terms.items()})
+        row.update({f"ocp_{k}": v for k, v in body_metrics(robot, to_trajectory(result), problem.heading_deg).items()})
+    return result, row
+
+
+def replays(result, row: dict, each=None, synchronised: bool = False) -> None:
+    """FF+PD replays on both paws (`synchronised`: re-timed at each touchdown, the hops');
+    `each(run, prefix)` adds the row's own measures."""
+    robot = result.problem.robot
+    for paw, prefix in PAWS.items():
+        try:
+            if synchronised:
+                run, sim, _ = replay_hops(result, paw=paw)
+            else:
+                run, sim = replay(result, "ffpd", paw=paw)
+        except SimulationError as exc:  # a diverged replay is reported, never measured
+            row[f"{prefix}_error"] = str(exc)
+            continue
+        row.update({f"{prefix}_{k}": v for k, v in sim.items()})
+        row[f"{prefix}_lowest_body_height_m"] = lowest_body_height(robot, run.q)
+        if each is not None:
+            each(run, prefix)
+
+
+def lowest_body_height(robot, q: np.ndarray) -> float:
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    heights = []
+    for qk in q:
+        pin.framesForwardKinematics(model, data, qk)
+        heights.append(data.oMf[robot.base_frame_id].translation[2])
+    return float(min(heights))
+
+
+def run_hops(name: str, robot, n: int = 3) -> dict:
+    result, row = solved(name, robot, hops(robot, n, GRAVITY, MIN_APEX_M, terms=[posture_term(robot)]))
+    if not result.success:
+        return row
+    per_hop = hop_report(result)
+    row.update(landing_report(result))
+    row["electrical_energy_j"] = total_electrical_energy_j(result)
+
+    def each(run, prefix):
+        apexes = hop_apexes(robot, run)
+        row[f"{prefix}_flights"] = len(apexes)
+        for h, apex in zip(per_hop, [*apexes, *[float("nan")] * len(per_hop)], strict=False):
+            h[f"{prefix}_apex_body_height_m"] = apex
+            h[f"{prefix}_apex_relative_error"] = apex / h["apex_body_height_m"] - 1
+
+    replays(result, row, each, synchronised=True)
+    row["hops"] = per_hop
+    return row
+
+
+def run_single(name: str, hop: int, rows: dict) -> dict:
+    ref = rows.get("hops3_rig", {})
+    if not ref.get("success"):
+        raise SystemExit(f"{name}: needs a converged hops3_rig row first (python problems/hop_study.py --only hops3_rig)")
+    apex = ref["hops"][hop - 1]["apex_body_height_m"]
+    robot = rig()
+    result, row = solved(name, robot, hops(robot, 1, GRAVITY, apex, terms=[posture_term(robot)]))
+    row["min_apex_m"] = apex
+    if result.success:
+        row["hops"] = hop_report(result)
+        row.update(landing_report(result))
+        row["electrical_energy_j"] = total_electrical_energy_j(result)
+    return row
+
+
+def run_obstacle(name: str) -> dict:
+    robot = biped("planar")
+    problem = obstacle_hop(robot, GRAVITY, **WALL, terms=[posture_term(robot)])
+    result, row = solved(name, robot, problem)
+    row.update(WALL)
+    if not result.success:
+        return row
+    wall = (WALL["wall_distance_m"], WALL["wall_height_m"], WALL["wall_width_m"])
+    row["ocp_clearance_m"] = wall_clearance_m(robot, to_trajectory(result).q, *wall)
+    row["electrical_energy_j"] = total_electrical_energy_j(result)
+
+    def each(run, prefix):
+        row[f"{prefix}_clearance_m"] = wall_clearance_m(robot, run.q, *wall)
+
+    replays(result, row, each)
+    return row
+
+
+def run_bound(name: str, strides: int = 2) -> dict:
+    robot = quadruped()
+    result, row = solved(name, robot, bound(robot, GRAVITY, strides=strides, terms=[posture_term(robot)]), 2000)
+    row["strides"] = strides
+    if not result.success:
+        return row
+    row["electrical_energy_j"] = total_electrical_energy_j(result)
+
+    def each(run, prefix):
+        start = row["ocp_distance_m"]
+        row[f"{prefix}_distance_relative_error"] = row[f"{prefix}_distance_m"] / start - 1 if abs(start) > 0.05 else None
+        up = row[f"{prefix}_lowest_body_height_m"] > 0.5 * float(lowest_body_height(robot, to_trajectory(result).q[:1]))
+        upright = all(abs(row[f"{prefix}_{a}_end_deg"]) < 45.0 for a in ("roll", "pitch"))
+        row[f"{prefix}_stays_up"] = bool(up and upright)
+
+    replays(result, row, each)
+    return row
+
+
+ROWS = {
+    "hops3_rig": lambda rows: run_hops("hops3_rig", rig()),
+    "single_1": lambda rows: run_single("single_1", 1, rows),
+    "single_2": lambda rows: run_single("single_2", 2, rows),
+    "single_3": lambda rows: run_single("single_3", 3, rows),
+    "hops3_biped_rail": lambda rows: run_hops("hops3_biped_rail", biped("rail")),
+    "hops3_biped_planar": lambda rows: run_hops("hops3_biped_planar", biped("planar")),
+    "obstacle_biped_planar": lambda rows: run_obstacle("obstacle_biped_planar"),
+    "bound_quadruped": lambda rows: run_bound("bound_quadruped"),
+}
+
+
+# ----------------------------------------------------------------------------- report
+def table(columns: list[str], rows: list[dict]) -> list[str]:
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    return lines + ["| " + " | ".join(cell(r.get(c)) for c in columns) + " |" for r in rows]
+
+
+SUMMARY = ["row", "robot", "status", "iterations", "solve_time_s", "electrical_energy_j", "motor_work_j",
+           "energy_residue_relative", "ocp_apex_body_height_m", "ocp_distance_m"]  # fmt: skip
+HOP = ["hop", "apex_body_height_m", "sim_pd_apex_body_height_m", "sim_pd_apex_relative_error",
+       "sim_pd_compliant_paw_apex_relative_error", "motor_work_j", "electrical_energy_j",
+       "single_motor_work_j", "single_electrical_energy_j", "electrical_saving", "impact_j",
+       "spring_energy_stored_j", "spring_energy_returned_j", "spring_returned_fraction",
+       "spring_share_of_push", "energy_residue_relative"]  # fmt: skip
+
+
+def hop_rows(rows: dict, name: str) -> list[dict]:
+    """The row's hops, each beside its single jump from rest to the same apex (rig only)."""
+    out = []
+    for h in rows[name].get("hops", []):
+        h = dict(h)
+        single = rows.get(f"single_{h['hop']}", {})
+        if name == "hops3_rig" and single.get("success"):
+            s = single["hops"][0]
+            h["single_motor_work_j"] = s["motor_work_j"]
+            h["single_electrical_energy_j"] = s["electrical_energy_j"]
+            h["electrical_saving"] = 1 - h["electrical_energy_j"] / s["electrical_energy_j"]
+        out.append(h)
+    return out
+
+
+def write(rows: dict) -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "hops_study.json").write_text(json.dumps(rows, indent=1, default=float) + "\n")
+    ordered = [rows[n] for n in ROWS if n in rows]
+    lines = [
+        "# Consecutive hops, a hop over a wall and a quadruped bound on Mars",
+        "",
+        "Produced by `python problems/hop_study.py` (rows one at a time: `--only ROW`). IPOPT "
+        "(MUMPS); `iterations` and `solve_time_s` (IPOPT's own wall time) add both stages of a "
+        "seeded solve (copper losses first, then the electrical energy; `stages` in the JSON). "
+        "A row whose status is not Solve_Succeeded carries no values and is not a result. "
+        "Replays: feedforward + PD in the simulator, `sim_pd` on its near-rigid paw (the OCP's "
+        "own rigid contact), `sim_pd_compliant_paw` on its default TPU paw, which the OCP does "
+        "not model; the hops' replays re-time the plan at each touchdown the simulator detects "
+        "(trajopt.ocp.sequence.hop_replay), each hop's apex is the body's highest point in the "
+        "simulator's own k-th flight. Electrical energy: per motor max(0, tau w + 1.5 R (tau / k_t)^2), no "
+        "regeneration, exact on the solution (the OCP minimises it smoothed over 0.1 W).",
+        "",
+        *table(SUMMARY, ordered),
+        "",
+    ]
+    for name in ("hops3_rig", "hops3_biped_rail", "hops3_biped_planar"):
+        if rows.get(name, {}).get("hops"):
+            lines += [f"## {name}: per hop", "", *table(HOP, hop_rows(rows, name)), ""]
+    rig_row = rows.get("hops3_rig", {})
+    if rig_row.get("success") and all(rows.get(f"single_{i}", {}).get("success") for i in (1, 2, 3)):
+        seq = rig_row["electrical_energy_j"]
+        sep = sum(rows[f"single_{i}"]["hops"][0]["electrical_energy_j"] + rows[f"single_{i}"]["landing_electrical_energy_j"] for i in (1, 2, 3))
+        lines += [
+            f"Three consecutive hops, the final landing to rest included: {seq:.2f} J of electrical "
+            f"energy; three separate jumps from rest to the same apexes, each landing to rest: "
+            f"{sep:.2f} J ({100 * (1 - seq / sep):.1f} % saved by hopping on).",
+            "",
+        ]
+    biped_row = rows.get("hops3_biped_rail", {})
+    if rig_row.get("success") and biped_row.get("success"):
+        ratio = biped_row["electrical_energy_j"] / rig_row["electrical_energy_j"]
+        lines += [
+            f"The two-leg biped on the rail needs {ratio:.3f} x the rig's electrical energy for "
+            "the same three hops (both legs do what the rig's one leg does: 2 expected).",
+            "",
+        ]
+    for name, cols in (
+        ("obstacle_biped_planar", ["row", "status", "electrical_energy_j", "ocp_distance_m", "ocp_clearance_m",
+                                   "sim_pd_clearance_m", "sim_pd_distance_m", "sim_pd_compliant_paw_clearance_m",
+                                   "sim_pd_pitch_end_deg"]),
+        ("bound_quadruped", ["row", "status", "strides", "ocp_distance_m", "sim_pd_distance_m",
+                             "sim_pd_distance_relative_error", "sim_pd_stays_up", "sim_pd_compliant_paw_distance_m",
+                             "sim_pd_compliant_paw_stays_up", "sim_pd_lowest_body_height_m"]),
+    ):  # fmt: skip
+        if name in rows:
+            lines += [f"## {name}", "", *table(cols, [rows[name]]), ""]
+    (OUT / "hops_study.md").write_text("\n".join(lines))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", choices=sorted(ROWS), action="append", help="a row to (re)run; repeatable")
+    args = parser.parse_args(argv)
+    path = OUT / "hops_study.json"
+    rows = json.loads(path.read_text()) if path.exists() else {}
+    for name in args.only or list(ROWS):
+        print(f"[{name}] solving ...", flush=True)
+        t0 = time.perf_counter()
+        rows[name] = ROWS[name](rows)
+        r = rows[name]
+        print(f"[{name}] {r['status']}, {r['iterations']} iterations, {r['solve_time_s']:.1f} s IPOPT, "
+              f"{time.perf_counter() - t0:.0f} s in all", flush=True)  # fmt: skip
+        write(rows)
+    failed = [n for n, r in rows.items() if not r["success"]]
+    if failed:
+        print(f"did not converge: {failed}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
