@@ -167,6 +167,9 @@ def run_single(name: str, hop: int, rows: dict) -> dict:
     if not ref.get("success"):
         raise SystemExit(f"{name}: needs a converged hops3_rig row first (python problems/hop_study.py --only hops3_rig)")
     apex = ref["hops"][hop - 1]["apex_body_height_m"]
+    for other in (f"single_{i}" for i in range(1, hop)):  # the same problem solves the same
+        if rows.get(other, {}).get("success") and abs(rows[other]["min_apex_m"] - apex) < 1e-6:
+            return {**rows[other], "row": name, "same_as": other}
     robot = rig()
     result, row = solved(name, robot, hops(robot, 1, GRAVITY, apex, terms=[posture_term(robot)]))
     row["min_apex_m"] = apex
@@ -273,6 +276,15 @@ def write(rows: dict) -> None:
         "(trajopt.ocp.sequence.hop_replay), each hop's apex is the body's highest point in the "
         "simulator's own k-th flight. Electrical energy: per motor max(0, tau w + 1.5 R (tau / k_t)^2), no "
         "regeneration, exact on the solution (the OCP minimises it smoothed over 0.1 W).",
+        "",
+        "The hops are the rail rig's (one leg of the biped on the paper's vertical rail, "
+        "urdf/olympus_leg.urdf, the default of `trajopt solve hops`): the free biped's COM is "
+        "13.8 mm behind its paws, so it pitches in a vertical jump (results/ocp/sequence_study.md) "
+        "and would land three hops pitched; hops3_biped_rail is the two-leg biped on the same "
+        "rail, hops3_biped_planar the biped free to pitch. single_k is one jump from rest to hop "
+        "k's apex with the same accounting (squat, push, rise and fall; its landing to rest "
+        "apart); a single_k whose apex equals an earlier one's within 1e-6 m is that row "
+        "(`same_as`).",
         "",
         *table(SUMMARY, ordered),
         "",

@@ -275,7 +275,9 @@ def test_the_sequence_ocp_jumps_the_hopper(hopper):
     from trajopt.ocp.sequence.problems import PushGrid, vertical_jump
     from trajopt.ocp.sequence.solve import solve
 
-    grid = PushGrid(squat_knots=10, push_knots=25, flight_knots=10, release_knots=6)
+    # 10 release knots: on 6 the release's discretisation alone left a -0.12 J residue, 1.0 %
+    # of the motor work (0.99976 % and 1.12 % on two IPOPT paths to the same 1.246 m apex)
+    grid = PushGrid(squat_knots=10, push_knots=25, flight_knots=10, release_knots=10)
     result = solve(vertical_jump(hopper, "mars", grid=grid), max_iter=600)
     assert result.success, result.status
     start = result.phases[0].q[0]

@@ -81,26 +81,6 @@ def check_sequence(phases: Sequence[ContactPhase], contact_names: Sequence[str])
         seen.add(ph.name)
 
 
-def jump(contacts: Sequence[str], stance_knots: int = 40, flight_knots: int = 25,
-         max_stance_s: float = 1.0, max_flight_s: float = 3.0) -> list[ContactPhase]:
-    """Push on every contact, then fly (to the apex or to touchdown: the problem says which)."""
-    return [
-        ContactPhase("stance", tuple(contacts), stance_knots, 0.1, max_stance_s),
-        ContactPhase("flight", (), flight_knots, 0.05, max_flight_s),
-    ]
-
-
-def hops(contacts: Sequence[str], n_hops: int, stance_knots: int = 30, flight_knots: int = 20,
-         max_stance_s: float = 1.0, max_flight_s: float = 3.0) -> list[ContactPhase]:
-    """n pushes, each followed by a flight, landing between them and at the end."""
-    phases = []
-    for i in range(n_hops):
-        phases.append(ContactPhase(f"stance_{i + 1}", tuple(contacts), stance_knots, 0.1, max_stance_s))
-        phases.append(ContactPhase(f"flight_{i + 1}", (), flight_knots, 0.05, max_flight_s))
-    phases.append(ContactPhase("landing", tuple(contacts), stance_knots, 0.1, max_stance_s))
-    return phases
-
-
 def bound(rear: Sequence[str], front: Sequence[str], strides: int, knots: int = 15,
           max_phase_s: float = 0.6) -> list[ContactPhase]:
     """A bound: rear pair, flight, front pair, flight, ... for `strides` strides, from a stance

@@ -160,7 +160,10 @@ def hops(
     terms: list[Term] = (),
 ) -> SequenceProblem:
     """`n_hops` consecutive vertical hops, each to at least `min_apex_m` of body apex, landing
-    and pushing again without coming to rest, then landing to rest; minimises `cost`."""
+    and pushing again without coming to rest, then landing to rest; minimises `cost`. An
+    energy cost (positive power only: braking is free, so a braking motor's torque is
+    undetermined) is started from the least copper losses under the same constraints
+    (`seed_costs`): from the standing guess IPOPT ran to its iteration limit on it."""
     names = _names(robot, contacts)
     phases = hop_phases(names, n_hops, grid)
     own = [Term(cost, weight=1.0)]
