@@ -195,8 +195,8 @@ def obstacle_hop(
 ) -> SequenceProblem:
     """A hop over a wall `wall_height_m` high and `wall_width_m` thick whose centre stands
     `wall_distance_m` ahead (along `heading_deg`): squat, push, fly with every contact
-    sphere above the wall at every flight knot (`clearance`), touch down with every contact
-    beyond the wall's far face; minimises `cost`. The flight's knots are 40 so that a contact
+    sphere above the wall at every flight knot in the air (`clearance`), touch down with every
+    contact 5 cm beyond the wall's far face; minimises `cost`. The flight's knots are 40 so that a contact
     crossing the wall meets a knot in it (the simulator's replay checks between knots)."""
     if not (wall_distance_m > 0.0 and wall_height_m > 0.0 and wall_width_m > 0.0):
         raise ValueError(
@@ -212,7 +212,8 @@ def obstacle_hop(
         Term(cost, weight=1.0),
         Term("clearance", lower=0.0, params=wall),
         Term("contact_heights", lower=0.0, upper=0.0),
-        Term("contact_travel", lower=wall_distance_m + 0.5 * wall_width_m + radius, params=heading),
+        # beyond the wall's far face by 5 cm: past its 1 cm smoothed edge (terms.clearance)
+        Term("contact_travel", lower=wall_distance_m + 0.5 * wall_width_m + radius + 0.05, params=heading),
         Term("lateral_takeoff_velocity", lower=0.0, upper=0.0, params=heading),
         *no_spin(robot),
     ]

@@ -234,7 +234,7 @@ def touchdown_attitude(tr: SequenceTranscription, term: Term) -> ca.MX:
 @register_term(
     "clearance",
     "height (m) of every contact sphere's bottom over a wall of height_m at distance_m "
-    "(width_m, along heading_deg) at every flight knot (a constraint: lower 0)",
+    "(width_m, along heading_deg) at every flight knot in the air (a constraint: lower 0)",
 )
 def clearance(tr: SequenceTranscription, term: Term) -> ca.MX:
     d = float(term.params["distance_m"])
@@ -247,10 +247,16 @@ def clearance(tr: SequenceTranscription, term: Term) -> ca.MX:
     for ph in tr.phases:
         if not ph.spec.flight:
             continue
-        pos = f.contact_position.map(ph.knots + 1)(ph.q)
+        # the knots in the air: not the take-off knot (the push's last) nor a touchdown knot
+        # (on the ground, where any wall height left by the smoothed edge would contradict
+        # the contact's height 0 there: the hop over the wall was infeasible)
+        lands = ph.index + 1 < len(tr.phases) and not tr.phases[ph.index + 1].spec.flight
+        q = ph.q[:, 1 : ph.knots if lands else ph.knots + 1]
+        n = q.shape[1]
+        pos = f.contact_position.map(n)(q)
         for j, c in enumerate(f.contacts):
             p = pos[3 * j : 3 * j + 3, :]
-            x = ca.mtimes(heading(term).T, p - ca.repmat(start, 1, ph.knots + 1))
+            x = ca.mtimes(heading(term).T, p - ca.repmat(start, 1, n))
             inside = 1 / (1 + ca.exp(-(x - (d - half)) / edge)) / (1 + ca.exp(-((d + half) - x) / edge))
             rows.append((p[2, :] - c.radius_m - height * inside).T)
     if not rows:
