@@ -42,7 +42,7 @@ from trajopt.ocp.sequence.audit import (
     total_electrical_energy_j,
     wall_clearance_m,
 )
-from trajopt.ocp.sequence.hop_replay import hop_apexes, replay_hops
+from trajopt.ocp.sequence.hop_replay import flight_windows, hop_apexes, replay_hops
 from trajopt.ocp.sequence.problems import bound, hops, obstacle_hop
 from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
 from trajopt.ocp.sequence.solve import solve
@@ -119,7 +119,7 @@ def replays(result, row: dict, each=None, synchronised: bool = False) -> None:
     for paw, prefix in PAWS.items():
         try:
             if synchronised:
-                run, sim, _ = replay_hops(result, paw=paw)
+                run, sim, _, _ = replay_hops(result, paw=paw)
             else:
                 run, sim = replay(result, "ffpd", paw=paw)
         except SimulationError as exc:  # a diverged replay is reported, never measured
@@ -151,9 +151,9 @@ def run_hops(name: str, robot, n: int = 3) -> dict:
     row["electrical_energy_j"] = total_electrical_energy_j(result)
 
     def each(run, prefix):
-        apexes = hop_apexes(robot, run)
-        row[f"{prefix}_flights"] = len(apexes)
-        for h, apex in zip(per_hop, [*apexes, *[float("nan")] * len(per_hop)], strict=False):
+        apexes = hop_apexes(robot, run, [h["takeoff_time_s"] for h in per_hop])
+        row[f"{prefix}_flights"] = len(flight_windows(run))
+        for h, apex in zip(per_hop, apexes, strict=True):
             h[f"{prefix}_apex_body_height_m"] = apex
             h[f"{prefix}_apex_relative_error"] = apex / h["apex_body_height_m"] - 1
 

@@ -83,16 +83,22 @@ def flight_windows(run, min_flight_s: float = MIN_FLIGHT_S, min_rise_m: float = 
     ]
 
 
-def hop_apexes(robot, run) -> list[float]:
-    """The body frame's highest point in each of the simulator's flights."""
+def hop_apexes(robot, run, takeoffs_s=None) -> list[float]:
+    """The body frame's highest point in each of the simulator's flights; with `takeoffs_s`
+    (the plan's), in the flight that starts nearest each (a bounce the simulator adds at a
+    landing is then no hop), NaN where the simulator has no flight."""
     from trajopt.ocp.sequence.replay import window_apex
 
-    return [window_apex(robot, run, t0, t1) for t0, t1 in flight_windows(run)]
+    windows = flight_windows(run)
+    if takeoffs_s is not None:
+        windows = [min(windows, key=lambda w, t=t: abs(w[0] - t)) if windows else None for t in takeoffs_s]
+    return [float("nan") if w is None else window_apex(robot, run, *w) for w in windows]
 
 
 def replay_hops(result, paw: str = "rigid", gains=None, settle_s: float = 0.5):
     """FF+PD replay of a multi-hop result, re-timed at each touchdown; returns (simulated
-    Trajectory, body metrics, per-flight apexes)."""
+    Trajectory, body metrics, the apex of the simulator's flight nearest each of the plan's
+    take-offs, and the number of the simulator's flights)."""
     from trajopt.ocp.sequence.replay import replay, to_trajectory
     from trajopt.sim.controllers import FeedforwardPD, Gains
 
@@ -105,4 +111,5 @@ def replay_hops(result, paw: str = "rigid", gains=None, settle_s: float = 0.5):
             liftoff = None
     controller = TouchdownSynchronised(FeedforwardPD(to_trajectory(result), gains or Gains()), flights)
     run, metrics = replay(result, "ffpd", gains, paw=paw, settle_s=settle_s, controller=controller)
-    return run, metrics, hop_apexes(result.problem.robot, run)
+    takeoffs = [a for a, _ in flights]
+    return run, metrics, hop_apexes(result.problem.robot, run, takeoffs), len(flight_windows(run))
