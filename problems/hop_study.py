@@ -235,8 +235,18 @@ def table(columns: list[str], rows: list[dict]) -> list[str]:
     return lines + ["| " + " | ".join(cell(r.get(c)) for c in columns) + " |" for r in rows]
 
 
-SUMMARY = ["row", "robot", "status", "iterations", "solve_time_s", "electrical_energy_j", "motor_work_j",
-           "energy_residue_relative", "ocp_apex_body_height_m", "ocp_distance_m"]  # fmt: skip
+SUMMARY = ["row", "robot", "status", "iterations", "solve_time_s", "result", "electrical_energy_j",
+           "motor_work_j", "energy_residue_relative", "ocp_apex_body_height_m", "ocp_distance_m"]  # fmt: skip
+
+
+def verdict(r: dict) -> str:
+    """'yes' for a converged row whose energy audit closes within 1 % of the motor work; else
+    why it is not a result."""
+    if not r.get("success"):
+        return "no: not converged"
+    if r.get("energy_residue_relative", 1.0) >= 0.01:
+        return "no: energy audit open"
+    return "yes"
 HOP = ["hop", "apex_body_height_m", "sim_pd_apex_body_height_m", "sim_pd_apex_relative_error",
        "sim_pd_compliant_paw_apex_relative_error", "motor_work_j", "electrical_energy_j",
        "single_motor_work_j", "single_electrical_energy_j", "electrical_saving", "impact_j",
@@ -262,14 +272,16 @@ def hop_rows(rows: dict, name: str) -> list[dict]:
 def write(rows: dict) -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "hops_study.json").write_text(json.dumps(rows, indent=1, default=float) + "\n")
-    ordered = [rows[n] for n in ROWS if n in rows]
+    ordered = [{**rows[n], "result": verdict(rows[n])} for n in ROWS if n in rows]
     lines = [
         "# Consecutive hops, a hop over a wall and a quadruped bound on Mars",
         "",
         "Produced by `python problems/hop_study.py` (rows one at a time: `--only ROW`). IPOPT "
         "(MUMPS); `iterations` and `solve_time_s` (IPOPT's own wall time) add both stages of a "
         "seeded solve (copper losses first, then the electrical energy; `stages` in the JSON). "
-        "A row whose status is not Solve_Succeeded carries no values and is not a result. "
+        "A row whose status is not Solve_Succeeded carries no values and is not a result; nor is "
+        "a converged one whose energy audit leaves more than 1 % of the motor work unexplained "
+        "(`result`: the transcription was exploited there). "
         "Replays: feedforward + PD in the simulator, `sim_pd` on its near-rigid paw (the OCP's "
         "own rigid contact), `sim_pd_compliant_paw` on its default TPU paw, which the OCP does "
         "not model; the hops' replays re-time the plan at each touchdown the simulator detects "
@@ -316,7 +328,8 @@ def write(rows: dict) -> None:
                                    "sim_pd_pitch_end_deg"]),
         ("bound_quadruped", ["row", "status", "strides", "ocp_distance_m", "sim_pd_distance_m",
                              "sim_pd_distance_relative_error", "sim_pd_stays_up", "sim_pd_compliant_paw_distance_m",
-                             "sim_pd_compliant_paw_stays_up", "sim_pd_lowest_body_height_m"]),
+                             "sim_pd_compliant_paw_stays_up", "energy_residue_relative", "ocp_yaw_end_deg",
+                             "sim_pd_error", "sim_pd_compliant_paw_error"]),
     ):  # fmt: skip
         if name in rows:
             lines += [f"## {name}", "", *table(cols, [rows[name]]), ""]
@@ -332,14 +345,16 @@ def main(argv=None) -> int:
     for name in args.only or list(ROWS):
         print(f"[{name}] solving ...", flush=True)
         t0 = time.perf_counter()
-        rows[name] = ROWS[name](rows)
-        r = rows[name]
+        r = ROWS[name](rows)
+        if path.exists():  # another run of this script may have written rows meanwhile
+            rows = json.loads(path.read_text())
+        rows[name] = r
         print(f"[{name}] {r['status']}, {r['iterations']} iterations, {r['solve_time_s']:.1f} s IPOPT, "
               f"{time.perf_counter() - t0:.0f} s in all", flush=True)  # fmt: skip
         write(rows)
-    failed = [n for n, r in rows.items() if not r["success"]]
+    failed = [n for n, r in rows.items() if verdict(r) != "yes"]
     if failed:
-        print(f"did not converge: {failed}", file=sys.stderr)
+        print(f"not results (see `result`): {failed}", file=sys.stderr)
         return 1
     return 0
 
