@@ -1,0 +1,1 @@
+"""The contact-sequence OCP for any robot (phases, terms, transcription, solve, audit, replay)."""
