@@ -23,6 +23,7 @@ from trajopt.ocp.sequence.audit import energy_audit
 from trajopt.ocp.sequence.problems import forward_jump, vertical_jump
 from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
 from trajopt.ocp.sequence.solve import solve
+from trajopt.ocp.sequence.terms import Term
 from trajopt.report import write_markdown_table
 from trajopt.robots.olympus import posture_term
 from trajopt.sim.simulator import SimulationError
@@ -51,6 +52,20 @@ def _forward(robot):
     return forward_jump(robot, "mars", takeoff_angle_deg=30.0, terms=[posture_term(robot)])
 
 
+# Each paw carries at least this share of its equal part of the weight through the squat: the
+# rigid OCP may otherwise roll the body onto two paws and leave the others resting unloaded,
+# which the simulator's paws leave (problems/sequence_replay_diagnosis.py).
+LOADED_SQUAT = Term("contact_load", lower=0.3, label="loaded_squat")
+
+
+def _vertical_loaded(robot):
+    return vertical_jump(robot, "mars", terms=[posture_term(robot), LOADED_SQUAT])
+
+
+def _forward_loaded(robot):
+    return forward_jump(robot, "mars", takeoff_angle_deg=30.0, terms=[posture_term(robot), LOADED_SQUAT])
+
+
 def planar_biped():
     return build_robot(OlympusParams(legs=2, base="planar", lock_hips=True, name="olympus_biped_planar"))
 
@@ -62,6 +77,8 @@ CASES = {
     "quadruped_vertical_mars": (quadruped, _vertical),
     "quadruped_forward30_mars": (quadruped, _forward),
     "biped_ff_hips_free_vertical_mars": (lambda: biped(False), _vertical),
+    "quadruped_vertical_loaded_squat_mars": (quadruped, _vertical_loaded),
+    "quadruped_forward30_loaded_squat_mars": (quadruped, _forward_loaded),
 }
 
 

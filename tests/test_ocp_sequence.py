@@ -113,3 +113,25 @@ def test_terms_and_phases_refuse_bad_input(quadruped) -> None:
         check_sequence([ContactPhase("p", ("front_left", "paw_9"))], [c.name for c in quadruped.contacts])
     with pytest.raises(ValueError, match="must be on the ground"):
         check_sequence([ContactPhase("p", ())], ["a"])
+
+
+def test_contact_load_bounds_every_squat_paw_by_its_share(quadruped) -> None:
+    """`contact_load` has one row per stance paw and squat interval, each the paw's normal
+    force over its equal share of the weight (1.0 at the static guess of a level stance)."""
+    import casadi as ca
+
+    from trajopt.ocp.sequence.solve import build
+
+    grid = PushGrid(squat_knots=4, push_knots=6, flight_knots=4, release_knots=3)
+    problem = vertical_jump(quadruped, "mars", grid=grid, terms=[Term("contact_load", lower=0.3)])
+    tr, exprs = build(problem)
+    rows = exprs["contact_load"]
+    assert rows.numel() == 4 * 4
+    at_guess = np.ravel(ca.evalf(ca.substitute([rows], [tr.opti.x], [tr.opti.debug.value(tr.opti.x, tr.opti.initial())])[0]))
+    total = np.ravel(ca.evalf(ca.substitute([ca.sum1(tr.phase("squat").force[2::3, :])], [tr.opti.x], [tr.opti.debug.value(tr.opti.x, tr.opti.initial())])[0]))
+    np.testing.assert_allclose(total, 1.0, atol=0.05)  # the guess carries the weight
+    assert at_guess.mean() == pytest.approx(1.0, abs=0.05)
+    from trajopt.ocp.sequence.problems import hops
+
+    with pytest.raises(ValueError, match="stance phase"):
+        build(hops(quadruped, 1, "mars", terms=[Term("contact_load", lower=0.3, phase="rise_1")]))

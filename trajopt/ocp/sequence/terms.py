@@ -223,6 +223,28 @@ def peak_contact_force(tr: SequenceTranscription, term: Term) -> ca.MX:
     return peak
 
 
+@register_term(
+    "contact_load",
+    "smallest normal force of a stance contact over its equal share of the weight (default: "
+    "the quasi-static squats, phases named squat*)",
+)
+def contact_load(tr: SequenceTranscription, term: Term) -> ca.MX:
+    """With a lower bound, no stance contact rests on the ground carrying (almost) nothing: an
+    unloaded paw is a contact the rigid OCP may keep but a compliant ground lets go of. Not in
+    the push, whose forces must reach zero at lift-off."""
+    phases = _phases_of(tr, term) if term.phase is not None else [
+        ph for ph in tr.phases if ph.spec.name.startswith("squat")
+    ]
+    phases = [ph for ph in phases if ph.spec.contacts]
+    if not phases:
+        raise ValueError("contact_load needs a stance phase (by default those named squat*)")
+    rows = []
+    for ph in phases:
+        share = 1.0 / len(ph.spec.contacts)  # forces are in units of the weight
+        rows.append(ca.vec(ph.force[2::3, :]) / share)
+    return ca.vertcat(*rows)
+
+
 @register_term("touchdown_attitude", "tilt of the body (rad) from level at the last touchdown")
 def touchdown_attitude(tr: SequenceTranscription, term: Term) -> ca.MX:
     default = tr.phases[-1]
