@@ -138,19 +138,22 @@ def headline_rows() -> list[tuple[str, str, str, str]]:
                           f"{_m(c['apex_body_height_m'])}",
                           _pct(v.get("sim_feedforward_pd_relative_error")), "results/codesign.md"))
     study = _json("results/ocp/sequence_study.json") or {}
-    for case, label in (("quadruped_vertical_mars", "quadruped vertical jump, mars"),
-                        ("quadruped_forward30_mars", "quadruped 30 deg forward jump, mars")):
+    for case, label in (
+        ("quadruped_vertical_loaded_squat_mars", "quadruped vertical jump, mars (loaded squat)"),
+        ("quadruped_forward30_loaded_squat_mars", "quadruped 30 deg forward jump, mars (loaded squat)"),
+    ):
         r = study.get(case)
         if r and r.get("success"):
             forward = "forward" in case
             value = _m(r["ocp_distance_m"] if forward else r["ocp_apex_body_height_m"])
-            err = r.get("sim_rigid_distance_error" if forward else "sim_rigid_apex_error")
-            rows.append((label, value, _pct(err), "results/ocp/sequence_study.md"))
+            err = r.get("sim_lqr_rigid_distance_error" if forward else "sim_lqr_rigid_apex_error")
+            rows.append((label, value, _pct(err) + " (TVLQR)", "results/ocp/sequence_study.md"))
     return rows
 
 
 def headline_block() -> str:
-    lines = ["| question | answer | simulator replay (FF+PD) | source |", "|---|---|---|---|"]
+    lines = ["| question | answer | simulator replay (FF+PD unless named) | source |",
+             "|---|---|---|---|"]
     lines += [f"| {q} | {a} | {s} | [{src}]({src}) |" for q, a, s, src in headline_rows()]
     return "\n".join(lines)
 
