@@ -340,6 +340,20 @@ def test_grid_with_an_off_grid_row_names_it(tiny_grid):
     )  # fmt: skip
 
 
+def test_a_grid_refused_on_other_code_keeps_its_metadata(tiny_grid):
+    """A resume by other code records its version only once accepted: refused, it writes nothing."""
+    meta = tiny_grid.with_name("grid_t.meta.json")
+    data = json.loads(meta.read_text())
+    data["code"] = [dict(data["code"][0], git_commit="0" * 40)]  # written by another commit
+    meta.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    lines = tiny_grid.read_text().splitlines()
+    tiny_grid.write_text("\n".join([*lines, lines[-1].replace("0.1800,0.1800", "0.1900,0.1900", 1)]) + "\n")
+    refused(
+        tiny_grid.parents[1], 2, "grid", *TINY_GRID, "--out", "g/grid_t.csv",
+        names=("grid_t.csv", "not a design of this grid"),
+    )  # fmt: skip
+
+
 def test_grid_row_that_is_not_numbers_names_it(tiny_grid):
     lines = tiny_grid.read_text().splitlines()
     fields = lines[1].split(",")

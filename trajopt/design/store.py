@@ -185,9 +185,19 @@ class GridStore:
                 f"{self.path} exists without {self.meta_path.name}: pass --restart to overwrite it"
             )
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.meta_path.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        # a resume records its code version only once it is accepted (`check_on_grid`) or
+        # writes a row: a refused run leaves the files as they were
+        self._pending_meta = meta if self.meta_path.exists() else None
+        if self._pending_meta is None:
+            self._write_meta(meta)
         self.main = _Stream(self.path, COLUMNS)
         self.wall = _Stream(self.wall_path, WALL_COLUMNS)
+
+    def _write_meta(self, meta: dict | None = None) -> None:
+        meta = meta if meta is not None else self._pending_meta
+        if meta is not None:
+            self.meta_path.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+            self._pending_meta = None
 
     @property
     def done(self) -> set[tuple[str, ...]]:
@@ -204,8 +214,10 @@ class GridStore:
                 f"{self.path}: line {line} ({','.join(foreign[0])}) is not a design of this grid"
                 f" ({len(foreign)} such rows): remove it or pass --restart"
             )
+        self._write_meta()
 
     def append(self, design: Design, record: dict, wall_time_s: float) -> None:
+        self._write_meta()
         self.main.append(format_row(design, record))
         self.wall.append(",".join((*design_key(design), f"{wall_time_s:.4f}")) + "\n")
 
@@ -237,6 +249,7 @@ class GridStore:
 
     def finalize(self, designs: list[Design]) -> None:
         """Rewrite both files in design order (called once every design is done)."""
+        self._write_meta()
         keys = [design_key(d) for d in designs]
         self.main.rewrite_in_order(keys)
         self.wall.rewrite_in_order(keys)
