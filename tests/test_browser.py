@@ -52,18 +52,25 @@ def screenshot(page: Path, moment_s: float, out: Path, profile: Path) -> np.ndar
     return np.asarray(Image.open(out).convert("RGB"), dtype=np.int16)
 
 
+def robot_and_empty_pages(traj, directory: Path, fps: float) -> tuple[Path, Path]:
+    """The replay page of `traj`, and the same scene with the robot deleted (the background a
+    screenshot of the robot is compared against)."""
+    options = ReplayOptions(fps=fps)
+    with_robot = directory / "jump.html"
+    with_robot.write_text(scene_page(build_scene(recording_visualizer(), traj, options=options)))
+    scene = build_scene(recording_visualizer(), traj, options=options)
+    scene.vis["result0/robot"].delete()
+    without_robot = directory / "empty.html"
+    without_robot.write_text(scene_page(scene))
+    return with_robot, without_robot
+
+
 @pytest.fixture(scope="module")
 def shots(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("browser")
     robot = build_robot(LEG_RIG)
     traj = kinematic_jump(robot, KinematicJump(squat_deg=110.0, landing_s=0.1))
-    options = ReplayOptions(fps=30.0)
-    with_robot = tmp / "jump.html"
-    with_robot.write_text(scene_page(build_scene(recording_visualizer(), traj, options=options)))
-    scene = build_scene(recording_visualizer(), traj, options=options)
-    scene.vis["result0/robot"].delete()
-    without_robot = tmp / "empty.html"
-    without_robot.write_text(scene_page(scene))
+    with_robot, without_robot = robot_and_empty_pages(traj, tmp, fps=30.0)
     squat_s, apex_s = 0.05, traj.events["apex"]
     jobs = [
         (with_robot, squat_s, "robot_squat"),

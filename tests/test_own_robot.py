@@ -208,11 +208,8 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 @pytest.mark.browser
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (CI installs it)")
 def test_a_replay_page_of_the_hopper_is_drawn(hopper_stand, tmp_path):
-    from test_browser import screenshot
+    from test_browser import robot_and_empty_pages, screenshot
 
-    from trajopt.viz.recorder import recording_visualizer
-    from trajopt.viz.replay import build_scene, scene_page
-    from trajopt.viz.scene import ReplayOptions
     from trajopt.viz.source import robot_from_metadata
 
     saved = hopper_stand.save(tmp_path / "stand")
@@ -221,13 +218,7 @@ def test_a_replay_page_of_the_hopper_is_drawn(hopper_stand, tmp_path):
     traj = Trajectory.load(saved)
     robot = robot_from_metadata(traj.metadata)  # reloaded from the side file it names
     assert robot.closures and robot.base_frame == "torso"
-    options = ReplayOptions(fps=20.0)
-    page = tmp_path / "hopper.html"
-    page.write_text(scene_page(build_scene(recording_visualizer(), traj, options=options)))
-    scene = build_scene(recording_visualizer(), traj, options=options)
-    scene.vis["result0/robot"].delete()
-    empty = tmp_path / "empty.html"
-    empty.write_text(scene_page(scene))
+    page, empty = robot_and_empty_pages(traj, tmp_path, fps=20.0)
     moment = 1.0
     shot = screenshot(page, moment, tmp_path / "robot.png", tmp_path / "profile_robot")
     bare = screenshot(empty, moment, tmp_path / "empty.png", tmp_path / "profile_empty")
