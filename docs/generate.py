@@ -52,16 +52,15 @@ STUDIES = [
 def cli_page() -> str:
     """Every subcommand's help, as `trajopt COMMAND --help` prints it at 100 columns."""
     os.environ["COLUMNS"] = "100"  # argparse wraps to the terminal: make the page reproducible
-    from trajopt.cli import subcommands
+    from trajopt.cli import command_parser, subcommands
 
     out = [HEADER, "# CLI reference\n\n", (DOCS / "cli_intro.md").read_text(), "\n"]
     out.append("| command | what |\n|---|---|\n")
     for name, module in subcommands().items():
         out.append(f"| [`trajopt {name}`](#trajopt-{name}) | {getattr(module, 'HELP', '')} |\n")
-    for name, module in subcommands().items():
-        p = argparse.ArgumentParser(prog=f"trajopt {name}", description=module.__doc__)
-        module.add_arguments(p)  # as `trajopt.cli.build_parser` adds it
-        out.append(f"\n## trajopt {name}\n\n```text\n{p.format_help().rstrip()}\n```\n")
+    for name in subcommands():
+        help_text = command_parser(name).format_help().rstrip()
+        out.append(f"\n## trajopt {name}\n\n```text\n{help_text}\n```\n")
     return "".join(out)
 
 

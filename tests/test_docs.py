@@ -3,14 +3,13 @@ from the README or docs/ gets the command it shows, not an unknown option."""
 
 from __future__ import annotations
 
-import argparse
 import re
 import shlex
 from pathlib import Path
 
 import pytest
 
-from trajopt.cli import build_parser, subcommands
+from trajopt.cli import build_parser, command_parser, subcommands
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -58,9 +57,7 @@ def test_each_mentioned_option_exists(page: str, mention: str) -> None:
     words = shlex.split(mention)[1:]
     sub = subcommands()
     assert words[0] in sub, f"no command {words[0]!r}"
-    parser = argparse.ArgumentParser(prog=f"trajopt {words[0]}")
-    sub[words[0]].add_arguments(parser)
-    options = set(re.findall(r"(--[a-z][\w-]*)", parser.format_help()))
+    options = set(re.findall(r"(--[a-z][\w-]*)", command_parser(words[0]).format_help()))
     unknown = [w for w in words if w.startswith("--") and w.split("=")[0] not in options]
     assert not unknown, f"trajopt {words[0]} has no {unknown}"
 

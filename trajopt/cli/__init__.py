@@ -49,6 +49,15 @@ def subcommands() -> dict[str, object]:
     return dict(sorted(found.items()))
 
 
+def command_parser(name: str) -> argparse.ArgumentParser:
+    """The parser of `trajopt NAME` alone: its help is what `trajopt NAME --help` prints (the
+    CLI reference in docs/ is generated from it)."""
+    module = subcommands()[name]
+    parser = _Parser(prog=f"trajopt {name}", description=module.__doc__)
+    module.add_arguments(parser)
+    return parser
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="trajopt", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
