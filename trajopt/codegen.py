@@ -78,3 +78,27 @@ def generate(writer: Callable[[str], object], name: str) -> Path:
     finally:
         os.chdir(cwd)
     return work / f"{name}.c"
+
+
+def compiled_function(function, needed_by: str = "a compiled function", digest: str | None = None):
+    """`function` (a CasADi Function) as compiled C loaded back with `casadi.external`: the
+    same inputs, outputs and values, evaluated at native speed. Compiled once per generated
+    source, or per `digest` when the caller has a key for it (cached); raises RuntimeError
+    when gcc is missing."""
+    import casadi as ca
+
+    name = function.name()
+    source = generate(lambda filename: function.generate(filename, {"with_header": False}), name)
+    try:
+        lib, _ = compile_c(source, name, needed_by=needed_by, digest=digest)
+    finally:
+        shutil.rmtree(source.parent, ignore_errors=True)
+    return ca.external(name, str(lib))
+
+
+def cached_function(name: str, digest: str):
+    """The compiled function `name` cached under `digest` (see `compiled_function`), or None."""
+    import casadi as ca
+
+    lib = library_path(name, digest)
+    return ca.external(name, str(lib)) if lib.exists() else None

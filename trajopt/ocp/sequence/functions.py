@@ -156,6 +156,7 @@ class ContactFunctions:
             potential = potential + spring_energy(tw, q, s, spring_smoothing_m)
         kinetic = 0.5 * ca.dot(v, ca.mtimes(mass_matrix, v))
         self.functions: dict[str, ca.Function] = {}
+        self._cache: dict = {}
         sym = {"q": q, "v": v, "a": a, "tau": tau, "lam": lam, "f": f, "q1": q1, "dq": dq}
         for name, names, out in (
             ("residual", ["q", "v", "a", "tau", "lam", "f"], residual),
@@ -208,6 +209,86 @@ class ContactFunctions:
             "angular_momentum", [q, v], [ca.vertcat(*angular) if angular else ca.DM(0, 1)],
             ["q", "v"], ["out"], {"cse": True},
         )
+
+    # one knot's rows of the transcription, as functions of that knot's variables (the NLP's
+    # derivatives are built from these once per function: trajopt.ocp.sequence.derivatives)
+    def _knot_function(self, key, build) -> ca.Function:
+        if key not in self._cache:
+            names, inputs, out = build()
+            self._cache[key] = ca.Function(key[0], inputs, [out], names, ["out"], {"cse": True})
+        return self._cache[key]
+
+    def midpoint_residual(self, rows: tuple[int, ...] | None = None) -> ca.Function:
+        """One interval's balance `residual(q_k (+) h/2 v_m, v_m, (v_k+1 - v_k) / h, tau,
+        W lam, f) / W` (v_m the mean velocity, `lam` in units of the weight W, `f` in N);
+        `rows` picks rows of it (None: all)."""
+
+        def build():
+            q, v0, v1 = ca.SX.sym("q", self.nq), ca.SX.sym("v0", self.nv), ca.SX.sym("v1", self.nv)
+            h, tau = ca.SX.sym("h"), ca.SX.sym("tau", self.na)
+            lam, f = ca.SX.sym("lam", self.nc), ca.SX.sym("f", 3 * self.n_contacts)
+            vm = 0.5 * (v0 + v1)
+            res = self.residual(self.integrate(q, 0.5 * h * vm), vm, (v1 - v0) / h, tau, self.weight_n * lam, f)
+            res = res / self.weight_n
+            res = res if rows is None else res[list(rows)]
+            return ["q", "v0", "v1", "h", "tau", "lam", "f"], [q, v0, v1, h, tau, lam, f], res
+
+        return self._knot_function(("midpoint_residual", rows), build)
+
+    def midpoint_step(self, rows: tuple[int, ...]) -> ca.Function:
+        """One interval's configuration update `(q_k+1 - q_k (+) h v_m)[rows]`."""
+
+        def build():
+            q0, q1 = ca.SX.sym("q0", self.nq), ca.SX.sym("q1", self.nq)
+            v0, v1, h = ca.SX.sym("v0", self.nv), ca.SX.sym("v1", self.nv), ca.SX.sym("h")
+            out = (q1 - self.integrate(q0, h * 0.5 * (v0 + v1)))[list(rows)]
+            return ["q0", "q1", "v0", "v1", "h"], [q0, q1, v0, v1, h], out
+
+        return self._knot_function(("midpoint_step", rows), build)
+
+    def contact_offset(self, rows: tuple[int, ...]) -> ca.Function:
+        """Rows of the stacked contact positions at q minus those at an anchor configuration."""
+
+        def build():
+            q, anchor = ca.SX.sym("q", self.nq), ca.SX.sym("anchor", self.nq)
+            out = (self.contact_position(q) - self.contact_position(anchor))[list(rows)]
+            return ["q", "anchor"], [q, anchor], out
+
+        return self._knot_function(("contact_offset", rows), build)
+
+    def contact_height(self, row: int) -> ca.Function:
+        """Row `row` of the stacked contact positions (a contact's height)."""
+
+        def build():
+            q = ca.SX.sym("q", self.nq)
+            return ["q"], [q], self.contact_position(q)[row]
+
+        return self._knot_function(("contact_height", row), build)
+
+    def flight_invariants(self) -> ca.Function:
+        """At a flight knot t = k h after the take-off state (q0, v0): the COM's velocity
+        minus that of the take-off's ballistic line, its position minus the parabola (both
+        along the directions the base translates in), and the angular momentum about the COM
+        minus the take-off's (in units of a body turning at 1 rad/s)."""
+
+        def build():
+            q, v = ca.SX.sym("q", self.nq), ca.SX.sym("v", self.nv)
+            q0, v0 = ca.SX.sym("q0", self.nq), ca.SX.sym("v0", self.nv)
+            h, k = ca.SX.sym("h"), ca.SX.sym("k")
+            t = h * k
+            g = ca.DM([0.0, 0.0, -self.gravity_m_s2])
+            c0, cd0 = self.com(q0), self.com_velocity(q0, v0)
+            axes = ca.DM(np.array(self.com_axes).reshape(-1, 3))
+            rows = [
+                ca.mtimes(axes, self.com_velocity(q, v) - (cd0 + g * t)),
+                ca.mtimes(axes, self.com(q) - (c0 + cd0 * t + 0.5 * g * t**2)),
+            ]
+            if self.angular_momentum.numel_out(0):
+                scale = self.total_mass_kg * 0.1  # ~ kg m^2/s of a body turning at 1 rad/s
+                rows.append((self.angular_momentum(q, v) - self.angular_momentum(q0, v0)) / scale)
+            return ["q", "v", "q0", "v0", "h", "k"], [q, v, q0, v0, h, k], ca.vertcat(*rows)
+
+        return self._knot_function(("flight_invariants",), build)
 
     @property
     def weight_n(self) -> float:

@@ -15,6 +15,8 @@ of squares) and starts the problem's own cost from that optimum. Both stages are
 
 from __future__ import annotations
 
+import os
+import shutil
 import time
 from dataclasses import dataclass, field
 
@@ -23,6 +25,7 @@ import numpy as np
 
 from trajopt.model.posture import nominal_configuration
 from trajopt.model.robot import RobotModel
+from trajopt.ocp.sequence.derivatives import structured_nlp
 from trajopt.ocp.sequence.functions import ContactFunctions, Losses
 from trajopt.ocp.sequence.phases import ContactPhase
 from trajopt.ocp.sequence.terms import Term, add_terms
@@ -206,6 +209,27 @@ def ipopt_options(max_iter: int, verbose: bool) -> tuple[dict, dict]:
     return plugin, solver
 
 
+def compile_min_nodes() -> int | None:
+    """Knot derivatives this large (SX nodes) are compiled to C when gcc is on the PATH: a
+    12-motor free flyer's Hessian evaluates ~15x faster compiled; a small robot's is not worth
+    the compiler's seconds. `TRAJOPT_COMPILE=0` turns compiling off."""
+    if os.environ.get("TRAJOPT_COMPILE", "1") == "0" or shutil.which("gcc") is None:
+        return None
+    return 20_000
+
+
+def run_ipopt(tr: SequenceTranscription, max_iter: int, verbose: bool) -> tuple[np.ndarray, dict]:
+    """IPOPT on the transcription's NLP, its knot blocks differentiated knot by knot
+    (trajopt.ocp.sequence.derivatives); the initial point is the Opti's. Returns (x, stats)."""
+    nlp = structured_nlp(tr.opti, tr.blocks, compile_min_nodes())
+    plugin, solver = ipopt_options(max_iter, verbose)
+    plugin.pop("detect_simple_bounds")  # done by structured_nlp, before its derivatives
+    ipopt = ca.nlpsol("sequence", "ipopt", nlp.nlp, {**plugin, **nlp.options, "ipopt": solver})
+    x0 = np.asarray(tr.opti.value(tr.opti.x, tr.opti.initial()), float).ravel()
+    sol = ipopt(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    return np.asarray(sol["x"]).ravel(), ipopt.stats()
+
+
 # ----------------------------------------------------------------------------- solve
 def build(problem: SequenceProblem) -> tuple[SequenceTranscription, dict[str, ca.MX]]:
     """The transcription of `problem` with its terms added and the initial guess set."""
@@ -249,16 +273,14 @@ def _solve_once(problem: SequenceProblem, max_iter: int, verbose: bool, warm_sta
                 "not the same problem shape"
             )
         tr.opti.set_initial(tr.opti.x, warm_start.x)
-    plugin, solver = ipopt_options(max_iter, verbose)
-    tr.opti.solver("ipopt", plugin, solver)
-    try:
-        sol = tr.opti.solve()
-    except RuntimeError:
-        sol = tr.opti.debug
-    stats = tr.opti.stats()
+    x, stats = run_ipopt(tr, max_iter, verbose)
     status = str(stats.get("return_status", "unknown"))
     success = bool(stats.get("success", False)) and status in CONVERGED
-    value = sol.value
+    tr.opti.set_initial(tr.opti.x, x)
+
+    def value(expr):
+        return tr.opti.value(expr, tr.opti.initial())
+
     phases = []
     for ph in tr.phases:
         n = ph.knots
@@ -288,7 +310,7 @@ def _solve_once(problem: SequenceProblem, max_iter: int, verbose: bool, warm_sta
         iterations=int(stats.get("iter_count", -1)),
         solve_time_s=float(stats["t_wall_total"]),  # recorded: plugin option record_time
         wall_time_s=time.perf_counter() - start,
-        x=np.asarray(value(tr.opti.x)).ravel(),
+        x=np.asarray(x).ravel(),
         stages=[{"problem": problem.name, "status": status, "iterations": int(stats.get("iter_count", -1)),
                  "solve_time_s": float(stats["t_wall_total"])}],
     )

@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from trajopt.ocp.sequence.derivatives import KnotBlock, add_knot_block
 from trajopt.ocp.sequence.functions import ContactFunctions
 from trajopt.ocp.sequence.phases import ContactPhase, check_sequence
 
@@ -74,7 +75,6 @@ class PhaseVariables:
     force: ca.MX  # 3 n_active x N, in units of the robot's weight
     t0: ca.MX  # start time
     v_mid: ca.MX = None
-    q_mid: ca.MX = None
     impulse: ca.MX | None = None  # touchdown impulses at the phase's start (N s)
     v_minus: ca.MX | None = None  # velocity before the touchdown impact
     extras: dict = field(default_factory=dict)
@@ -127,6 +127,7 @@ class SequenceTranscription:
         self.q0 = np.asarray(q0, dtype=float)
         self.v0 = np.zeros(fns.nv) if v0 is None else np.asarray(v0, dtype=float)
         self.opti = ca.Opti()
+        self.blocks: list[KnotBlock] = []  # rows whose derivatives are built knot by knot
         self.phases: list[PhaseVariables] = []
         self.torque_bounds = self._torque_bounds()
         t0 = ca.MX(0.0)
@@ -179,14 +180,12 @@ class SequenceTranscription:
             impulse=impulse,
             v_minus=v_minus,
         )
-        h = ph.step
         ph.v_mid = 0.5 * (v[:, :-1] + v[:, 1:])
-        integrate = f.integrate.map(n)
-        ph.q_mid = integrate(q[:, :-1], 0.5 * h * ph.v_mid)
-        rows = range(f.nq)
+        rows = tuple(range(f.nq))
         if spec.flight:  # the base's translations follow the COM's parabola instead
-            rows = [r for r in rows if r not in f.translation_q]
-        opti.subject_to(ca.vec((q[:, 1:] - integrate(q[:, :-1], h * ph.v_mid))[rows, :]) == 0)
+            rows = tuple(r for r in rows if r not in f.translation_q)
+        step = f.midpoint_step(rows)
+        add_knot_block(opti, self.blocks, step, (q[:, :-1], q[:, 1:], v[:, :-1], v[:, 1:], ph.step))
         return ph
 
     def full_force(self, ph: PhaseVariables) -> ca.MX:
@@ -203,17 +202,15 @@ class SequenceTranscription:
 
     # ------------------------------------------------------------------ dynamics
     def _dynamics(self, ph: PhaseVariables) -> None:
-        f, opti, n = self.fns, self.opti, ph.knots
-        acc = (ph.v[:, 1:] - ph.v[:, :-1]) / ph.step
-        res = f.residual.map(n)(
-            ph.q_mid, ph.v_mid, acc, ph.tau, f.weight_n * ph.lam, self.full_force(ph)
-        )
+        f, opti = self.fns, self.opti
+        rows = None
         if ph.spec.flight and f.base_nv:
-            res = res[f.base_nv :, :]
+            rows = tuple(range(f.base_nv, f.nv))
             self._flight_momentum(ph)
-        opti.subject_to(ca.vec(res) / f.weight_n == 0)
+        inputs = (ph.q[:, :-1], ph.v[:, :-1], ph.v[:, 1:], ph.step, ph.tau, ph.lam, self.full_force(ph))
+        add_knot_block(opti, self.blocks, f.midpoint_residual(rows), inputs)
         if f.nc:
-            opti.subject_to(ca.vec(f.closure.map(n)(ph.q[:, 1:])) == 0)
+            add_knot_block(opti, self.blocks, f.closure, (ph.q[:, 1:],))
         if ph.impulse is not None:
             self._impact(ph)
 
@@ -222,22 +219,9 @@ class SequenceTranscription:
         base translations' configuration updates), its velocity that of the take-off minus
         g t, the angular momentum about the COM that of the take-off (along the directions the
         base moves in)."""
-        f, opti, n = self.fns, self.opti, ph.knots
-        q0, v0 = ph.q[:, 0], ph.v[:, 0]
-        t = ph.step * ca.DM(np.arange(1, n + 1)).T
-        g = ca.DM([0.0, 0.0, -f.gravity_m_s2])
-        c0, cd0 = f.com(q0), f.com_velocity(q0, v0)
-        line = ca.repmat(cd0, 1, n) + ca.mtimes(g, t)
-        parabola = ca.repmat(c0, 1, n) + ca.mtimes(cd0, t) + 0.5 * ca.mtimes(g, t**2)
-        axes = ca.DM(np.array(f.com_axes))  # the COM directions the base moves freely along
-        com_v = f.com_velocity.map(n)(ph.q[:, 1:], ph.v[:, 1:])
-        opti.subject_to(ca.vec(ca.mtimes(axes, com_v - line)) == 0)
-        opti.subject_to(ca.vec(ca.mtimes(axes, f.com.map(n)(ph.q[:, 1:]) - parabola)) == 0)
-        l0 = f.angular_momentum(q0, v0)
-        if l0.numel():
-            lk = f.angular_momentum.map(n)(ph.q[:, 1:], ph.v[:, 1:])
-            scale = f.total_mass_kg * 0.1  # ~ kg m^2/s of a body turning at 1 rad/s
-            opti.subject_to(ca.vec(lk - ca.repmat(l0, 1, n)) / scale == 0)
+        n = ph.knots
+        inputs = (ph.q[:, 1:], ph.v[:, 1:], ph.q[:, 0], ph.v[:, 0], ph.step, ca.DM(np.arange(1, n + 1)).T)
+        add_knot_block(self.opti, self.blocks, self.fns.flight_invariants(), inputs)
 
     def _impact(self, ph: PhaseVariables) -> None:
         """Plastic touchdown at the phase's first knot (see the module docstring)."""
@@ -265,23 +249,22 @@ class SequenceTranscription:
 
     def _contacts(self, ph: PhaseVariables) -> None:
         f, opti, n = self.fns, self.opti, ph.knots
-        pos = f.contact_position.map(n + 1)(ph.q)
-        radius = {c.name: c.radius_m for c in f.contacts}
         before = self.specs[ph.index - 1].contacts if ph.index > 0 else ph.spec.contacts
         after = self.specs[ph.index + 1].contacts if ph.index + 1 < len(self.specs) else ()
         for c in f.contacts:
             r = f.contact_rows([c.name])
             if c.name in ph.spec.contacts:  # on the ground where the phase starts, no slip
                 if c.name not in before:  # a touchdown (the first phase's q0 is checked)
-                    opti.subject_to(pos[r[2], 0] == radius[c.name])
-                opti.subject_to(ca.vec(pos[r, 1:] - ca.repmat(pos[r, 0], 1, n)) == 0)
+                    opti.subject_to(f.contact_position(ph.q[:, 0])[r[2]] == c.radius_m)
+                add_knot_block(opti, self.blocks, f.contact_offset(tuple(r)), (ph.q[:, 1:], ph.q[:, 0]))
             else:
                 # above the ground; at a touchdown's knot the next phase's equality holds
                 # instead (an inequality that an equality keeps active has no interior, and
                 # IPOPT's multipliers of the pair grew without bound there)
                 last = n if c.name in after else n + 1
                 if last > 1:
-                    opti.subject_to(pos[r[2], 1:last] >= radius[c.name])
+                    add_knot_block(opti, self.blocks, f.contact_height(r[2]), (ph.q[:, 1:last],),
+                                   lower=c.radius_m, upper=ca.inf)
         if ph.spec.contacts:
             self._cone(ph.force)
 
