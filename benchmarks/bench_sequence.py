@@ -1,12 +1,14 @@
 """Solve time of the contact-sequence OCP on free-flyer robots in 3D.
 
 Rows: the OLYMPUS quadruped (4 legs, 12 motors, hips free, free flyer) on Mars, its highest
-vertical jump and its longest 30 deg forward jump; the rail rig's three consecutive hops (each
+vertical jump and its longest 30 deg forward jump, every paw loaded through the squat (the
+study's and the README's problems); the rail rig's three consecutive hops (each
 to >= 1 m, least electrical energy: the copper-loss seed and the electrical stage); the
 quadruped's 2-stride bound. `baseline`: the highest vertical jump on the one-leg rail rig (the
 paper's rig), so the ratio says what each problem costs over it. Targets (2-core machine):
 under 10 s each for the single jumps. Whole solve: transcription, initial guess, IPOPT (both
-stages of a seeded solve). `--quick`: the quadruped vertical jump and the hops only.
+stages of a seeded solve); a robot's compiled knot derivatives are cached, so run once to warm
+the cache (trajopt.ocp.sequence.derivatives). `--quick`: the quadruped vertical jump and the hops only.
 Usage: python benchmarks/bench_sequence.py [--quick]
 """
 
@@ -23,6 +25,7 @@ from _rows import fmt_seconds, row  # noqa: E402
 from trajopt.model.olympus import OlympusParams, build_robot  # noqa: E402
 from trajopt.ocp.sequence.problems import bound, forward_jump, hops, vertical_jump  # noqa: E402
 from trajopt.ocp.sequence.solve import solve  # noqa: E402
+from trajopt.ocp.sequence.terms import Term  # noqa: E402
 from trajopt.robots.olympus import posture_term  # noqa: E402
 
 
@@ -36,7 +39,8 @@ def _note(res, base) -> str:
     stages = " + ".join(str(st["iterations"]) for st in res.stages)
     values = {k: v for k, v in res.terms.items() if k in ("body_apex", "distance") or k.startswith("apex_") and not k.endswith("_vz")}
     shown = ", ".join(f"{k} {v:.3f} m" for k, v in values.items())
-    return f"{res.status}, {res.iterations} it ({stages}; rig: {base.iterations} it); {shown}"
+    return (f"{res.status}, {res.iterations} it ({stages}; rig: {base.iterations} it), IPOPT "
+            f"{res.solve_time_s:.1f} s of the whole; {shown}")
 
 
 def rows(quick: bool = True) -> list[dict]:
@@ -44,11 +48,10 @@ def rows(quick: bool = True) -> list[dict]:
     base, base_s = _solve(vertical_jump(rig, "mars", terms=[posture_term(rig)]))
     quad = build_robot(OlympusParams(legs=4, base="free_flyer", lock_hips=False, name="quad"))
     quad_label = "quadruped {}, Mars (3D, free flyer, 4 paws)"
-    cases = [(quad_label.format("vertical jump"), vertical_jump(quad, "mars", terms=[posture_term(quad)]))]
+    quad_terms = [posture_term(quad), Term("contact_load", lower=0.3, label="loaded_squat")]
+    cases = [(quad_label.format("vertical jump"), vertical_jump(quad, "mars", terms=quad_terms))]
     if not quick:
-        cases.append(
-            (quad_label.format("forward jump 30 deg"), forward_jump(quad, "mars", 30.0, terms=[posture_term(quad)]))
-        )
+        cases.append((quad_label.format("forward jump 30 deg"), forward_jump(quad, "mars", 30.0, terms=quad_terms)))
     cases.append(("rail rig, 3 hops >= 1 m, Mars, least electrical energy", hops(rig, 3, "mars", terms=[posture_term(rig)])))
     if not quick:
         cases.append((quad_label.format("bound, 2 strides"), bound(quad, "mars", strides=2, terms=[posture_term(quad)])))
