@@ -5,7 +5,7 @@ A phase's knots and largest duration bound its step, which must resolve the moti
 fast push needs steps of a few ms, while a slow phase (`max_joint_accel`: a squat, a flight
 that only holds the legs) can take long steps at no loss of accuracy.
 Transitions follow from consecutive contact sets: a contact that is active in one phase and not
-in the next lifts off (its force simply ends: the stance's last interval chooses it), one that
+in the next lifts off (its force is zero over the phase's last interval), one that
 becomes active touches down through a plastic impact (an impulse through the closures and every
 contact of the new phase that makes their velocities zero). Each phase's duration is a decision
 variable within its bounds.

@@ -23,7 +23,9 @@ the invariants leave the knots' base velocities an alternating mode that nothing
 is also on its parabola at every knot, in place of the base translations' configuration
 updates (through the midpoint rule the COM drifted by centimetres where the legs brake hard).
 
-Transitions: a contact leaving lifts off (its force ends); a contact arriving touches down
+Transitions: a contact leaving lifts off (its normal force, hence by the pyramid its whole
+force, is zero over the phase's last interval: a rigid contact could let go of any load at
+once, a compliant paw or a real ground cannot); a contact arriving touches down
 at the previous phase's last knot (its sphere on the ground there) through a plastic impulse
 map, M(q) (v+ - v-) = J_c^T L_c + sum_i J_i^T L_i with J_c v+ = 0 and J_i v+ = 0 for every
 contact of the new phase, the impulses inside the friction pyramid.
@@ -267,6 +269,10 @@ class SequenceTranscription:
                                    lower=c.radius_m, upper=ca.inf)
         if ph.spec.contacts:
             self._cone(ph.force)
+        if ph.index + 1 < len(self.specs):  # lift-off: a leaving contact's force reaches zero
+            for j, name in enumerate(ph.spec.contacts):
+                if name not in after:
+                    opti.subject_to(ph.force[3 * j + 2, -1] == 0)
 
     def _limits(self, ph: PhaseVariables) -> None:
         f, opti, lim = self.fns, self.opti, self.limits
