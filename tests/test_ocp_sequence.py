@@ -135,3 +135,73 @@ def test_contact_load_bounds_every_squat_paw_by_its_share(quadruped) -> None:
 
     with pytest.raises(ValueError, match="stance phase"):
         build(hops(quadruped, 1, "mars", terms=[Term("contact_load", lower=0.3, phase="rise_1")]))
+
+
+@pytest.fixture(scope="module")
+def planar_biped():
+    return build_robot(OlympusParams(legs=2, base="planar", lock_hips=True, name="biped_planar"))
+
+
+def test_balanced_stance_puts_the_biped_com_over_its_paws(planar_biped, quadruped) -> None:
+    """The planar biped's nominal COM is 13.8 mm behind its paws: no forces on its point paws
+    hold it still (a pitching moment is left). The balanced stance has its COM over them,
+    the paws carrying the weight, the body level, the joints within 0.06 rad of the
+    nominal's. The quadruped stands still on its nominal stance: kept as it is."""
+    from trajopt.ocp.sequence.problems import balanced_stance
+    from trajopt.ocp.sequence.solve import static_support
+
+    f = ContactFunctions(planar_biped, 3.71)
+    names = [c.name for c in planar_biped.contacts]
+
+    def leftover(q):
+        tau, lam, force = static_support(f, q, names)
+        zero = np.zeros(f.nv)
+        res = f.residual(q, zero, zero, tau, f.weight_n * lam, f.weight_n * force)
+        return float(np.max(np.abs(np.ravel(res)))), force
+
+    q_nom = nominal_configuration(planar_biped)
+    behind = float(np.ravel(f.contact_position(q_nom))[0] - np.ravel(f.com(q_nom))[0])
+    assert behind == pytest.approx(0.0138, abs=5e-4)
+    unheld, _ = leftover(q_nom)  # least squares: part of m g 13.8 mm (0.40 N m) is left
+    assert unheld > 0.1
+    q = balanced_stance(planar_biped, "mars")
+    c = np.ravel(f.com(q))
+    paws = np.ravel(f.contact_position(q)).reshape(-1, 3)
+    assert abs(c[0] - paws[0, 0]) < 1e-6 and abs(c[0] - paws[1, 0]) < 1e-6
+    np.testing.assert_allclose(paws[:, 2], [c.radius_m for c in planar_biped.contacts], atol=1e-9)
+    residual, force = leftover(q)
+    assert residual < 1e-8
+    assert force[2::3].sum() == pytest.approx(1.0, abs=1e-8)  # the weight, on the paws
+    np.testing.assert_allclose(force[2::3], 0.5, atol=1e-4)  # (the split is the least norm's)
+    assert q[2] == 0.0 and np.max(np.abs(q[3:] - q_nom[3:])) < 0.06
+    assert np.array_equal(balanced_stance(quadruped, "mars"), nominal_configuration(quadruped))
+
+
+def _at_guess(tr, expr) -> np.ndarray:
+    import casadi as ca
+
+    x0 = tr.opti.debug.value(tr.opti.x, tr.opti.initial())
+    return np.ravel(ca.evalf(ca.substitute([expr], [tr.opti.x], [x0])[0]))
+
+
+def test_forward_jump_terms_measure_the_touchdown_and_add_no_empty_rows(planar_biped) -> None:
+    """The touchdown tilt of a jump that ends in flight is the flight's last knot's (it was its
+    first: the take-off, 0.1 rad here, not the touchdown's 0.3); and no constraint row a term
+    adds has a zero gradient (the planar biped's lateral take-off velocity was 0 = 0)."""
+    import casadi as ca
+
+    from trajopt.ocp.sequence.problems import forward_jump
+    from trajopt.ocp.sequence.solve import build
+
+    grid = PushGrid(squat_knots=4, push_knots=6, flight_knots=4, release_knots=3)
+    tr, exprs = build(forward_jump(planar_biped, "mars", 30.0, grid=grid))
+    flight = tr.phase("flight")
+    tr.opti.set_initial(flight.q[2, 1:], np.linspace(0.1, 0.3, flight.knots))
+    tr.opti.set_initial(tr.phase("release_flight").q[2, 1:], 0.1)
+    assert _at_guess(tr, exprs["touchdown_attitude"])[0] == pytest.approx(0.3, abs=1e-6)
+    jac = ca.Function("constraint_jacobian", [tr.opti.x], [ca.jacobian(tr.opti.g, tr.opti.x)])
+    rows = np.abs(np.asarray(jac(tr.opti.debug.value(tr.opti.x, tr.opti.initial())))).max(axis=1)
+    from_terms = [i for i in range(rows.size) if "terms.py" in tr.opti.debug.g_describe(i)]
+    assert len(from_terms) == 5  # the 2 contact heights, spin, touchdown tilt, take-off angle
+    assert min(rows[from_terms]) > 1e-6
+    assert "lateral_takeoff_velocity" not in exprs

@@ -90,6 +90,26 @@ def base_turns(robot: RobotModel) -> bool:
     )
 
 
+def base_translates_along(robot: RobotModel, direction) -> bool:
+    """True when the base can translate along the world `direction` (a free flyer, or a rail
+    or gantry with a prismatic base joint not orthogonal to it): a constraint on the COM's
+    velocity along a direction the base cannot move in is the row 0 = 0, whose gradient is
+    zero (a planar biped's lateral take-off velocity)."""
+    from trajopt.model.posture import base_velocity_count
+
+    if base_kind(robot) == "free_flyer":
+        return True
+    d = np.asarray(direction, float)
+    nb = base_velocity_count(robot)
+    model = robot.model
+    for j in range(1, model.njoints):
+        if model.joints[j].idx_v < nb:
+            kind, axis = base_axis(model, j)
+            if kind == "prismatic" and abs(float(np.dot(axis, d))) > 1e-9:
+                return True
+    return False
+
+
 class ContactFunctions:
     """SX functions (common subexpressions eliminated) of one robot, gravity and contact set."""
 

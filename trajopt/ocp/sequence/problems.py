@@ -9,11 +9,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from trajopt.model.robot import RobotModel
 from trajopt.ocp.sequence.phases import ContactPhase
 from trajopt.ocp.sequence.solve import SequenceProblem
-from trajopt.ocp.sequence.terms import Term
+from trajopt.ocp.sequence.terms import Term, wall_reach_m
 from trajopt.ocp.sequence.transcription import SequenceLimits
+from trajopt.units import gravity_m_s2
 
 
 def _names(robot: RobotModel, contacts) -> tuple[str, ...]:
@@ -54,11 +57,120 @@ class PushGrid:
         return [release, ContactPhase(name, (), self.flight_knots, 0.05, max_s, self.flight_accel)]
 
 
+def balanced_stance(
+    robot: RobotModel,
+    gravity: str | float = "earth",
+    contacts=None,
+    limits: SequenceLimits | None = None,
+    tol: float = 1e-9,
+) -> np.ndarray:
+    """The nominal stance if it stands still on `contacts` (gravity held by torques within
+    the peak and contact forces inside the friction pyramid), else the stance nearest to it
+    that does: the joints closest to the nominal's, the base's orientation and horizontal
+    position kept, the contacts on the ground.
+
+    Why: the OLYMPUS biped's nominal COM is 13.8 mm behind its paws, so from the nominal
+    stance it starts falling backward, and on point paws (its support has no length in x)
+    its motors cannot bring the COM back over them: only the body's small inertia reacts
+    (with the quasi-static squat, even a COM over the paws was Infeasible_Problem_Detected).
+    A jump that must leave forward without spin (the push through the COM, the paws behind
+    it) was then infeasible, and IPOPT ended on a 1 cm drop of the legs."""
+    import casadi as ca
+
+    from trajopt.model.posture import nominal_configuration, vertical_base_index
+    from trajopt.ocp.sequence.functions import ContactFunctions
+    from trajopt.ocp.sequence.solve import static_support
+
+    names = _names(robot, contacts)
+    limits = limits or SequenceLimits()
+    fns = ContactFunctions(robot, gravity_m_s2(gravity))
+    q_nom = nominal_configuration(robot)
+    mu = limits.friction_coefficient * limits.friction_use
+    peak = np.array([a.peak_torque_nm for a in fns.actuators])
+
+    def residual(q, tau, lam, force):
+        full = ca.MX.zeros(3 * fns.n_contacts) if isinstance(force, ca.MX) else np.zeros(3 * fns.n_contacts)
+        for j, n in enumerate(names):
+            i = fns.contact_index[n]
+            full[3 * i : 3 * i + 3] = force[3 * j : 3 * j + 3]
+        zero = np.zeros(fns.nv)
+        return fns.residual(q, zero, zero, tau, fns.weight_n * lam, fns.weight_n * full) / fns.weight_n
+
+    tau, lam, force = static_support(fns, q_nom, names)
+    r = np.asarray(residual(q_nom, tau, lam, force)).ravel()
+    fz = force[2::3]
+    inside = all(np.all(np.abs(ft) <= mu * fz + tol) for ft in (force[0::3], force[1::3]))
+    if np.max(np.abs(r)) < tol and np.all(fz >= -tol) and inside and np.all(np.abs(tau) <= peak):
+        return q_nom
+    opti = ca.Opti()
+    q = opti.variable(fns.nq)
+    tau, force = opti.variable(fns.na), opti.variable(3 * len(names))
+    lam = opti.variable(fns.nc) if fns.nc else ca.MX(0, 1)
+    if fns.nc:
+        opti.subject_to(fns.closure(q) == 0)
+    pos = fns.contact_position(q)
+    for c in fns.contacts:
+        z = pos[3 * fns.contact_index[c.name] + 2]
+        opti.subject_to(z == c.radius_m) if c.name in names else opti.subject_to(z >= c.radius_m)
+    opti.subject_to(residual(q, tau, lam, force) == 0)
+    opti.subject_to(force[2::3] >= 0)
+    for ft in (force[0::3], force[1::3]):
+        opti.subject_to(opti.bounded(-mu * force[2::3], ft, mu * force[2::3]))
+    opti.subject_to(opti.bounded(-peak, tau, peak))
+    iz = vertical_base_index(robot)
+    nb = robot.model.joints[1].nq if fns.base == "free_flyer" else fns.base_nv
+    kept = [i for i in range(nb) if i != iz]  # the base's orientation and horizontal position
+    if kept:
+        opti.subject_to(q[kept] == q_nom[kept])
+    opti.minimize(ca.sumsqr(q[nb:] - q_nom[nb:]))
+    opti.set_initial(q, q_nom)
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "tol": 1e-10})
+    try:
+        sol = opti.solve()
+    except RuntimeError as exc:
+        raise ValueError(
+            f"robot {robot.name!r}: no stance near the nominal one stands still on {list(names)} "
+            f"({opti.stats()['return_status']})"
+        ) from exc
+    return np.asarray(sol.value(q), float).ravel()
+
+
 def no_spin(robot: RobotModel) -> list[Term]:
     """The take-off spin constraint, for a base that can turn (free flyer, planar)."""
     from trajopt.ocp.sequence.functions import base_turns
 
     return [Term("takeoff_spin", lower=0.0, upper=0.0)] if base_turns(robot) else []
+
+
+def no_lateral(robot: RobotModel, heading_deg: float) -> list[Term]:
+    """The take-off's COM velocity across the heading zero, for a base that can move across
+    it (on a planar base the row is 0 = 0: its gradient is zero, a degenerate constraint)."""
+    import math
+
+    from trajopt.ocp.sequence.functions import base_translates_along
+
+    psi = math.radians(heading_deg)
+    across = (-math.sin(psi), math.cos(psi), 0.0)
+    params = {"heading_deg": heading_deg}
+    term = Term("lateral_takeoff_velocity", lower=0.0, upper=0.0, params=params)
+    return [term] if base_translates_along(robot, across) else []
+
+
+MAX_TOUCHDOWN_TILT_DEG = 20.0  # as the older OCP's free-pitch forward jumps (max_landing_pitch_deg)
+
+
+def upright_touchdown(robot: RobotModel, max_tilt_deg: float | None) -> list[Term]:
+    """The body's tilt at the touchdown within `max_tilt_deg`, for a base that can turn: a
+    flight without spin still turns the body by moving the legs, and unbounded, the planar
+    biped's longest 30 deg jump turned 87 deg in the air and touched down with its body under
+    its paws (0.34 m below the ground)."""
+    from trajopt.ocp.sequence.functions import base_turns
+
+    if max_tilt_deg is None or not base_turns(robot):
+        return []
+    import math
+
+    return [Term("touchdown_attitude", upper=math.radians(max_tilt_deg))]
 
 
 def vertical_jump(
@@ -95,18 +207,21 @@ def forward_jump(
     contacts=None,
     limits: SequenceLimits | None = None,
     terms: list[Term] = (),
+    max_touchdown_tilt_deg: float | None = MAX_TOUCHDOWN_TILT_DEG,
 ) -> SequenceProblem:
     """The longest jump along `heading_deg` (0 = the world's +x), its take-off
-    `takeoff_angle_deg` from vertical (None: free), to the touchdown of every contact;
-    maximises the body frame's travel along the heading."""
+    `takeoff_angle_deg` from vertical (None: free), to the touchdown of every contact with the
+    body within `max_touchdown_tilt_deg` of level (a base that can turn; None: any);
+    maximises the body frame's travel along the heading. Starts from `balanced_stance`."""
     names = _names(robot, contacts)
     phases = [*grid.stance(names), *grid.flight()]
     params = {"heading_deg": heading_deg}
     own = [
         Term("distance", weight=-1.0, params=params),
         Term("contact_heights", lower=0.0, upper=0.0),
-        Term("lateral_takeoff_velocity", lower=0.0, upper=0.0, params=params),
+        *no_lateral(robot, heading_deg),
         *no_spin(robot),
+        *upright_touchdown(robot, max_touchdown_tilt_deg),
     ]
     if takeoff_angle_deg is not None:
         import math
@@ -120,6 +235,7 @@ def forward_jump(
         gravity=gravity,
         limits=limits or SequenceLimits(),
         name="forward_jump",
+        q0=balanced_stance(robot, gravity, names, limits),
         heading_deg=heading_deg,
         takeoff_angle_guess_deg=30.0 if takeoff_angle_deg is None else takeoff_angle_deg,
     )
@@ -192,12 +308,15 @@ def obstacle_hop(
     contacts=None,
     limits: SequenceLimits | None = None,
     terms: list[Term] = (),
+    max_touchdown_tilt_deg: float | None = MAX_TOUCHDOWN_TILT_DEG,
 ) -> SequenceProblem:
     """A hop over a wall `wall_height_m` high and `wall_width_m` thick whose centre stands
     `wall_distance_m` ahead (along `heading_deg`): squat, push, fly with every contact
     sphere above the wall at every flight knot in the air (`clearance`), touch down with every
-    contact 5 cm beyond the wall's far face; minimises `cost`. The flight's knots are 40 so that a contact
-    crossing the wall meets a knot in it (the simulator's replay checks between knots)."""
+    contact 5 cm beyond the reach of the term's smoothed wall (`wall_reach_m`) and the body
+    within `max_touchdown_tilt_deg` of level (as `forward_jump`, from whose `balanced_stance`
+    it starts); minimises `cost`. The flight's knots are 40 so that a contact crossing the
+    wall meets a knot in it (the simulator's replay checks between knots)."""
     if not (wall_distance_m > 0.0 and wall_height_m > 0.0 and wall_width_m > 0.0):
         raise ValueError(
             f"wall_distance_m, wall_height_m and wall_width_m must be > 0, got "
@@ -212,13 +331,15 @@ def obstacle_hop(
         Term(cost, weight=1.0),
         Term("clearance", lower=0.0, params=wall),
         Term("contact_heights", lower=0.0, upper=0.0),
-        # beyond the wall's far face by 5 cm: past its 1 cm smoothed edge (terms.clearance)
-        Term("contact_travel", lower=wall_distance_m + 0.5 * wall_width_m + radius + 0.05, params=heading),
-        Term("lateral_takeoff_velocity", lower=0.0, upper=0.0, params=heading),
+        # 5 cm beyond the reach of the term's smoothed wall (terms.clearance)
+        Term("contact_travel", lower=wall_distance_m + wall_reach_m(wall_width_m, radius) + 0.05, params=heading),
+        *no_lateral(robot, heading_deg),
         *no_spin(robot),
+        *upright_touchdown(robot, max_touchdown_tilt_deg),
     ]
     return SequenceProblem(
         robot, phases, own + list(terms), gravity=gravity, limits=limits or SequenceLimits(),
+        q0=balanced_stance(robot, gravity, names, limits),
         name="obstacle_hop", heading_deg=heading_deg, takeoff_angle_guess_deg=35.0,
         takeoff_speed_guess_m_s=3.0, seed_costs=energy_seed(cost),
     )

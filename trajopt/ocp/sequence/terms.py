@@ -247,10 +247,22 @@ def contact_load(tr: SequenceTranscription, term: Term) -> ca.MX:
 
 @register_term("touchdown_attitude", "tilt of the body (rad) from level at the last touchdown")
 def touchdown_attitude(tr: SequenceTranscription, term: Term) -> ca.MX:
-    default = tr.phases[-1]
-    ph, k = _knot(tr, term, default, 0)
+    """By default at the last flight's last knot: the touchdown, whether a landing follows
+    (its first knot, the same variables) or the sequence ends there (a forward jump, whose
+    last phase's first knot is the flight's start, not its touchdown)."""
+    ph, k = _knot(tr, term, tr.last_flight(), -1)
     rot = ca.reshape(tr.fns.base_rotation(ph.q[:, k]), 3, 3)
     return ca.atan2(ca.sqrt(rot[0, 2] ** 2 + rot[1, 2] ** 2 + 1e-12), rot[2, 2])
+
+
+WALL_EDGE_M = 0.01  # the clearance wall's edges smoothed over a centimetre
+WALL_EDGE_WIDTHS = 5.0  # and widened by this many edge widths (and the sphere's radius)
+
+
+def wall_reach_m(width_m: float, radius_m: float) -> float:
+    """How far from the wall's centre the `clearance` term's smoothed wall reaches for a
+    sphere of `radius_m` (m): a touchdown beyond it is past the wall."""
+    return 0.5 * width_m + radius_m + WALL_EDGE_WIDTHS * WALL_EDGE_M
 
 
 @register_term(
@@ -259,10 +271,15 @@ def touchdown_attitude(tr: SequenceTranscription, term: Term) -> ca.MX:
     "(width_m, along heading_deg) at every flight knot in the air (a constraint: lower 0)",
 )
 def clearance(tr: SequenceTranscription, term: Term) -> ca.MX:
+    """The wall's edges are smoothed over WALL_EDGE_M, and the smoothed wall is widened by
+    each sphere's radius and WALL_EDGE_WIDTHS edge widths, so that it is within 0.7 % of its
+    full height wherever the sphere's centre is over the real wall: unwidened, the least-energy
+    hop put a knot 1-2 cm inside the wall's near face, where the smoothed wall was lower,
+    and its paw was 9.8 cm below the wall's top there."""
     d = float(term.params["distance_m"])
     height = float(term.params["height_m"])
     half = 0.5 * float(term.params.get("width_m", 0.1))
-    edge = 0.01  # m: the wall's edges smoothed over a centimetre
+    edge = WALL_EDGE_M
     f = tr.fns
     start = f.base_position(ca.DM(tr.q0))
     rows = []
@@ -279,7 +296,8 @@ def clearance(tr: SequenceTranscription, term: Term) -> ca.MX:
         for j, c in enumerate(f.contacts):
             p = pos[3 * j : 3 * j + 3, :]
             x = ca.mtimes(heading(term).T, p - ca.repmat(start, 1, n))
-            inside = 1 / (1 + ca.exp(-(x - (d - half)) / edge)) / (1 + ca.exp(-((d + half) - x) / edge))
+            w = half + c.radius_m + WALL_EDGE_WIDTHS * edge
+            inside = 1 / (1 + ca.exp(-(x - (d - w)) / edge)) / (1 + ca.exp(-((d + w) - x) / edge))
             rows.append((p[2, :] - c.radius_m - height * inside).T)
     if not rows:
         raise ValueError("clearance needs a flight phase")
