@@ -12,7 +12,9 @@ near-rigid paw, the OCP's own contact model, and on the default compliant paw):
 - hops3_biped_planar: the biped free to pitch (planar base x, z, pitch): its COM is 13.8 mm
   behind its paws, so it pitches in a vertical jump; reported as IPOPT ends.
 - obstacle_biped_planar: the planar biped over a 1 m wall 1.5 m ahead, least electrical
-  energy; the replay's clearance over the wall.
+  energy, from its balanced stance (problems.balanced_stance), started from the 30 deg
+  forward jump on the same phases; the replays' clearance over the wall (FF+PD on both paws
+  and feedforward + TVLQR on the near-rigid one).
 - bound_quadruped: the quadruped (urdf/olympus_quadruped.urdf) bounding 2 strides; the
   replay's distance and whether it stays up.
 
@@ -43,7 +45,7 @@ from trajopt.ocp.sequence.audit import (
     wall_clearance_m,
 )
 from trajopt.ocp.sequence.hop_replay import flight_windows, hop_apexes, replay_hops
-from trajopt.ocp.sequence.problems import bound, hops, obstacle_hop
+from trajopt.ocp.sequence.problems import PushGrid, bound, forward_jump, hops, obstacle_hop
 from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
 from trajopt.ocp.sequence.solve import solve
 from trajopt.report import cell
@@ -55,6 +57,11 @@ GRAVITY = "mars"
 MIN_APEX_M = 1.0
 WALL = {"wall_distance_m": 1.5, "wall_height_m": 1.0, "wall_width_m": 0.1}
 PAWS = {"rigid": "sim_pd", "compliant": "sim_pd_compliant_paw"}
+# The hop over the wall leans over its paws for ~1.3 s (unstable, time constant ~0.34 s on
+# Mars): its squat on 60 knots, not 20 (59 ms steps: every replay diverged in the lean and
+# hit the wall or fell short of it); 5 cm over the wall for the replays' tracking error.
+OBSTACLE_GRID = PushGrid(squat_knots=60, flight_knots=40)
+OBSTACLE_MARGIN_M = 0.05
 
 
 def rig():
@@ -90,10 +97,30 @@ class Heartbeat:
         self.stop.set()
 
 
-def solved(name: str, robot, problem, max_iter: int = 1500):
-    """Solve and start the row: status, iterations, IPOPT's time (both stages if seeded)."""
+def solve_from(problem, start, max_iter: int):
+    """Solve `start` (a problem of the same variables), then `problem` warm-started from its
+    optimum (through `problem`'s seed costs first, if any); every stage in `stages`, their
+    iterations and times summed. A start that did not converge is returned as the result."""
+    first = solve(start, max_iter=max_iter)
+    if not first.success:
+        return first
+    runs = [first]
+    if problem.seed_costs:
+        runs.append(solve(problem.seed_problem(), max_iter=max_iter, warm_start=runs[-1]))
+    runs.append(solve(problem, max_iter=max_iter, warm_start=runs[-1]))
+    result = runs[-1]
+    result.stages = [s for r in runs for s in r.stages]
+    result.iterations = sum(r.iterations for r in runs)
+    result.solve_time_s = sum(r.solve_time_s for r in runs)
+    result.wall_time_s = sum(r.wall_time_s for r in runs)
+    return result
+
+
+def solved(name: str, robot, problem, max_iter: int = 1500, start=None):
+    """Solve (from `start`'s optimum if given: `solve_from`) and start the row: status,
+    iterations, IPOPT's time (every stage)."""
     with Heartbeat(name):
-        result = solve(problem, max_iter=max_iter)
+        result = solve(problem, max_iter=max_iter) if start is None else solve_from(problem, start, max_iter)
     row = {
         "row": name,
         "robot": robot.name,
@@ -181,10 +208,17 @@ def run_single(name: str, hop: int, rows: dict) -> dict:
 
 
 def run_obstacle(name: str) -> dict:
+    """Started from the longest 30 deg forward jump on the same phases: from the ballistic
+    guess (which moves a planar base only vertically) the copper-loss seed ended
+    Infeasible_Problem_Detected after 1093 iterations, even from the balanced stance."""
     robot = biped("planar")
-    problem = obstacle_hop(robot, GRAVITY, **WALL, terms=[posture_term(robot)])
-    result, row = solved(name, robot, problem)
+    posture = [posture_term(robot)]
+    problem = obstacle_hop(robot, GRAVITY, **WALL, grid=OBSTACLE_GRID, terms=posture,
+                           clearance_margin_m=OBSTACLE_MARGIN_M)
+    start = forward_jump(robot, GRAVITY, 30.0, grid=OBSTACLE_GRID, terms=posture)
+    result, row = solved(name, robot, problem, start=start)
     row.update(WALL)
+    row["clearance_margin_m"] = OBSTACLE_MARGIN_M
     if not result.success:
         return row
     wall = (WALL["wall_distance_m"], WALL["wall_height_m"], WALL["wall_width_m"])
@@ -195,6 +229,16 @@ def run_obstacle(name: str) -> dict:
         row[f"{prefix}_clearance_m"] = wall_clearance_m(robot, run.q, *wall)
 
     replays(result, row, each)
+    try:  # the stabilising replay: feedforward + TVLQR through the stance, near-rigid paw
+        run, sim = replay(result, "tvlqr", paw="rigid")
+    except SimulationError as exc:
+        row["sim_lqr_rigid_error"] = str(exc)
+    else:
+        row.update({f"sim_lqr_rigid_{k}": v for k, v in sim.items()})
+        each(run, "sim_lqr_rigid")
+    for prefix in ("sim_pd", "sim_pd_compliant_paw", "sim_lqr_rigid"):
+        if f"{prefix}_distance_m" in row:
+            row[f"{prefix}_distance_relative_error"] = row[f"{prefix}_distance_m"] / row["ocp_distance_m"] - 1
     return row
 
 
@@ -269,6 +313,19 @@ def hop_rows(rows: dict, name: str) -> list[dict]:
     return out
 
 
+NOTES = {
+    "obstacle_biped_planar": [
+        "Clearance: the paws' least height over the wall's top while a paw's centre is over it "
+        "(inf: no paw over the wall, the replay landed short of it); the OCP keeps "
+        "`clearance_margin_m` over it. sim_lqr_rigid: feedforward + TVLQR through the stance "
+        "(trajopt.ocp.sequence.stabilise), then FF+PD, on the near-rigid paw. Distance errors: "
+        "simulator / OCP - 1 of the body's travel; pitch at the end of the replay (the OCP's "
+        "touchdown).",
+        "",
+    ],
+}
+
+
 def write(rows: dict) -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "hops_study.json").write_text(json.dumps(rows, indent=1, default=float) + "\n")
@@ -323,16 +380,20 @@ def write(rows: dict) -> None:
             "",
         ]
     for name, cols in (
-        ("obstacle_biped_planar", ["row", "status", "electrical_energy_j", "ocp_distance_m", "ocp_clearance_m",
-                                   "sim_pd_clearance_m", "sim_pd_distance_m", "sim_pd_compliant_paw_clearance_m",
-                                   "sim_pd_pitch_end_deg"]),
+        ("obstacle_biped_planar", ["row", "status", "electrical_energy_j", "clearance_margin_m", "ocp_distance_m",
+                                   "ocp_clearance_m", "ocp_pitch_end_deg", "sim_lqr_rigid_clearance_m",
+                                   "sim_lqr_rigid_distance_relative_error", "sim_lqr_rigid_pitch_end_deg",
+                                   "sim_pd_clearance_m", "sim_pd_distance_relative_error", "sim_pd_pitch_end_deg",
+                                   "sim_pd_compliant_paw_clearance_m", "sim_pd_compliant_paw_distance_relative_error",
+                                   "sim_pd_compliant_paw_pitch_end_deg", "sim_lqr_rigid_error", "sim_pd_error",
+                                   "sim_pd_compliant_paw_error"]),
         ("bound_quadruped", ["row", "status", "strides", "ocp_distance_m", "sim_pd_distance_m",
                              "sim_pd_distance_relative_error", "sim_pd_stays_up", "sim_pd_compliant_paw_distance_m",
                              "sim_pd_compliant_paw_stays_up", "energy_residue_relative", "ocp_yaw_end_deg",
                              "sim_pd_error", "sim_pd_compliant_paw_error"]),
     ):  # fmt: skip
         if name in rows:
-            lines += [f"## {name}", "", *table(cols, [rows[name]]), ""]
+            lines += [f"## {name}", "", *table(cols, [rows[name]]), "", *NOTES.get(name, [])]
     (OUT / "hops_study.md").write_text("\n".join(lines))
 
 

@@ -70,6 +70,10 @@ def planar_biped():
     return build_robot(OlympusParams(legs=2, base="planar", lock_hips=True, name="olympus_biped_planar"))
 
 
+def _forward_free(robot):
+    return forward_jump(robot, "mars", takeoff_angle_deg=None, terms=[posture_term(robot)])
+
+
 CASES = {
     "leg_rig_vertical_mars": (leg_rig, _vertical),
     "biped_planar_vertical_mars": (planar_biped, _vertical),
@@ -79,6 +83,8 @@ CASES = {
     "biped_ff_hips_free_vertical_mars": (lambda: biped(False), _vertical),
     "quadruped_vertical_loaded_squat_mars": (quadruped, _vertical_loaded),
     "quadruped_forward30_loaded_squat_mars": (quadruped, _forward_loaded),
+    "biped_planar_forward30_mars": (planar_biped, _forward),
+    "biped_planar_forward_free_mars": (planar_biped, _forward_free),
 }
 
 
@@ -135,6 +141,36 @@ COLUMNS = [
 ]  # fmt: skip
 
 
+def older_forward_jumps(rows: dict[str, dict]) -> str:
+    """The planar biped's forward jumps beside the single-phase OCP's free-pitch rows
+    (results/ocp/forward_jump.json, python problems/forward_jump.py): same robot and gravity,
+    but its own start (its balanced stance chosen by the NLP), lean phase, compliant paw and
+    flight posture, and a touchdown pitch within 20 deg (its take-off may spin)."""
+    path = OUT / "forward_jump.json"
+    if not path.exists():
+        return ""
+    old = {(r["body"], str(r["takeoff_angle"])): r for r in json.loads(path.read_text()) if r["gravity"] == "mars"}
+    parts = []
+    for case, angle in (("biped_planar_forward30_mars", "30.0"), ("biped_planar_forward_free_mars", "free")):
+        row, ref = rows.get(case, {}), old.get(("free pitch", angle))
+        if row.get("success") and ref and ref.get("success"):
+            parts.append(
+                f"{case}: {row['ocp_distance_m']:.3f} m against the single-phase OCP's "
+                f"{ref['distance_m']:.3f} m (free pitch, Mars, take-off {angle}; "
+                f"{100 * (row['ocp_distance_m'] / ref['distance_m'] - 1):+.1f} %)"
+            )
+    if not parts:
+        return ""
+    return (
+        " The planar biped's forward jumps start from its balanced stance "
+        "(trajopt.ocp.sequence.problems.balanced_stance: from the nominal one, 13.8 mm behind its "
+        "paws, they were infeasible) and touch down within 20 deg of level; "
+        + "; ".join(parts)
+        + ". The single-phase OCP (results/ocp/forward_jump.md) chooses its own balanced start, "
+        "leans on a compliant paw, holds a flight posture and lets the take-off spin."
+    )
+
+
 def write(rows: dict[str, dict]) -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "sequence_study.json").write_text(json.dumps(rows, indent=1) + "\n")
@@ -149,6 +185,7 @@ def write(rows: dict[str, dict]) -> None:
             "biped's COM is 13.8 mm behind its paws (the hip motors sit behind the 5-bar), so "
             "on two point paws it cannot stand still, and it leaves with a horizontal velocity."
         )
+    consistency += older_forward_jumps(rows)
     write_markdown_table(
         OUT / "sequence_study.md",
         "Contact-sequence OCP: free-flyer jumps on Mars, replayed with feedforward + PD and TVLQR",

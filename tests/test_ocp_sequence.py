@@ -205,3 +205,36 @@ def test_forward_jump_terms_measure_the_touchdown_and_add_no_empty_rows(planar_b
     assert len(from_terms) == 5  # the 2 contact heights, spin, touchdown tilt, take-off angle
     assert min(rows[from_terms]) > 1e-6
     assert "lateral_takeoff_velocity" not in exprs
+
+
+def test_clearance_holds_the_wall_full_height_over_its_whole_width(planar_biped) -> None:
+    """Paws over the wall, 2 mm inside either face or at its centre: the `clearance` row is
+    the paw's height over the real (sharp) wall's top within 0.7 % of its height (the
+    unwidened smoothed wall was only 55 % high 2 mm inside a face); well beyond the wall,
+    it is the paw's height over the ground. The touchdown knot has no row (on the ground,
+    the smoothed wall's tail had pushed the landing 14 cm further)."""
+    from trajopt.ocp.sequence.problems import obstacle_hop
+    from trajopt.ocp.sequence.solve import build
+
+    grid = PushGrid(squat_knots=4, push_knots=6, flight_knots=8, release_knots=3)
+    d, h, w = 1.5, 1.0, 0.1
+    tr, exprs = build(obstacle_hop(planar_biped, "mars", d, h, w, grid=grid))
+    f = tr.fns
+    offset = float(np.ravel(f.contact_position(tr.q0))[0] - tr.q0[0])  # paw x - base x
+    targets = np.array([1.0, d - w / 2 + 0.002, d - 0.02, d, d + 0.02, d + w / 2 - 0.002, 2.0, 2.5])
+    flight = tr.phase("flight")
+    tr.opti.set_initial(flight.q[0, 1:], targets - offset + tr.q0[0])
+    tr.opti.set_initial(flight.q[1, 1:], 1.2)
+    rows = _at_guess(tr, exprs["clearance"])
+    n_release = tr.phase("release_flight").knots
+    # every knot in the air: the release's after the take-off, the flight's but its touchdown
+    assert rows.size == 2 * (n_release + flight.knots - 1)
+    left = rows[2 * n_release : 2 * n_release + flight.knots]  # the flight's rows of the left paw
+    q = _at_guess(tr, flight.q[:, 1:]).reshape(f.nq, -1)
+    radius = planar_biped.contacts[0].radius_m
+    for k in range(flight.knots):
+        paw = np.ravel(f.contact_position(q[:, k]))[:3]
+        assert paw[0] - tr.q0[0] == pytest.approx(targets[k], abs=1e-9)
+        over = abs(paw[0] - tr.q0[0] - d) <= w / 2
+        sharp = paw[2] - radius - (h if over else 0.0)
+        assert left[k] == pytest.approx(sharp, abs=0.007 * h), (k, targets[k])

@@ -309,23 +309,30 @@ def obstacle_hop(
     limits: SequenceLimits | None = None,
     terms: list[Term] = (),
     max_touchdown_tilt_deg: float | None = MAX_TOUCHDOWN_TILT_DEG,
+    clearance_margin_m: float = 0.0,
 ) -> SequenceProblem:
     """A hop over a wall `wall_height_m` high and `wall_width_m` thick whose centre stands
     `wall_distance_m` ahead (along `heading_deg`): squat, push, fly with every contact
     sphere above the wall at every flight knot in the air (`clearance`), touch down with every
     contact 5 cm beyond the reach of the term's smoothed wall (`wall_reach_m`) and the body
     within `max_touchdown_tilt_deg` of level (as `forward_jump`, from whose `balanced_stance`
-    it starts); minimises `cost`. The flight's knots are 40 so that a contact crossing the
-    wall meets a knot in it (the simulator's replay checks between knots)."""
+    it starts); minimises `cost`. `clearance_margin_m`: the contacts' least height over the
+    wall (a margin for a replay's tracking error; the term's value is over wall + margin). The flight's knots are 40 so that a contact
+    crossing the wall meets a knot in it (the simulator's replay checks between knots)."""
     if not (wall_distance_m > 0.0 and wall_height_m > 0.0 and wall_width_m > 0.0):
         raise ValueError(
             f"wall_distance_m, wall_height_m and wall_width_m must be > 0, got "
             f"{wall_distance_m}, {wall_height_m}, {wall_width_m}"
         )
+    if not clearance_margin_m >= 0.0:
+        raise ValueError(f"clearance_margin_m must be >= 0, got {clearance_margin_m}")
     names = _names(robot, contacts)
     phases = [*grid.stance(names), *grid.flight()]
     heading = {"heading_deg": heading_deg}
-    wall = {**heading, "distance_m": wall_distance_m, "height_m": wall_height_m, "width_m": wall_width_m}
+    # the margin as a taller wall (a lower bound on the term would also lift the paws over
+    # the ground everywhere else, right after the take-off too: infeasible)
+    height = wall_height_m + clearance_margin_m
+    wall = {**heading, "distance_m": wall_distance_m, "height_m": height, "width_m": wall_width_m}
     radius = max(c.radius_m for c in robot.contacts if c.name in names)
     own = [
         Term(cost, weight=1.0),

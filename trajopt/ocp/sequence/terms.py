@@ -288,8 +288,12 @@ def clearance(tr: SequenceTranscription, term: Term) -> ca.MX:
             continue
         # the knots in the air: not the take-off knot (the push's last) nor a touchdown knot
         # (on the ground, where any wall height left by the smoothed edge would contradict
-        # the contact's height 0 there: the hop over the wall was infeasible)
-        lands = ph.index + 1 < len(tr.phases) and not tr.phases[ph.index + 1].spec.flight
+        # the contact's height 0 there: the hop over the wall was infeasible), the last knot
+        # of a sequence that ends in flight included (its touchdown: a margin over the wall
+        # made the hop over it infeasible, and without one it landed 14 cm further than
+        # needed, where the smoothed wall's height fell below IPOPT's tolerance)
+        last = ph.index + 1 == len(tr.phases)
+        lands = last or not tr.phases[ph.index + 1].spec.flight
         q = ph.q[:, 1 : ph.knots if lands else ph.knots + 1]
         n = q.shape[1]
         pos = f.contact_position.map(n)(q)
