@@ -20,7 +20,7 @@ from pathlib import Path
 
 from trajopt.model.olympus import OlympusParams, build_robot
 from trajopt.ocp.sequence.audit import energy_audit
-from trajopt.ocp.sequence.problems import forward_jump, vertical_jump
+from trajopt.ocp.sequence.problems import PushGrid, forward_jump, vertical_jump
 from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
 from trajopt.ocp.sequence.solve import solve
 from trajopt.ocp.sequence.terms import Term
@@ -70,8 +70,18 @@ def planar_biped():
     return build_robot(OlympusParams(legs=2, base="planar", lock_hips=True, name="olympus_biped_planar"))
 
 
+# The planar biped leans over its point paws through the squat (unstable, time constant
+# ~0.34 s on Mars): its squat on 60 knots. On the default 20 (~75 ms steps) every replay of
+# the 30 deg jump fell over (distance -71 % compliant paw, -81 % near-rigid, -105 % TVLQR).
+LEAN_GRID = PushGrid(squat_knots=60, flight_knots=25)
+
+
+def _forward_planar(robot):
+    return forward_jump(robot, "mars", takeoff_angle_deg=30.0, grid=LEAN_GRID, terms=[posture_term(robot)])
+
+
 def _forward_free(robot):
-    return forward_jump(robot, "mars", takeoff_angle_deg=None, terms=[posture_term(robot)])
+    return forward_jump(robot, "mars", takeoff_angle_deg=None, grid=LEAN_GRID, terms=[posture_term(robot)])
 
 
 CASES = {
@@ -83,7 +93,7 @@ CASES = {
     "biped_ff_hips_free_vertical_mars": (lambda: biped(False), _vertical),
     "quadruped_vertical_loaded_squat_mars": (quadruped, _vertical_loaded),
     "quadruped_forward30_loaded_squat_mars": (quadruped, _forward_loaded),
-    "biped_planar_forward30_mars": (planar_biped, _forward),
+    "biped_planar_forward30_mars": (planar_biped, _forward_planar),
     "biped_planar_forward_free_mars": (planar_biped, _forward_free),
 }
 
@@ -164,7 +174,7 @@ def older_forward_jumps(rows: dict[str, dict]) -> str:
     return (
         " The planar biped's forward jumps start from its balanced stance "
         "(trajopt.ocp.sequence.problems.balanced_stance: from the nominal one, 13.8 mm behind its "
-        "paws, they were infeasible) and touch down within 20 deg of level; "
+        "paws, they were infeasible), squat on 60 knots and touch down within 20 deg of level; "
         + "; ".join(parts)
         + ". The single-phase OCP (results/ocp/forward_jump.md) chooses its own balanced start, "
         "leans on a compliant paw, holds a flight posture and lets the take-off spin."
