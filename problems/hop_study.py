@@ -59,9 +59,11 @@ WALL = {"wall_distance_m": 1.5, "wall_height_m": 1.0, "wall_width_m": 0.1}
 PAWS = {"rigid": "sim_pd", "compliant": "sim_pd_compliant_paw"}
 # The hop over the wall leans over its paws for ~1.3 s (unstable, time constant ~0.34 s on
 # Mars): its squat on 60 knots, not 20 (59 ms steps: every replay diverged in the lean and
-# hit the wall or fell short of it); 5 cm over the wall for the replays' tracking error.
+# hit the wall or fell short of it); 10 cm over the wall for the replays' tracking error
+# (with 5 cm: 103.7 J, its TVLQR replay diverged and FF+PD on the compliant paw clipped the
+# wall by 3 cm).
 OBSTACLE_GRID = PushGrid(squat_knots=60, flight_knots=40)
-OBSTACLE_MARGIN_M = 0.05
+OBSTACLE_MARGIN_M = 0.1
 
 
 def rig():
