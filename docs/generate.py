@@ -145,8 +145,10 @@ def headline_rows() -> list[tuple[str, str, str, str]]:
         if r and r.get("success"):
             forward = "forward" in case
             value = _m(r["ocp_distance_m"] if forward else r["ocp_apex_body_height_m"])
-            err = r.get("sim_lqr_rigid_distance_error" if forward else "sim_lqr_rigid_apex_error")
-            rows.append((label, value, _pct(err) + " (TVLQR)", "results/ocp/sequence_study.md"))
+            metric = "distance" if forward else "apex"
+            replays = ", ".join(f"{_pct(r.get(f'{tag}_{metric}_error'))} ({name})"
+                                for tag, name in (("sim_rigid", "FF+PD"), ("sim_lqr_rigid", "TVLQR")))
+            rows.append((label, value, replays, "results/ocp/sequence_study.md"))
     return rows
 
 

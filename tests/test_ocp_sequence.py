@@ -98,6 +98,23 @@ def test_rail_vertical_jump_is_ballistic_and_balances_energy(leg_rig) -> None:
     assert audit.motor_work_j > 10.0
     assert audit.relative_residue < 0.01, audit.as_dict()
     assert result.terms["body_apex"] > 2.0  # a body apex of metres, not a hop
+    push = result.phase("push")
+    peak = np.abs(push.force).max()
+    assert np.abs(push.force[-1]).max() < 1e-6 * peak  # lift-off: the paw lets go of no load
+
+
+def test_a_released_liftoff_lets_the_paw_go_loaded_and_jumps_higher(leg_rig) -> None:
+    """Without the zero-force lift-off (SequenceLimits.zero_force_liftoff False, the hops'
+    seed) the rigid paw leaves the ground loaded, and the jump is at least as high."""
+    from trajopt.ocp.sequence.transcription import SequenceLimits
+
+    kept = solve(vertical_jump(leg_rig, "mars", grid=SMALL, terms=[posture_term(leg_rig)]), max_iter=500)
+    released = solve(vertical_jump(leg_rig, "mars", grid=SMALL, terms=[posture_term(leg_rig)],
+                                   limits=SequenceLimits(zero_force_liftoff=False)), max_iter=500)
+    assert kept.success and released.success
+    last = released.phase("push").force[-1]
+    assert np.linalg.norm(last) > 0.05 * np.abs(released.phase("push").force).max()
+    assert released.terms["body_apex"] > kept.terms["body_apex"] - 1e-4
 
 
 def test_terms_and_phases_refuse_bad_input(quadruped) -> None:

@@ -292,7 +292,7 @@ def hops(
     own.append(Term("rest", lower=0.0, upper=0.0))
     return SequenceProblem(
         robot, phases, own + list(terms), gravity=gravity, limits=limits or SequenceLimits(),
-        name=f"hops_{n_hops}", seed_costs=energy_seed(cost),
+        name=f"hops_{n_hops}", seed_costs=energy_seed(cost), seed_releases_liftoff=True,
     )
 
 

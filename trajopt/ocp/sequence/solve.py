@@ -51,6 +51,10 @@ class SequenceProblem:
     heading_deg: float = 0.0
     takeoff_angle_guess_deg: float = 0.0
     seed_costs: tuple[Term, ...] = ()  # solved first (same constraints); its optimum seeds the cost
+    # the seed lets lifting contacts go with load (a continuation: from a cold start, the three
+    # hops' zero-force lift-offs led IPOPT to a local optimum far above the one it reaches from
+    # the released solution, problems/hop_study.py)
+    seed_releases_liftoff: bool = False
 
     @property
     def gravity_m_s2(self) -> float:
@@ -67,7 +71,8 @@ class SequenceProblem:
 
         own = [replace(t, weight=0.0) if t.is_cost else t for t in self.terms]
         seeds = [replace(t, label=f"seed_{t.key}") for t in self.seed_costs]
-        return replace(self, terms=[*own, *seeds], seed_costs=(), name=f"{self.name}_seed")
+        limits = replace(self.limits, zero_force_liftoff=False) if self.seed_releases_liftoff else self.limits
+        return replace(self, terms=[*own, *seeds], seed_costs=(), name=f"{self.name}_seed", limits=limits)
 
 
 @dataclass

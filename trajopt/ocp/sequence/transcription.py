@@ -61,6 +61,7 @@ class SequenceLimits:
     friction_coefficient: float = 0.8
     friction_use: float = 0.8  # the cone actually used: a margin for the simulator's paw
     joint_limit_margin_rad: float = 0.0
+    zero_force_liftoff: bool = True  # a lifting contact's force zero over its last interval
 
 
 @dataclass
@@ -269,7 +270,7 @@ class SequenceTranscription:
                                    lower=c.radius_m, upper=ca.inf)
         if ph.spec.contacts:
             self._cone(ph.force)
-        if ph.index + 1 < len(self.specs):  # lift-off: a leaving contact's force reaches zero
+        if self.limits.zero_force_liftoff and ph.index + 1 < len(self.specs):  # lift-off
             for j, name in enumerate(ph.spec.contacts):
                 if name not in after:
                     opti.subject_to(ph.force[3 * j + 2, -1] == 0)
