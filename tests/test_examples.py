@@ -43,7 +43,7 @@ def test_every_example_is_tested_and_short() -> None:
 def test_own_robot_stands_and_jumps(tmp_path: Path) -> None:
     out = run_example("own_robot.py", tmp_path)
     assert grab(r"contact force ([0-9.]+) x its weight", out)[0] == pytest.approx(1.0, abs=0.01)
-    apex, residue = grab(rf"Solve_Succeeded in \d+ iterations: body apex {NUMBER} m, energy residue {NUMBER} %", out)
+    apex, residue = grab(rf"(?:Solve_Succeeded|Solved_To_Acceptable_Level) in \d+ iterations: body apex {NUMBER} m, energy residue {NUMBER} %", out)
     assert apex > 0.6 and residue < 1.0  # above its standing torso; motor work balanced
     sim_apex, error = grab(rf"simulator: apex {NUMBER} m \({NUMBER} %\)", out)
     assert abs(error) < 10.0
