@@ -75,11 +75,19 @@ class StructuredNLP:
     kept_rows: np.ndarray  # rows of opti.g that stay constraints
 
 
-def simple_bounds(opti: ca.Opti, exclude: set[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(lbx, ubx, rows): bounds on x implied by rows of g affine in one variable."""
+def constraint_bounds(opti: ca.Opti) -> tuple[np.ndarray, np.ndarray]:
+    """(lbg, ubg) of every row of the Opti's constraints, as numbers."""
+    return np.asarray(ca.evalf(opti.lbg)).ravel(), np.asarray(ca.evalf(opti.ubg)).ravel()
+
+
+def simple_bounds(
+    opti: ca.Opti, exclude: set[int], lbg: np.ndarray | None = None, ubg: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lbx, ubx, rows): bounds on x implied by rows of g affine in one variable (`lbg`,
+    `ubg`: the rows' bounds when the caller has them)."""
     x, g = opti.x, opti.g
-    lbg = np.asarray(ca.evalf(opti.lbg)).ravel()
-    ubg = np.asarray(ca.evalf(opti.ubg)).ravel()
+    if lbg is None or ubg is None:
+        lbg, ubg = constraint_bounds(opti)
     lbx, ubx = np.full(opti.nx, -np.inf), np.full(opti.nx, np.inf)
     sp = ca.jacobian_sparsity(g, x)
     nonlinear = np.asarray(ca.which_depends(g, x, 2, True), bool)
@@ -113,9 +121,8 @@ def structured_nlp(opti: ca.Opti, blocks: list[KnotBlock], compile_min_nodes: in
     x, p, g = opti.x, opti.p, opti.g
     nx = opti.nx
     block_rows = {r for b in blocks for r in b.rows}
-    lbx, ubx, bound_rows = simple_bounds(opti, block_rows)
-    lbg_all = np.asarray(ca.evalf(opti.lbg)).ravel()
-    ubg_all = np.asarray(ca.evalf(opti.ubg)).ravel()
+    lbg_all, ubg_all = constraint_bounds(opti)
+    lbx, ubx, bound_rows = simple_bounds(opti, block_rows, lbg_all, ubg_all)
     kept = np.setdiff1d(np.arange(opti.ng), bound_rows)
     new_index = {int(r): i for i, r in enumerate(kept)}
     rest = [int(r) for r in kept if int(r) not in block_rows]
