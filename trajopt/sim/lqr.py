@@ -56,6 +56,13 @@ STANCE_MODELS = ("pinned", "compliant")
 TERMINAL_COSTS = ("scaled", "dare")
 
 
+def require_positive(weights) -> None:
+    """Raise ValueError naming the first field of the dataclass `weights` that is not > 0."""
+    for name, value in asdict(weights).items():
+        if not value > 0.0:
+            raise ValueError(f"{type(weights).__name__}.{name} must be > 0, got {value}")
+
+
 @dataclass(frozen=True)
 class LqrWeights:
     """Bryson's rule: each state weight is 1 / (acceptable error)^2 in its unit, the torque
@@ -75,9 +82,7 @@ class LqrWeights:
     final_com_speed_m_s: float = 0.01
 
     def __post_init__(self) -> None:
-        for name, value in asdict(self).items():
-            if not value > 0.0:
-                raise ValueError(f"LqrWeights.{name} must be > 0, got {value}")
+        require_positive(self)
 
 
 def coordinate_kinds(robot: RobotModel, idx_v: np.ndarray) -> list[str]:

@@ -48,6 +48,7 @@ from trajopt.sim.lqr import (
     coordinate_kinds,
     discretise,
     linearise,
+    require_positive,
     riccati_gains,
 )
 from trajopt.sim.simulator import SimulationError
@@ -143,9 +144,7 @@ class ContactWeights:
     force_floor_fraction: float = 0.02
 
     def __post_init__(self) -> None:
-        for name, value in asdict(self).items():
-            if not value > 0.0:
-                raise ValueError(f"ContactWeights.{name} must be > 0, got {value}")
+        require_positive(self)
 
 
 def momentum_cost(sim, chart: ClosureChart, q: np.ndarray, w: ContactWeights) -> np.ndarray:
