@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -21,7 +22,9 @@ from trajopt.ocp.sequence.audit import (
     wall_clearance_m,
 )
 from trajopt.ocp.sequence.functions import ContactFunctions
+from trajopt.ocp.sequence.hop_replay import Fall, TouchdownSynchronised, hop_apexes, replay_hops
 from trajopt.ocp.sequence.problems import PushGrid, hops
+from trajopt.ocp.sequence.replay import IMPACT_S, body_heights, to_trajectory
 from trajopt.ocp.sequence.solve import solve
 from trajopt.ocp.sequence.terms import free_coordinates
 from trajopt.robots.olympus import posture_term
@@ -82,6 +85,98 @@ def test_hops_land_and_push_without_coming_to_rest(two_hops) -> None:
     assert speeds.min() > 0.05, speeds.min()
     landing = two_hops.phases[-1]
     assert np.abs(0.5 * (landing.v[-2] + landing.v[-1])).max() < 1e-3
+
+
+def test_trajectory_keeps_the_velocity_before_each_impact(two_hops) -> None:
+    """Each touchdown's knot is preceded, IMPACT_S earlier, by the same configuration with
+    the fall's last velocity (before the impact); a FF+PD reference interpolated 1 ms before
+    the touchdown is the fall's, not the stance's (the stance's post-impact leg velocity was
+    reached over the fall's last interval before: the legs retracted in the air)."""
+    plan = to_trajectory(two_hops)
+    touchdowns = [(i, ph) for i, ph in enumerate(two_hops.phases) if ph.v_minus is not None]
+    assert len(touchdowns) == 2  # the second hop's and the landing's
+    for i, ph in touchdowns:
+        k = int(np.searchsorted(plan.t, ph.t[0] - 1e-12))
+        assert plan.t[k] == pytest.approx(ph.t[0], abs=1e-12)
+        assert plan.t[k] - plan.t[k - 1] == pytest.approx(IMPACT_S, rel=1e-6)
+        np.testing.assert_array_equal(plan.q[k - 1], plan.q[k])
+        np.testing.assert_array_equal(plan.v[k - 1], two_hops.phases[i - 1].v[-1])
+        np.testing.assert_array_equal(plan.v[k], ph.v[0])
+        jump = np.abs(ph.v[0] - ph.v_minus).max()
+        assert jump > 0.5  # a real impact: the paw stops
+        t = ph.t[0] - 1e-3
+        v_ref = np.array([np.interp(t, plan.t, plan.v[:, j]) for j in range(plan.v.shape[1])])
+        fall = two_hops.phases[i - 1]
+        h = fall.t[-1] - fall.t[-2]
+        expected = fall.v[-2] + (h - 1e-3) / (h - IMPACT_S) * (fall.v[-1] - fall.v[-2])
+        np.testing.assert_allclose(v_ref, expected, atol=1e-9)
+
+
+def test_touchdown_synchronised_clock_follows_the_fall_height() -> None:
+    """In the air the plan's clock stops at the plan's apex while the body still rises, and
+    falling it reads the plan's fall at the body's height; at the touchdown it jumps to the
+    plan's touchdown."""
+    calls = []
+
+    class Clock:
+        def reset(self, sim, q0, v0):
+            pass
+
+        def __call__(self, t, q, v, contact):
+            calls.append(t)
+            return np.zeros(1)
+
+    fall = Fall(times_s=np.array([1.0, 1.5, 2.0]), heights_m=np.array([1.0, 0.8, 0.5]))
+    sync = TouchdownSynchronised(Clock(), [(0.5, 2.0)], [fall], body_height=lambda q: float(q[0]))
+    sync.reset(None, None, None)
+    ground, air = np.array([True]), np.array([False])
+    sync(0.0, np.array([0.5]), None, ground)
+    for t, h in [(0.50, 0.50), (0.60, 0.70), (1.20, 1.05), (1.30, 1.10)]:  # lifts off, rises above the plan's apex
+        sync(t, np.array([h]), None, air)
+    assert calls[-2:] == [pytest.approx(1.0), pytest.approx(1.0)]  # waits at the plan's apex
+    sync(1.40, np.array([0.9]), None, air)  # falling, at 0.9 m: halfway down the plan's first step
+    assert calls[-1] == pytest.approx(1.25)
+    sync(1.60, np.array([0.45]), None, air)  # below the plan's touchdown height, still in the air
+    assert calls[-1] == pytest.approx(2.0 - 1e-6)
+    sync(1.70, np.array([0.44]), None, ground)
+    assert calls[-1] == pytest.approx(2.0) and sync.events == [(1.70, 2.0)]
+    sync(1.80, np.array([0.45]), None, ground)
+    assert calls[-1] == pytest.approx(2.1)
+
+
+def test_hop_apexes_claim_each_flight_once(rig) -> None:
+    """A simulated run with two flights (body apexes 0.8 and 0.9 m) against a plan of three
+    hops: each flight is the hop whose take-off is nearest, the hop the run does not fly is
+    NaN (it did take the second flight before: one flight counted twice)."""
+    t = np.arange(0.0, 3.0, 1e-3)
+    q = np.tile(nominal_configuration(rig), (len(t), 1))
+    z0 = q[0, 0]
+    air = np.zeros(len(t), dtype=bool)
+    for t0, rise in ((0.5, 0.8 - z0), (1.5, 0.9 - z0)):
+        inside = (t >= t0) & (t <= t0 + 0.6)
+        s = (t[inside] - t0) / 0.6
+        q[inside, 0] = z0 + 4 * rise * s * (1 - s)
+        air |= inside
+    force = np.zeros((len(t), 1, 3))
+    force[~air, 0, 2] = 20.0
+    run = SimpleNamespace(t=t, q=q, series={"contact_force": force, "body_height_m": q[:, 0]})
+    base = body_heights(rig, q[:1])[0] - z0  # the body frame's height over base_z
+    apexes = hop_apexes(rig, run, [0.5, 1.49, 2.5])
+    assert apexes[0] == pytest.approx(0.8 + base, abs=1e-5) and apexes[1] == pytest.approx(0.9 + base, abs=1e-5)
+    assert np.isnan(apexes[2])
+
+
+def test_tvlqr_hop_replay_tracks_each_hop_apex(rig, two_hops) -> None:
+    """TVLQR through each push (re-timed at each touchdown) on the near-rigid paw: two
+    flights, each hop's apex within 4 % of the plan's (measured +1.7 and +2.9 % on this
+    coarse copper-loss plan; results/ocp/hops_study.md has the study's)."""
+    per = hop_report(two_hops)
+    run, metrics, apexes, flights = replay_hops(two_hops, paw="rigid", mode="tvlqr")
+    assert flights == 2
+    for h, apex in zip(per, apexes, strict=True):
+        assert abs(apex / h["apex_body_height_m"] - 1) < 0.04, (apex, h["apex_body_height_m"])
+    with pytest.raises(ValueError, match="hop replay mode must be one of"):
+        replay_hops(two_hops, mode="lqr")
 
 
 def test_rest_sets_only_the_free_coordinates(rig) -> None:

@@ -30,6 +30,12 @@ SIM_REPLAYS = (
     ("ffpd", "rigid", "sim_pd_rigid_paw"),
     ("tvlqr", "rigid", "sim_lqr_rigid_paw"),
 )
+# a hop's replay keys (the near-rigid paw's FF+PD is the sim_pd_*)
+HOP_PREFIXES = {
+    ("ffpd", "compliant"): "sim_pd_compliant_paw",
+    ("ffpd", "rigid"): "sim_pd",
+    ("tvlqr", "rigid"): "sim_lqr_rigid_paw",
+}
 
 
 def add_sequence_arguments(parser: argparse.ArgumentParser) -> None:
@@ -175,15 +181,12 @@ def _solve(args: argparse.Namespace, robot, problem, out_path: Path) -> int:
         from trajopt.sim.simulator import SimulationError
 
         for mode, paw, prefix in SIM_REPLAYS:
-            if hops is not None and mode == "tvlqr":  # its stance reference is one push's
-                out[f"{prefix}_error"] = "no TVLQR replay of a multi-hop plan"
-                continue
             try:
                 if hops is None:
                     run, sim = replay(result, mode, paw=paw)
-                else:  # FF+PD re-timed at each touchdown; per hop, sim_pd_* is the near-rigid paw's
-                    run, sim, apexes, flights = replay_hops(result, paw=paw)
-                    hop_prefix = "sim_pd" if paw == "rigid" else "sim_pd_compliant_paw"
+                else:  # re-timed at each touchdown; per hop, sim_pd_* is FF+PD on the near-rigid paw
+                    run, sim, apexes, flights = replay_hops(result, paw=paw, mode=mode)
+                    hop_prefix = HOP_PREFIXES[(mode, paw)]
                     out[f"{hop_prefix}_flights"] = flights
                     for hop, apex in zip(hops, apexes, strict=True):
                         hop[f"{hop_prefix}_apex_body_height_m"] = apex

@@ -13,10 +13,15 @@ import pinocchio as pin
 
 from trajopt.trajectory import Trajectory, provenance
 
+IMPACT_S = 1e-6  # the pre-impact knot's lead on a touchdown
+
 
 def to_trajectory(result) -> Trajectory:
     """Knots of every phase on one time line (a knot shared by two phases once, with the
-    later phase's velocity: after an impact), each interval's torque held from its knot."""
+    later phase's velocity: after an impact), each interval's torque held from its knot. A
+    touchdown's impact is a velocity jump: its knot is preceded, `IMPACT_S` earlier, by the
+    same configuration with the velocity before the impact, so that a reference interpolated
+    through the fall meets the ground with the fall's own velocity, not the stance's."""
     t, q, v, tau, force, phases = [], [], [], [], [], []
     last = len(result.phases) - 1
     for i, ph in enumerate(result.phases):
@@ -26,6 +31,13 @@ def to_trajectory(result) -> Trajectory:
         v.extend(ph.v[:n])
         tau.extend(ph.tau[np.minimum(np.arange(n), len(ph.tau) - 1)])
         force.extend(ph.force[np.minimum(np.arange(n), len(ph.tau) - 1)])
+        after = result.phases[i + 1] if i < last else None
+        if after is not None and after.v_minus is not None:
+            t.append(ph.t[-1] - IMPACT_S)
+            q.append(ph.q[-1])
+            v.append(after.v_minus)
+            tau.append(ph.tau[-1])
+            force.append(ph.force[-1])
         phases.append((ph.name, float(ph.t[0]), float(ph.t[-1])))
     p = result.problem
     robot = p.robot
@@ -78,15 +90,20 @@ PAWS = ("compliant", "rigid")
 RIGID_PAW_SUBSTEPS = 8
 
 
-def window_apex(robot, traj: Trajectory, t0: float, t1: float) -> float:
-    """Highest body-frame height of `traj` between t0 and t1 (a hop's flight)."""
+def body_heights(robot, q) -> np.ndarray:
+    """The body frame's height at each configuration of `q`."""
     model, data = robot.model, robot.model.createData()
     heights = []
-    for t, qk in zip(traj.t, traj.q, strict=True):
-        if t0 <= t <= t1:
-            pin.framesForwardKinematics(model, data, qk)
-            heights.append(data.oMf[robot.base_frame_id].translation[2])
-    return float(max(heights)) if heights else float("nan")
+    for qk in q:
+        pin.framesForwardKinematics(model, data, qk)
+        heights.append(data.oMf[robot.base_frame_id].translation[2])
+    return np.array(heights)
+
+
+def window_apex(robot, traj: Trajectory, t0: float, t1: float) -> float:
+    """Highest body-frame height of `traj` between t0 and t1 (a hop's flight)."""
+    inside = (traj.t >= t0) & (traj.t <= t1)
+    return float(body_heights(robot, traj.q[inside]).max()) if inside.any() else float("nan")
 
 
 MODES = ("ffpd", "open-loop", "tvlqr")
@@ -110,7 +127,8 @@ def replay_plan(problem, plan: Trajectory, mode: str = "ffpd", gains=None, paw: 
     (simulated Trajectory, body metrics), the run ending at the plan's final time (plus
     `settle_s`). `lqr_weights`, `reference`: the TVLQR's `LqrWeights` and the options of its
     reference (`stabilise.contact_reference`). `controller`: one of your own in place of
-    `mode`'s (e.g. the hops' touchdown-synchronised FF+PD, :mod:`trajopt.ocp.sequence.hop_replay`)."""
+    `mode`'s (e.g. the hops' touchdown-synchronised FF+PD, :mod:`trajopt.ocp.sequence.hop_replay`),
+    or a function of the simulator that returns one (a TVLQR linearised on it)."""
     from trajopt.sim.controllers import FeedforwardPD, Gains, TorqueReplay
     from trajopt.sim.losses import LossModel, near_rigid_paw
     from trajopt.sim.simulator import SimOptions, Simulator
@@ -125,6 +143,8 @@ def replay_plan(problem, plan: Trajectory, mode: str = "ffpd", gains=None, paw: 
     sim = Simulator(problem.robot, loss=loss, gravity=problem.gravity_m_s2, options=options)
     if controller is not None:
         mode = "own"
+        if not hasattr(controller, "reset"):
+            controller = controller(sim)
     elif mode == "open-loop":
         controller = TorqueReplay(plan)
     else:  # saturated at each actuator's peak

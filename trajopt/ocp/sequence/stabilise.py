@@ -29,25 +29,50 @@ FEEDFORWARDS = ("mean", "smooth")
 
 def takeoff_time(problem, plan: Trajectory) -> float:
     """Start of the first phase without contacts (the lift-off), from the plan's phases."""
+    return stance_windows(problem, plan)[0][1]
+
+
+def stance_windows(problem, plan: Trajectory) -> list[tuple[float, float]]:
+    """(start, lift-off) times of each run of contact phases that ends in a flight: the
+    push from rest, then each stance between a touchdown and the next lift-off (a hop's);
+    a final stance to rest is no window (nothing takes off)."""
     flights = {ph.name for ph in problem.phases if ph.flight}
+    windows, start = [], None
     for name, t0, _ in plan.phases:
         if name in flights:
+            if start is not None:
+                windows.append((start, float(t0)))
+            start = None
+        elif start is None:
+            start = float(t0)
+    if not windows:
+        raise ValueError(f"problem {problem.name!r} has no flight phase: nothing takes off")
+    return windows
+
+
+def flight_end(problem, plan: Trajectory, takeoff_s: float) -> float:
+    """The end of the flight that starts at `takeoff_s`: the next phase with contacts, or the
+    plan's end."""
+    flights = {ph.name for ph in problem.phases if ph.flight}
+    for name, t0, _ in plan.phases:
+        if t0 > takeoff_s + 1e-9 and name not in flights:
             return float(t0)
-    raise ValueError(f"problem {problem.name!r} has no flight phase: nothing takes off")
+    return float(plan.t[-1])
 
 
-def knot_velocities(robot, plan: Trajectory, t_end: float) -> np.ndarray:
+def knot_velocities(robot, plan: Trajectory, t_end: float, t_start: float = 0.0) -> np.ndarray:
     """The knots' velocities with the midpoint scheme's odd-even mode removed: inside
-    (0, t_end) each knot gets the mean of its two intervals' velocities (q_k+1 (-) q_k) / h,
-    which the scheme's positions follow; the first knot and the one at t_end (the take-off
-    state the flight starts from) keep the plan's."""
+    (t_start, t_end) each knot gets the mean of its two intervals' velocities
+    (q_k+1 (-) q_k) / h, which the scheme's positions follow; the knots at t_start (rest, or
+    the state after a touchdown's impact) and at t_end (the take-off state the flight starts
+    from) keep the plan's."""
     v = plan.v.copy()
     mean = [
         pin.difference(robot.model, plan.q[j], plan.q[j + 1]) / (plan.t[j + 1] - plan.t[j])
         for j in range(len(plan.t) - 1)
     ]
     for k in range(1, len(plan.t) - 1):
-        if plan.t[k] < t_end - 1e-9:
+        if t_start + 1e-9 < plan.t[k] < t_end - 1e-9:
             v[k] = 0.5 * (mean[k - 1] + mean[k])
     return v
 
@@ -75,13 +100,15 @@ def mean_torque(plan: Trajectory, t0: float, t1: float) -> np.ndarray:
     return total / (t1 - t0)
 
 
-def smooth_torque(plan: Trajectory, t: float, t_end: float) -> np.ndarray:
-    """The interval torques as a piecewise-linear function through the intervals' centres
-    (their odd-even mode halved; the affine TVLQR's offsets make the rest consistent)."""
+def smooth_torque(plan: Trajectory, t: float, t_end: float, t_start: float = 0.0) -> np.ndarray:
+    """The interval torques as a piecewise-linear function through the centres of the
+    intervals in (t_start, t_end) (their odd-even mode halved; the affine TVLQR's offsets
+    make the rest consistent)."""
     t_knots, tau = plan.t, plan.series["tau"]
+    first = int(np.searchsorted(t_knots, t_start - 1e-9))
     last = int(np.searchsorted(t_knots, t_end - 1e-9))  # intervals before the take-off
-    centres = 0.5 * (t_knots[:last] + t_knots[1 : last + 1])
-    return np.array([np.interp(t, centres, tau[:last, i]) for i in range(tau.shape[1])])
+    centres = 0.5 * (t_knots[first:last] + t_knots[first + 1 : last + 1])
+    return np.array([np.interp(t, centres, tau[first:last, i]) for i in range(tau.shape[1])])
 
 
 def contact_reference(
@@ -92,14 +119,22 @@ def contact_reference(
     pin_load_fraction: float | None = PIN_LOAD_FRACTION,
     smooth_velocities: bool = True,
     feedforward: str = "mean",
+    window: tuple[float, float] | None = None,
+    through_flight: bool = False,
 ) -> ContactReference:
-    """The plan's stance up to its take-off on the control grid (module docstring)."""
+    """The plan's stance up to its take-off on the control grid (module docstring); with
+    `window` (one of `stance_windows`) that stance, its grid starting at the window's start
+    (the reference's time 0); `through_flight`: on through the flight that follows, to its
+    touchdown (or the plan's end), nothing pinned there: the TVLQR then steers the body's
+    attitude in the air with the legs, which alone can turn it."""
     robot = problem.robot
     period = period_s or sim.options.control_period_s
-    t_end = takeoff_time(problem, plan)
-    n = int(round(t_end / period))
-    grid = np.arange(n + 1) * period
-    v_knots = knot_velocities(robot, plan, t_end) if smooth_velocities else plan.v
+    t_start, t_end = window if window is not None else (0.0, takeoff_time(problem, plan))
+    if through_flight:
+        t_end = flight_end(problem, plan, t_end)
+    n = int(round((t_end - t_start) / period))
+    grid = t_start + np.arange(n + 1) * period
+    v_knots = knot_velocities(robot, plan, t_end, t_start) if smooth_velocities else plan.v
     states = [interpolate(robot, plan, v_knots, t) for t in grid]
     active = {ph.name: set(ph.contacts) for ph in problem.phases}
     weight = pin.computeTotalMass(robot.model) * problem.gravity_m_s2
@@ -120,7 +155,7 @@ def contact_reference(
     if feedforward == "mean":
         tau = np.array([mean_torque(plan, t, t + period) for t in grid[:-1]])
     elif feedforward == "smooth":
-        tau = np.array([smooth_torque(plan, t + 0.5 * period, t_end) for t in grid[:-1]])
+        tau = np.array([smooth_torque(plan, t + 0.5 * period, t_end, t_start) for t in grid[:-1]])
     else:
         raise ValueError(f"feedforward must be one of {FEEDFORWARDS}, got {feedforward!r}")
     if tau.shape[1] != len(iv):
@@ -137,7 +172,8 @@ def contact_reference(
 def tvlqr_replay_controller(problem, plan: Trajectory, sim, after, weights=None, contact=None,
                             **reference) -> SwitchingTvlqr:
     """TVLQR along the plan's stance (linearised on `sim`; `reference`: `contact_reference`'s
-    options), then `after` from the take-off."""
+    options, `window` one stance of several, the controller's time 0 at its start), then
+    `after` from the take-off."""
     ref = contact_reference(problem, plan, sim, **reference)
     limits = np.array([a.peak_torque_nm for a in problem.robot.actuators])
     if problem.limits.torque_limit_nm is not None:
