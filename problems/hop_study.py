@@ -46,7 +46,7 @@ from trajopt.ocp.sequence.audit import (
 )
 from trajopt.ocp.sequence.hop_replay import flight_windows, hop_apexes, replay_hops
 from trajopt.ocp.sequence.problems import PushGrid, bound, forward_jump, hops, obstacle_hop
-from trajopt.ocp.sequence.replay import body_metrics, replay, to_trajectory
+from trajopt.ocp.sequence.replay import body_heights, body_metrics, replay, to_trajectory
 from trajopt.ocp.sequence.solve import solve
 from trajopt.report import cell
 from trajopt.robots.olympus import posture_term
@@ -57,6 +57,7 @@ GRAVITY = "mars"
 MIN_APEX_M = 1.0
 WALL = {"wall_distance_m": 1.5, "wall_height_m": 1.0, "wall_width_m": 0.1}
 PAWS = {"rigid": "sim_pd", "compliant": "sim_pd_compliant_paw"}
+LQR_PAWS = {"rigid": "sim_lqr", "compliant": "sim_lqr_compliant_paw"}
 # The hop over the wall leans over its paws for ~1.3 s (unstable, time constant ~0.34 s on
 # Mars): its squat on 60 knots, not 20 (59 ms steps: every replay diverged in the lean and
 # hit the wall or fell short of it); 10 cm over the wall for the replays' tracking error
@@ -142,13 +143,17 @@ def solved(name: str, robot, problem, max_iter: int = 1500, start=None):
 
 
 def replays(result, row: dict, each=None, synchronised: bool = False) -> None:
-    """FF+PD replays on both paws (`synchronised`: re-timed at each touchdown, the hops');
-    `each(run, prefix)` adds the row's own measures."""
+    """FF+PD replays on both paws (`synchronised`: re-timed at each touchdown, the hops', and
+    TVLQR through each push on both paws too); `each(run, prefix)` adds the row's own
+    measures."""
     robot = result.problem.robot
-    for paw, prefix in PAWS.items():
+    runs = [("ffpd", paw, prefix) for paw, prefix in PAWS.items()]
+    if synchronised:
+        runs += [("tvlqr", paw, prefix) for paw, prefix in LQR_PAWS.items()]
+    for mode, paw, prefix in runs:
         try:
             if synchronised:
-                run, sim, _, _ = replay_hops(result, paw=paw)
+                run, sim, _, _ = replay_hops(result, paw=paw, mode=mode)
             else:
                 run, sim = replay(result, "ffpd", paw=paw)
         except SimulationError as exc:  # a diverged replay is reported, never measured
@@ -161,18 +166,13 @@ def replays(result, row: dict, each=None, synchronised: bool = False) -> None:
 
 
 def lowest_body_height(robot, q: np.ndarray) -> float:
-    import pinocchio as pin
-
-    model, data = robot.model, robot.model.createData()
-    heights = []
-    for qk in q:
-        pin.framesForwardKinematics(model, data, qk)
-        heights.append(data.oMf[robot.base_frame_id].translation[2])
-    return float(min(heights))
+    return float(body_heights(robot, q).min())
 
 
-def run_hops(name: str, robot, n: int = 3) -> dict:
-    result, row = solved(name, robot, hops(robot, n, GRAVITY, MIN_APEX_M, terms=[posture_term(robot)]))
+def run_hops(name: str, robot, n: int = 3, seed_releases_liftoff: bool = True) -> dict:
+    problem = hops(robot, n, GRAVITY, MIN_APEX_M, terms=[posture_term(robot)], seed_releases_liftoff=seed_releases_liftoff)
+    result, row = solved(name, robot, problem)
+    row["seed_releases_liftoff"] = seed_releases_liftoff
     if not result.success:
         return row
     per_hop = hop_report(result)
@@ -268,8 +268,11 @@ ROWS = {
     "single_1": lambda rows: run_single("single_1", 1, rows),
     "single_2": lambda rows: run_single("single_2", 2, rows),
     "single_3": lambda rows: run_single("single_3", 3, rows),
-    "hops3_biped_rail": lambda rows: run_hops("hops3_biped_rail", biped("rail")),
-    "hops3_biped_planar": lambda rows: run_hops("hops3_biped_planar", biped("planar")),
+    # the bipeds' seeds keep the zero-force lift-offs: from the released seed both ran to the
+    # iteration limit (1639 and 1666 iterations), from the copper-loss seed of the same
+    # problem they converge
+    "hops3_biped_rail": lambda rows: run_hops("hops3_biped_rail", biped("rail"), seed_releases_liftoff=False),
+    "hops3_biped_planar": lambda rows: run_hops("hops3_biped_planar", biped("planar"), seed_releases_liftoff=False),
     "obstacle_biped_planar": lambda rows: run_obstacle("obstacle_biped_planar"),
     "bound_quadruped": lambda rows: run_bound("bound_quadruped"),
 }
@@ -293,7 +296,8 @@ def verdict(r: dict) -> str:
     if r.get("energy_residue_relative", 1.0) >= 0.01:
         return "no: energy audit open"
     return "yes"
-HOP = ["hop", "apex_body_height_m", "sim_pd_apex_body_height_m", "sim_pd_apex_relative_error",
+HOP = ["hop", "apex_body_height_m", "sim_lqr_apex_relative_error", "sim_lqr_compliant_paw_apex_relative_error",
+       "sim_pd_apex_body_height_m", "sim_pd_apex_relative_error",
        "sim_pd_compliant_paw_apex_relative_error", "motor_work_j", "electrical_energy_j",
        "single_motor_work_j", "single_electrical_energy_j", "electrical_saving", "impact_j",
        "spring_energy_stored_j", "spring_energy_returned_j", "spring_returned_fraction",
@@ -344,8 +348,11 @@ def write(rows: dict) -> None:
         "Replays: feedforward + PD in the simulator, `sim_pd` on its near-rigid paw (the OCP's "
         "own rigid contact), `sim_pd_compliant_paw` on its default TPU paw, which the OCP does "
         "not model; the hops' replays re-time the plan at each touchdown the simulator detects "
-        "(trajopt.ocp.sequence.hop_replay), each hop's apex is the body's highest point in the "
-        "simulator's own k-th flight. Electrical energy: per motor max(0, tau w + 1.5 R (tau / k_t)^2), no "
+        "and follow the body's height in the air (trajopt.ocp.sequence.hop_replay), and "
+        "`sim_lqr` (near-rigid paw) and `sim_lqr_compliant_paw` add TVLQR through each push "
+        "(the stabilised replay: its terminal cost on the take-off momentum corrects what a "
+        "hop gained or lost in the air); each hop's apex is the body's highest point in the "
+        "simulator's flight nearest the plan's take-off. Electrical energy: per motor max(0, tau w + 1.5 R (tau / k_t)^2), no "
         "regeneration, exact on the solution (the OCP minimises it smoothed over 0.1 W).",
         "",
         "The hops are the rail rig's (one leg of the biped on the paper's vertical rail, "

@@ -82,18 +82,19 @@ def check_sequence(phases: Sequence[ContactPhase], contact_names: Sequence[str])
 
 
 def bound(rear: Sequence[str], front: Sequence[str], strides: int, knots: int = 15,
-          max_phase_s: float = 0.6) -> list[ContactPhase]:
+          max_phase_s: float = 0.6, flight_accel: float | None = None) -> list[ContactPhase]:
     """A bound: rear pair, flight, front pair, flight, ... for `strides` strides, from a stance
-    on all contacts and back to it."""
+    on all contacts and back to it; `flight_accel`: the flights' bound on the legs'
+    accelerations (rad/s^2)."""
     everyone = (*rear, *front)
     phases = [ContactPhase("start", everyone, knots, 0.1, 1.0)]
     for i in range(strides):
         k = i + 1
         phases += [
             ContactPhase(f"rear_{k}", tuple(rear), knots, 0.03, max_phase_s),
-            ContactPhase(f"gather_{k}", (), knots, 0.02, max_phase_s),
+            ContactPhase(f"gather_{k}", (), knots, 0.02, max_phase_s, flight_accel),
             ContactPhase(f"front_{k}", tuple(front), knots, 0.03, max_phase_s),
-            ContactPhase(f"extend_{k}", (), knots, 0.02, max_phase_s),
+            ContactPhase(f"extend_{k}", (), knots, 0.02, max_phase_s, flight_accel),
         ]
     phases.append(ContactPhase("end", everyone, knots, 0.1, 1.0))
     return phases

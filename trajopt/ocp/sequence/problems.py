@@ -7,6 +7,7 @@ costs or constraints of your own (e.g. a robot's posture limits, :mod:`trajopt.r
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -145,8 +146,6 @@ def no_spin(robot: RobotModel) -> list[Term]:
 def no_lateral(robot: RobotModel, heading_deg: float) -> list[Term]:
     """The take-off's COM velocity across the heading zero, for a base that can move across
     it (on a planar base the row is 0 = 0: its gradient is zero, a degenerate constraint)."""
-    import math
-
     from trajopt.ocp.sequence.functions import base_translates_along
 
     psi = math.radians(heading_deg)
@@ -168,8 +167,6 @@ def upright_touchdown(robot: RobotModel, max_tilt_deg: float | None) -> list[Ter
 
     if max_tilt_deg is None or not base_turns(robot):
         return []
-    import math
-
     return [Term("touchdown_attitude", upper=math.radians(max_tilt_deg))]
 
 
@@ -224,8 +221,6 @@ def forward_jump(
         *upright_touchdown(robot, max_touchdown_tilt_deg),
     ]
     if takeoff_angle_deg is not None:
-        import math
-
         a = math.radians(takeoff_angle_deg)
         own.append(Term("takeoff_angle", lower=a, upper=a, params=params))
     return SequenceProblem(
@@ -274,12 +269,15 @@ def hops(
     contacts=None,
     limits: SequenceLimits | None = None,
     terms: list[Term] = (),
+    seed_releases_liftoff: bool = True,
 ) -> SequenceProblem:
     """`n_hops` consecutive vertical hops, each to at least `min_apex_m` of body apex, landing
     and pushing again without coming to rest, then landing to rest; minimises `cost`. An
     energy cost (positive power only: braking is free, so a braking motor's torque is
     undetermined) is started from the least copper losses under the same constraints
-    (`seed_costs`): from the standing guess IPOPT ran to its iteration limit on it."""
+    (`seed_costs`): from the standing guess IPOPT ran to its iteration limit on it. With
+    `seed_releases_liftoff` that seed lets the paws leave loaded (a continuation: from a cold
+    start the zero-force lift-offs can end at a poor local optimum)."""
     names = _names(robot, contacts)
     phases = hop_phases(names, n_hops, grid)
     own = [Term(cost, weight=1.0)]
@@ -292,7 +290,7 @@ def hops(
     own.append(Term("rest", lower=0.0, upper=0.0))
     return SequenceProblem(
         robot, phases, own + list(terms), gravity=gravity, limits=limits or SequenceLimits(),
-        name=f"hops_{n_hops}", seed_costs=energy_seed(cost), seed_releases_liftoff=True,
+        name=f"hops_{n_hops}", seed_costs=energy_seed(cost), seed_releases_liftoff=seed_releases_liftoff,
     )
 
 
@@ -407,15 +405,33 @@ def bound(
     contacts=None,
     limits: SequenceLimits | None = None,
     terms: list[Term] = (),
+    min_distance_m: float | None = None,
+    cost: str = "electrical_energy",
+    flight_accel: float | None = None,
+    max_touchdown_tilt_deg: float | None = None,
 ) -> SequenceProblem:
     """A bound of `strides` strides (rear pair, flight, front pair, flight) from the nominal
-    stance to a touchdown on every contact; maximises the body's travel along +x."""
+    stance to a touchdown on every contact. Without `min_distance_m`: maximises the body's
+    travel along +x; with it: travels at least that far for the least `cost` (an energy cost
+    seeded by the least copper losses, as `hops`), the body within `max_touchdown_tilt_deg` of
+    level at every touchdown. `flight_accel` (rad/s^2) bounds the legs' accelerations in the
+    flights."""
     from trajopt.ocp.sequence.phases import bound as bound_phases
 
     rear, front = front_and_rear(robot, contacts)
-    phases = bound_phases(rear, front, strides, knots)
-    own = [Term("distance", weight=-1.0), Term("lateral_takeoff_velocity", lower=0.0, upper=0.0)]
+    phases = bound_phases(rear, front, strides, knots, flight_accel=flight_accel)
+    own = [Term("lateral_takeoff_velocity", lower=0.0, upper=0.0)]
+    if min_distance_m is None:
+        own.append(Term("distance", weight=-1.0))
+        seed = ()
+    else:
+        own += [Term(cost, weight=1.0), Term("distance", lower=min_distance_m)]
+        if max_touchdown_tilt_deg is not None:
+            own += [Term("touchdown_attitude", upper=math.radians(max_touchdown_tilt_deg), phase=ph.name,
+                         label=f"{ph.name}_touchdown_attitude") for ph in phases if ph.flight]
+        seed = energy_seed(cost)
     return SequenceProblem(
         robot, phases, own + list(terms), gravity=gravity, limits=limits or SequenceLimits(),
         name=f"bound_{strides}", takeoff_angle_guess_deg=45.0, takeoff_speed_guess_m_s=1.0,
+        seed_costs=seed,
     )
