@@ -3,6 +3,8 @@ ballistics and the energy balance, its terms and phases against bad input."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -14,7 +16,8 @@ from trajopt.ocp.sequence.audit import energy_audit
 from trajopt.ocp.sequence.functions import ContactFunctions
 from trajopt.ocp.sequence.phases import ContactPhase, check_sequence
 from trajopt.ocp.sequence.problems import PushGrid, vertical_jump
-from trajopt.ocp.sequence.solve import solve
+from trajopt.ocp.sequence.replay import body_heights
+from trajopt.ocp.sequence.solve import build, solve
 from trajopt.ocp.sequence.terms import Term
 from trajopt.robots.olympus import posture_term
 
@@ -101,6 +104,54 @@ def test_rail_vertical_jump_is_ballistic_and_balances_energy(leg_rig) -> None:
     push = result.phase("push")
     peak = np.abs(push.force).max()
     assert np.abs(push.force[-1]).max() < 1e-6 * peak  # lift-off: the paw lets go of no load
+
+
+def test_planar_biped_flight_keeps_its_parabola_and_angular_momentum() -> None:
+    """The planar biped's Mars vertical jump (it leaves moving backward: its COM is behind its
+    paws; without spin, its legs still swing): at every flight knot Pinocchio's COM is on the
+    take-off's parabola (1e-6 m), its velocity the take-off's minus g t, and the centroidal
+    pitch momentum the take-off's (1e-6 kg m^2/s)."""
+    biped = build_robot(OlympusParams(legs=2, base="planar", lock_hips=True, name="b"))
+    result = solve(vertical_jump(biped, "mars", grid=SMALL, terms=[posture_term(biped)]), max_iter=500)
+    assert result.success, result.status
+    model, data = biped.model, biped.model.createData()
+    flights = [ph for ph in result.phases if not ph.contacts]
+    q0, v0, t0 = flights[0].q[0], flights[0].v[0], flights[0].t[0]
+    pin.computeCentroidalMomentum(model, data, q0, v0)
+    c0, cd0, l0 = data.com[0].copy(), data.vcom[0].copy(), data.hg.angular.copy()
+    g = np.array([0.0, 0.0, -3.71])
+    assert abs(cd0[0]) > 0.05  # a real parabola in x and z
+    for ph in flights:
+        for q, v, t in zip(ph.q, ph.v, ph.t - t0, strict=True):
+            pin.computeCentroidalMomentum(model, data, q, v)
+            np.testing.assert_allclose(data.com[0][[0, 2]], (c0 + cd0 * t + 0.5 * g * t**2)[[0, 2]], atol=1e-6)
+            np.testing.assert_allclose(data.vcom[0][[0, 2]], (cd0 + g * t)[[0, 2]], atol=1e-6)
+            assert abs(data.hg.angular[1] - l0[1]) < 1e-6
+    assert sum(len(ph.tau) for ph in flights) >= 16
+
+
+def test_body_height_term_is_the_body_frame_height_at_every_knot(leg_rig) -> None:
+    """`body_height` has one row per knot of every phase, each Pinocchio's body-frame height
+    at that knot (the guess's); as a lower bound, the solved jump's lowest knot respects it
+    and the squat that went lower without it is cut short."""
+    problem = vertical_jump(leg_rig, "mars", grid=SMALL, terms=[posture_term(leg_rig)])
+    free = solve(problem, max_iter=500)
+    lowest = min(float(body_heights(leg_rig, ph.q).min()) for ph in free.phases)
+    floor = lowest + 0.02
+    bounded = replace(problem, terms=[*problem.terms, Term("body_height", lower=floor)])
+    tr, exprs = build(bounded)
+    rows = np.ravel(tr.opti.value(exprs["body_height"], tr.opti.initial()))
+    model, data = leg_rig.model, leg_rig.model.createData()
+    heights = []
+    for ph in tr.phases:
+        for q in np.asarray(tr.opti.value(ph.q, tr.opti.initial())).T:
+            pin.framesForwardKinematics(model, data, q)
+            heights.append(data.oMf[leg_rig.base_frame_id].translation[2])
+    np.testing.assert_allclose(rows, heights, atol=1e-12)
+    result = solve(bounded, max_iter=500)
+    assert result.success, result.status
+    assert result.terms["body_height"] >= floor - 1e-6
+    assert result.terms["body_height"] == pytest.approx(floor, abs=1e-4)  # the squat goes down to it
 
 
 def test_a_released_liftoff_lets_the_paw_go_loaded_and_jumps_higher(leg_rig) -> None:

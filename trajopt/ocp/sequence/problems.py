@@ -409,13 +409,15 @@ def bound(
     cost: str = "electrical_energy",
     flight_accel: float | None = None,
     max_touchdown_tilt_deg: float | None = None,
+    min_body_height_m: float | None = None,
 ) -> SequenceProblem:
     """A bound of `strides` strides (rear pair, flight, front pair, flight) from the nominal
     stance to a touchdown on every contact. Without `min_distance_m`: maximises the body's
     travel along +x; with it: travels at least that far for the least `cost` (an energy cost
     seeded by the least copper losses, as `hops`), the body within `max_touchdown_tilt_deg` of
     level at every touchdown. `flight_accel` (rad/s^2) bounds the legs' accelerations in the
-    flights."""
+    flights; `min_body_height_m` the body frame's height at every knot (unbounded, a least-
+    energy bound folded its 5-bar legs over and carried the body 0.39 m below the ground)."""
     from trajopt.ocp.sequence.phases import bound as bound_phases
 
     rear, front = front_and_rear(robot, contacts)
@@ -429,6 +431,8 @@ def bound(
         if max_touchdown_tilt_deg is not None:
             own += [Term("touchdown_attitude", upper=math.radians(max_touchdown_tilt_deg), phase=ph.name,
                          label=f"{ph.name}_touchdown_attitude") for ph in phases if ph.flight]
+    if min_body_height_m is not None:
+        own.append(Term("body_height", lower=min_body_height_m))
         seed = energy_seed(cost)
     return SequenceProblem(
         robot, phases, own + list(terms), gravity=gravity, limits=limits or SequenceLimits(),

@@ -129,6 +129,13 @@ def body_apex(tr: SequenceTranscription, term: Term) -> ca.MX:
     return tr.fns.base_position(ph.q[:, k])[2]
 
 
+@register_term("body_height", "height of the body frame (m) at every knot of the phase (default: all)")
+def body_height(tr: SequenceTranscription, term: Term) -> ca.MX:
+    """A constraint on every knot (its value in the result: the lowest); as a cost, their sum."""
+    heights = [tr.fns.base_position(ph.q[:, k])[2] for ph in _phases_of(tr, term) for k in range(ph.knots + 1)]
+    return ca.vertcat(*heights)
+
+
 @register_term("distance", "travel of the body frame (m) along heading_deg, start to the end")
 def distance(tr: SequenceTranscription, term: Term) -> ca.MX:
     ph, k = _knot(tr, term, tr.phases[-1], -1)
