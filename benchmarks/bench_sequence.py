@@ -4,7 +4,7 @@ Rows: the OLYMPUS quadruped (4 legs, 12 motors, hips free, free flyer) on Mars, 
 vertical jump and its longest 30 deg forward jump, every paw loaded through the squat (the
 study's and the README's problems); the rail rig's three consecutive hops (each
 to >= 1 m, least electrical energy: the copper-loss seed and the electrical stage); the
-quadruped's 2-stride bound. `baseline`: the highest vertical jump on the one-leg rail rig (the
+quadruped's 2-stride bound (1 m for the least electrical energy: problems.bound's default). `baseline`: the highest vertical jump on the one-leg rail rig (the
 paper's rig), so the ratio says what each problem costs over it. Targets (2-core machine):
 under 10 s each for the single jumps. Whole solve: transcription, initial guess, IPOPT (both
 stages of a seeded solve); a robot's compiled knot derivatives are cached, so run once to warm

@@ -15,8 +15,9 @@ near-rigid paw, the OCP's own contact model, and on the default compliant paw):
   energy, from its balanced stance (problems.balanced_stance), started from the 30 deg
   forward jump on the same phases; the replays' clearance over the wall (FF+PD on both paws
   and feedforward + TVLQR on the near-rigid one).
-- bound_quadruped: the quadruped (urdf/olympus_quadruped.urdf) bounding 2 strides; the
-  replay's distance and whether it stays up.
+- bound_quadruped: the quadruped (urdf/olympus_quadruped.urdf) bounding 1 m in 2 strides for
+  the least electrical energy (`problems.bound`'s default); the replay's distance, whether it
+  stays up and how much of it makes and breaks contacts when the plan does.
 
 Writes results/ocp/hops_study.md and .json after each row (an interrupted run keeps the
 finished rows; `--only ROW` re-runs one and keeps the others). A row that did not converge
@@ -46,7 +47,13 @@ from trajopt.ocp.sequence.audit import (
 )
 from trajopt.ocp.sequence.hop_replay import flight_windows, hop_apexes, replay_hops
 from trajopt.ocp.sequence.problems import PushGrid, bound, forward_jump, hops, obstacle_hop
-from trajopt.ocp.sequence.replay import body_heights, body_metrics, replay, to_trajectory
+from trajopt.ocp.sequence.replay import (
+    body_heights,
+    body_metrics,
+    contact_schedule_match,
+    replay,
+    to_trajectory,
+)
 from trajopt.ocp.sequence.solve import solve
 from trajopt.report import cell
 from trajopt.robots.olympus import posture_term
@@ -245,19 +252,25 @@ def run_obstacle(name: str) -> dict:
 
 
 def run_bound(name: str, strides: int = 2) -> dict:
+    """`problems.bound`'s default: the least electrical energy for 1 m (its docstring)."""
     robot = quadruped()
-    result, row = solved(name, robot, bound(robot, GRAVITY, strides=strides, terms=[posture_term(robot)]), 2000)
+    problem = bound(robot, GRAVITY, strides=strides, terms=[posture_term(robot)])
+    result, row = solved(name, robot, problem, 2000)
     row["strides"] = strides
+    row.update({t.key: t.lower for t in problem.terms if t.name in ("distance", "body_height")})
     if not result.success:
         return row
     row["electrical_energy_j"] = total_electrical_energy_j(result)
+    plan = to_trajectory(result)
+    row["ocp_flight_durations_s"] = [float(ph.t[-1] - ph.t[0]) for ph in result.phases if not ph.contacts]
 
     def each(run, prefix):
         start = row["ocp_distance_m"]
-        row[f"{prefix}_distance_relative_error"] = row[f"{prefix}_distance_m"] / start - 1 if abs(start) > 0.05 else None
-        up = row[f"{prefix}_lowest_body_height_m"] > 0.5 * float(lowest_body_height(robot, to_trajectory(result).q[:1]))
+        row[f"{prefix}_distance_relative_error"] = row[f"{prefix}_distance_m"] / start - 1
+        up = row[f"{prefix}_lowest_body_height_m"] > 0.5 * float(body_heights(robot, plan.q[:1])[0])
         upright = all(abs(row[f"{prefix}_{a}_end_deg"]) < 45.0 for a in ("roll", "pitch"))
         row[f"{prefix}_stays_up"] = bool(up and upright)
+        row[f"{prefix}_contact_schedule_match"] = contact_schedule_match(result.problem, plan, run)
 
     replays(result, row, each)
     return row
@@ -320,6 +333,17 @@ def hop_rows(rows: dict, name: str) -> list[dict]:
 
 
 NOTES = {
+    "bound_quadruped": [
+        "The bound travels at least `distance` (m) in `strides` strides (rear pair, flight, front "
+        "pair, flight) for the least electrical energy, the body frame at least `body_height` (m) up "
+        "(`distance`, `body_height`; `ocp_flight_durations_s` in the JSON: the least-energy "
+        "bound keeps its gathering flights at their 20 ms floor). Its replays are time-indexed FF+PD; "
+        "`contact_schedule_match` is the share of the replay's steps whose touching paws are "
+        "the plan's phase's (the near-rigid replay's front paws scuff the ground in the second "
+        "rear stance, where the plan swings them just above it); stays up: the body above half "
+        "its start height and roll, pitch within 45 deg at the end.",
+        "",
+    ],
     "obstacle_biped_planar": [
         "Clearance: the paws' least height over the wall's top while a paw's centre is over it "
         "(inf: no paw over the wall, the replay landed short of it); the OCP keeps "
@@ -396,9 +420,12 @@ def write(rows: dict) -> None:
                                    "sim_pd_compliant_paw_clearance_m", "sim_pd_compliant_paw_distance_relative_error",
                                    "sim_pd_compliant_paw_pitch_end_deg", "sim_lqr_rigid_error", "sim_pd_error",
                                    "sim_pd_compliant_paw_error"]),
-        ("bound_quadruped", ["row", "status", "strides", "ocp_distance_m", "sim_pd_distance_m",
-                             "sim_pd_distance_relative_error", "sim_pd_stays_up", "sim_pd_compliant_paw_distance_m",
-                             "sim_pd_compliant_paw_stays_up", "energy_residue_relative", "ocp_yaw_end_deg",
+        ("bound_quadruped", ["row", "status", "strides", "distance", "body_height", "electrical_energy_j", "ocp_distance_m",
+                             "ocp_pitch_end_deg", "sim_pd_distance_m", "sim_pd_distance_relative_error",
+                             "sim_pd_stays_up", "sim_pd_contact_schedule_match", "sim_pd_roll_end_deg",
+                             "sim_pd_pitch_end_deg", "sim_pd_yaw_end_deg", "sim_pd_lowest_body_height_m",
+                             "sim_pd_compliant_paw_distance_m", "sim_pd_compliant_paw_stays_up",
+                             "sim_pd_compliant_paw_contact_schedule_match", "energy_residue_relative",
                              "sim_pd_error", "sim_pd_compliant_paw_error"]),
     ):  # fmt: skip
         if name in rows:

@@ -15,7 +15,7 @@ from trajopt.model.posture import nominal_configuration
 from trajopt.ocp.sequence.audit import energy_audit
 from trajopt.ocp.sequence.functions import ContactFunctions
 from trajopt.ocp.sequence.phases import ContactPhase, check_sequence
-from trajopt.ocp.sequence.problems import PushGrid, vertical_jump
+from trajopt.ocp.sequence.problems import PushGrid, bound, vertical_jump
 from trajopt.ocp.sequence.replay import body_heights
 from trajopt.ocp.sequence.solve import build, solve
 from trajopt.ocp.sequence.terms import Term
@@ -152,6 +152,45 @@ def test_body_height_term_is_the_body_frame_height_at_every_knot(leg_rig) -> Non
     assert result.success, result.status
     assert result.terms["body_height"] >= floor - 1e-6
     assert result.terms["body_height"] == pytest.approx(floor, abs=1e-4)  # the squat goes down to it
+
+
+def test_quadruped_bound_stride_is_ballistic_in_3d_and_lands_still(quadruped, monkeypatch) -> None:
+    """One stride of the quadruped's bound on Mars (rear pair, flight, front pair, flight, all
+    four), 0.3 m for the least copper losses on a coarse grid: IPOPT converges; checked with
+    Pinocchio: in each flight the COM is on its take-off's parabola and the 3D angular
+    momentum about the COM constant (1e-6); at each touchdown the arriving paws stop
+    (frame velocity 1e-6 m/s) and the body stays above 3/4 of its start height; the energy
+    audit closes within 1 % of the motor work."""
+    monkeypatch.setenv("TRAJOPT_COMPILE", "0")  # a fresh machine would compile for minutes
+    problem = bound(quadruped, "mars", strides=1, knots=6, min_distance_m=0.3, cost="copper_energy",
+                    terms=[posture_term(quadruped)])
+    result = solve(problem, max_iter=1000)
+    assert result.success, result.status
+    assert result.terms["distance"] >= 0.3 - 1e-6
+    assert energy_audit(result).relative_residue < 0.01
+    model, data = quadruped.model, quadruped.model.createData()
+    g = np.array([0.0, 0.0, -3.71])
+    start = body_heights(quadruped, result.phases[0].q[:1])[0]
+    assert min(body_heights(quadruped, ph.q).min() for ph in result.phases) >= 0.75 * start - 1e-6
+    flights = 0
+    for before, ph in zip(result.phases, result.phases[1:], strict=False):
+        if not ph.contacts:
+            flights += 1
+            pin.computeCentroidalMomentum(model, data, ph.q[0], ph.v[0])
+            c0, cd0, l0 = data.com[0].copy(), data.vcom[0].copy(), data.hg.angular.copy()
+            for q, v, t in zip(ph.q, ph.v, ph.t - ph.t[0], strict=True):
+                pin.computeCentroidalMomentum(model, data, q, v)
+                np.testing.assert_allclose(data.com[0], c0 + cd0 * t + 0.5 * g * t**2, atol=1e-6)
+                np.testing.assert_allclose(data.hg.angular, l0, atol=1e-6)
+        if ph.v_minus is not None:  # a touchdown: the arriving paws stop
+            arriving = [c for c in quadruped.contacts if c.name in ph.contacts and c.name not in before.contacts]
+            assert arriving
+            pin.forwardKinematics(model, data, ph.q[0], ph.v[0])
+            for c in arriving:
+                speed = pin.getFrameVelocity(model, data, c.frame_id, pin.LOCAL_WORLD_ALIGNED).linear
+                np.testing.assert_allclose(speed, 0.0, atol=1e-6)
+            assert np.abs(ph.v[0] - ph.v_minus).max() > 0.01  # an impact
+    assert flights == 2
 
 
 def test_a_released_liftoff_lets_the_paw_go_loaded_and_jumps_higher(leg_rig) -> None:

@@ -405,19 +405,21 @@ def bound(
     contacts=None,
     limits: SequenceLimits | None = None,
     terms: list[Term] = (),
-    min_distance_m: float | None = None,
+    min_distance_m: float | None = 1.0,
     cost: str = "electrical_energy",
-    flight_accel: float | None = None,
-    max_touchdown_tilt_deg: float | None = None,
-    min_body_height_m: float | None = None,
+    flight_accel: float | None = 20.0,
+    max_touchdown_tilt_deg: float | None = MAX_TOUCHDOWN_TILT_DEG,
+    min_body_height_fraction: float | None = 0.75,
 ) -> SequenceProblem:
     """A bound of `strides` strides (rear pair, flight, front pair, flight) from the nominal
-    stance to a touchdown on every contact. Without `min_distance_m`: maximises the body's
-    travel along +x; with it: travels at least that far for the least `cost` (an energy cost
-    seeded by the least copper losses, as `hops`), the body within `max_touchdown_tilt_deg` of
-    level at every touchdown. `flight_accel` (rad/s^2) bounds the legs' accelerations in the
-    flights; `min_body_height_m` the body frame's height at every knot (unbounded, a least-
-    energy bound folded its 5-bar legs over and carried the body 0.39 m below the ground)."""
+    stance to a touchdown on every contact: at least `min_distance_m` along +x for the least
+    `cost` (an energy cost seeded by the least copper losses, as `hops`), the body within
+    `max_touchdown_tilt_deg` of level at every touchdown and its frame at least
+    `min_body_height_fraction` of its starting height at every knot (unbounded, the
+    quadruped's least-energy bound folded its 5-bar legs over and carried the body 0.39 m
+    below the ground); `flight_accel` (rad/s^2) bounds the legs' accelerations in the flights
+    (unbounded, a bound exploited its coarse flights: 45 % of the motor work unexplained by
+    the energy audit). `min_distance_m=None`: the longest bound instead (no energy cost)."""
     from trajopt.ocp.sequence.phases import bound as bound_phases
 
     rear, front = front_and_rear(robot, contacts)
@@ -428,12 +430,16 @@ def bound(
         seed = ()
     else:
         own += [Term(cost, weight=1.0), Term("distance", lower=min_distance_m)]
-        if max_touchdown_tilt_deg is not None:
-            own += [Term("touchdown_attitude", upper=math.radians(max_touchdown_tilt_deg), phase=ph.name,
-                         label=f"{ph.name}_touchdown_attitude") for ph in phases if ph.flight]
-    if min_body_height_m is not None:
-        own.append(Term("body_height", lower=min_body_height_m))
         seed = energy_seed(cost)
+    if max_touchdown_tilt_deg is not None:
+        own += [Term("touchdown_attitude", upper=math.radians(max_touchdown_tilt_deg), phase=ph.name,
+                     label=f"{ph.name}_touchdown_attitude") for ph in phases if ph.flight]
+    if min_body_height_fraction is not None:
+        from trajopt.model.posture import nominal_configuration
+        from trajopt.ocp.sequence.replay import body_heights
+
+        start_m = float(body_heights(robot, [nominal_configuration(robot)])[0])
+        own.append(Term("body_height", lower=min_body_height_fraction * start_m))
     return SequenceProblem(
         robot, phases, own + list(terms), gravity=gravity, limits=limits or SequenceLimits(),
         name=f"bound_{strides}", takeoff_angle_guess_deg=45.0, takeoff_speed_guess_m_s=1.0,

@@ -106,6 +106,23 @@ def window_apex(robot, traj: Trajectory, t0: float, t1: float) -> float:
     return float(body_heights(robot, traj.q[inside]).max()) if inside.any() else float("nan")
 
 
+def contact_schedule_match(problem, plan: Trajectory, run) -> float:
+    """The share of the simulated run's control steps, up to the plan's end, whose set of
+    touching contacts (normal force > 0) is the plan's phase's: 1 for a replay that makes
+    and breaks every contact when the plan does."""
+    names = [c.name for c in problem.robot.contacts]
+    active = {ph.name: set(ph.contacts) for ph in problem.phases}
+    touching = np.asarray(run.series["contact_force"])[..., 2] > 0.0
+    same, steps = 0, 0
+    for k, t in enumerate(run.t):
+        phase = next((name for name, a, b in plan.phases if a <= t < b), None)
+        if phase is None:
+            continue
+        steps += 1
+        same += {n for n, on in zip(names, touching[k], strict=False) if on} == active[phase]
+    return same / steps if steps else float("nan")
+
+
 MODES = ("ffpd", "open-loop", "tvlqr")
 
 
