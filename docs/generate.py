@@ -149,6 +149,37 @@ def headline_rows() -> list[tuple[str, str, str, str]]:
             replays = ", ".join(f"{_pct(r.get(f'{tag}_{metric}_error'))} ({name})"
                                 for tag, name in (("sim_rigid", "FF+PD"), ("sim_lqr_rigid", "TVLQR")))
             rows.append((label, value, replays, "results/ocp/sequence_study.md"))
+    rows += hop_rows()
+    return rows
+
+
+def _verdict_ok(r: dict) -> bool:
+    return bool(r.get("success")) and r.get("energy_residue_relative", 1.0) < 0.01
+
+
+def hop_rows() -> list[tuple[str, str, str, str]]:
+    """The hop study's consecutive hops (against separate jumps) and bound, when they are results."""
+    hops = _json("results/ocp/hops_study.json") or {}
+    src = "results/ocp/hops_study.md"
+    rows = []
+    singles = [hops.get(f"single_{i}", {}) for i in (1, 2, 3)]
+    for name, label in (("hops3_rig", "rail rig"), ("hops3_biped_rail", "biped on the rail")):
+        r = hops.get(name, {})
+        if not _verdict_ok(r):
+            continue
+        answer = f"{r['electrical_energy_j']:.1f} J"
+        if name == "hops3_rig" and all(_verdict_ok(s) for s in singles):
+            apart = sum(s["hops"][0]["electrical_energy_j"] + s["landing_electrical_energy_j"] for s in singles)
+            answer += f" ({100 * (1 - r['electrical_energy_j'] / apart):.0f} % less than three separate jumps)"
+        errors = [h.get("sim_lqr_compliant_paw_apex_relative_error") for h in r["hops"]]
+        replay = " / ".join(_pct(e) for e in errors) + " per hop (TVLQR, compliant paw)"
+        rows.append((f"three consecutive hops >= 1 m, mars, {label}: electrical energy", answer, replay, src))
+    b = hops.get("bound_quadruped", {})
+    if _verdict_ok(b):
+        up = "stays up" if b.get("sim_pd_stays_up") else "falls"
+        rows.append((f"quadruped bound, mars, {b['strides']} strides >= {b['distance']:.1f} m: electrical energy",
+                     f"{b['electrical_energy_j']:.1f} J",
+                     f"{_pct(b.get('sim_pd_distance_relative_error'))} distance, {up} (near-rigid paw)", src))
     return rows
 
 
