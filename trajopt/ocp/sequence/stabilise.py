@@ -50,16 +50,6 @@ def stance_windows(problem, plan: Trajectory) -> list[tuple[float, float]]:
     return windows
 
 
-def flight_end(problem, plan: Trajectory, takeoff_s: float) -> float:
-    """The end of the flight that starts at `takeoff_s`: the next phase with contacts, or the
-    plan's end."""
-    flights = {ph.name for ph in problem.phases if ph.flight}
-    for name, t0, _ in plan.phases:
-        if t0 > takeoff_s + 1e-9 and name not in flights:
-            return float(t0)
-    return float(plan.t[-1])
-
-
 def knot_velocities(robot, plan: Trajectory, t_end: float, t_start: float = 0.0) -> np.ndarray:
     """The knots' velocities with the midpoint scheme's odd-even mode removed: inside
     (t_start, t_end) each knot gets the mean of its two intervals' velocities
@@ -120,18 +110,13 @@ def contact_reference(
     smooth_velocities: bool = True,
     feedforward: str = "mean",
     window: tuple[float, float] | None = None,
-    through_flight: bool = False,
 ) -> ContactReference:
     """The plan's stance up to its take-off on the control grid (module docstring); with
     `window` (one of `stance_windows`) that stance, its grid starting at the window's start
-    (the reference's time 0); `through_flight`: on through the flight that follows, to its
-    touchdown (or the plan's end), nothing pinned there: the TVLQR then steers the body's
-    attitude in the air with the legs, which alone can turn it."""
+    (the reference's time 0)."""
     robot = problem.robot
     period = period_s or sim.options.control_period_s
     t_start, t_end = window if window is not None else (0.0, takeoff_time(problem, plan))
-    if through_flight:
-        t_end = flight_end(problem, plan, t_end)
     n = int(round((t_end - t_start) / period))
     grid = t_start + np.arange(n + 1) * period
     v_knots = knot_velocities(robot, plan, t_end, t_start) if smooth_velocities else plan.v
