@@ -154,6 +154,7 @@ def test_body_height_term_is_the_body_frame_height_at_every_knot(leg_rig) -> Non
     assert result.terms["body_height"] == pytest.approx(floor, abs=1e-4)  # the squat goes down to it
 
 
+@pytest.mark.slow  # about a minute: with it the fresh-clone CI run came within 20 s of its 15 minutes
 def test_quadruped_bound_stride_is_ballistic_in_3d_and_lands_still(quadruped, monkeypatch) -> None:
     """One stride of the quadruped's bound on Mars (rear pair, flight, front pair, flight, all
     four), 0.3 m for the least copper losses on a coarse grid: IPOPT converges; checked with
