@@ -116,7 +116,7 @@ class TouchdownSynchronised:
         self.peak_m = max(self.peak_m, height_m)
         if height_m > self.peak_m - 1e-3:
             return min(t_plan, float(fall.times_s[0]))
-        return max(t_plan, fall.time_at(height_m)) if t_plan >= fall.times_s[0] else fall.time_at(height_m)
+        return max(t_plan, fall.time_at(height_m))  # time_at is never before the apex
 
 
 class StanceTvlqr:
