@@ -219,6 +219,23 @@ def torque_rate(tr: SequenceTranscription, term: Term) -> ca.MX:
     return total / max(count, 1)
 
 
+@register_term(
+    "joint_acceleration",
+    "integral over time of the squared accelerations ((rad/s^2)^2 s) of the non-base joints",
+)
+def joint_acceleration(tr: SequenceTranscription, term: Term) -> ca.MX:
+    """A smoothness regulariser: the implicit midpoint rule's knot velocities can alternate
+    from knot to knot while its positions stay smooth (an odd-even mode, free in a cost that
+    only sees the intervals' mean velocities); an energy-optimal bound's legs swung at +-5
+    rad/s knot to knot, which no replay follows."""
+    joints = list(range(tr.fns.base_nv, tr.fns.nv))
+    total = 0
+    for ph in _phases_of(tr, term):
+        dv = ph.v[joints, 1:] - ph.v[joints, :-1]
+        total = total + ca.sumsqr(dv) / ph.step
+    return total
+
+
 @register_term("peak_contact_force", "largest normal contact force (N) in the phase (default: all)")
 def peak_contact_force(tr: SequenceTranscription, term: Term) -> ca.MX:
     peak = tr.opti.variable()
@@ -312,6 +329,50 @@ def clearance(tr: SequenceTranscription, term: Term) -> ca.MX:
             rows.append((p[2, :] - c.radius_m - height * inside).T)
     if not rows:
         raise ValueError("clearance needs a flight phase")
+    return ca.vertcat(*rows)
+
+
+def swing_profile(knots: int, lifted_at_start: bool, lands_at_end: bool, ramp_knots: int) -> np.ndarray:
+    """The fraction of the swing clearance required at each of a phase's knots 0..knots:
+    rising linearly over `ramp_knots` knots from a lift-off at the phase's start and falling
+    over as many to a touchdown at its end (0 there: the contact is on the ground), 1 between."""
+    k = np.arange(knots + 1, dtype=float)
+    profile = np.ones(knots + 1)
+    if lifted_at_start:
+        profile = np.minimum(profile, k / ramp_knots)
+    if lands_at_end:
+        profile = np.minimum(profile, (knots - k) / ramp_knots)
+    return profile
+
+
+@register_term(
+    "swing_clearance",
+    "height (m) of every swinging contact sphere's bottom over height_m (default 0.03) at every "
+    "knot of a stance it is not part of, ramped over ramp_knots (default 3) from its lift-off "
+    "and to its touchdown (a constraint: lower 0)",
+)
+def swing_clearance(tr: SequenceTranscription, term: Term) -> ca.MX:
+    """Without it, the quadruped's least-energy bound skimmed its swinging paws along the
+    ground (at most 1.5 cm up, mostly at 0), and every replay scuffed them and fell."""
+    height = float(term.params.get("height_m", 0.03))
+    ramp = int(term.params.get("ramp_knots", 3))
+    if not height >= 0.0 or ramp < 1:
+        raise ValueError(f"swing_clearance: height_m must be >= 0 and ramp_knots >= 1, got {height}, {ramp}")
+    f, specs, rows = tr.fns, tr.specs, []
+    for ph in _phases_of(tr, term):
+        if not ph.spec.contacts:
+            continue
+        before = specs[ph.index - 1].contacts if ph.index > 0 else ph.spec.contacts
+        after = specs[ph.index + 1].contacts if ph.index + 1 < len(specs) else ()
+        for c in f.contacts:
+            if c.name in ph.spec.contacts:
+                continue
+            profile = swing_profile(ph.knots, c.name in before, c.name in after, ramp)
+            knots = np.flatnonzero(profile > 0)
+            z = f.contact_height(f.contact_rows([c.name])[2]).map(len(knots))(ph.q[:, knots.tolist()])
+            rows.append((z - c.radius_m - height * ca.DM(profile[knots]).T).T)
+    if not rows:
+        raise ValueError("swing_clearance needs a stance phase with a contact in the air")
     return ca.vertcat(*rows)
 
 
