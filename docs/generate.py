@@ -162,13 +162,13 @@ def hop_rows() -> list[tuple[str, str, str, str]]:
     hops = _json("results/ocp/hops_study.json") or {}
     src = "results/ocp/hops_study.md"
     rows = []
-    singles = [hops.get(f"single_{i}", {}) for i in (1, 2, 3)]
-    for name, label in (("hops3_rig", "rail rig"), ("hops3_biped_rail", "biped on the rail")):
+    for name, label, prefix in (("hops3_rig", "rail rig", "single"), ("hops3_biped_rail", "biped on the rail", "biped_single")):
         r = hops.get(name, {})
         if not _verdict_ok(r):
             continue
         answer = f"{r['electrical_energy_j']:.1f} J"
-        if name == "hops3_rig" and all(_verdict_ok(s) for s in singles):
+        singles = [hops.get(f"{prefix}_{i}", {}) for i in (1, 2, 3)]
+        if all(_verdict_ok(s) for s in singles):
             apart = sum(s["hops"][0]["electrical_energy_j"] + s["landing_electrical_energy_j"] for s in singles)
             answer += f" ({100 * (1 - r['electrical_energy_j'] / apart):.0f} % less than three separate jumps)"
         errors = [h.get("sim_lqr_compliant_paw_apex_relative_error") for h in r["hops"]]
@@ -176,10 +176,14 @@ def hop_rows() -> list[tuple[str, str, str, str]]:
         rows.append((f"three consecutive hops >= 1 m, mars, {label}: electrical energy", answer, replay, src))
     b = hops.get("bound_quadruped", {})
     if _verdict_ok(b):
-        up = "stays up" if b.get("sim_pd_stays_up") else "falls"
+        replay = []
+        for prefix, paw in (("sim_lqr", "near-rigid"), ("sim_lqr_compliant_paw", "compliant")):
+            if f"{prefix}_distance_relative_error" in b:
+                up = "stays up" if b.get(f"{prefix}_stays_up") else "falls"
+                replay.append(f"{_pct(b[f'{prefix}_distance_relative_error'])} distance, {up} ({paw} paw)")
         rows.append((f"quadruped bound, mars, {b['strides']} strides >= {b['distance']:.1f} m: electrical energy",
                      f"{b['electrical_energy_j']:.1f} J",
-                     f"{_pct(b.get('sim_pd_distance_relative_error'))} distance, {up} (near-rigid paw)", src))
+                     "TVLQR: " + "; ".join(replay) if replay else "no replay", src))
     return rows
 
 

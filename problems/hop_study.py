@@ -9,6 +9,7 @@ near-rigid paw, the OCP's own contact model, and on the default compliant paw):
 - single_1..3: one jump from rest of the same rig to each hop's apex (hops 1 at that apex,
   least electrical energy), the baseline the consecutive hops save energy against.
 - hops3_biped_rail: the two-leg biped on the same rail (both legs alike: twice the rig).
+- biped_single_1..3: the biped on the rail's jumps from rest to its hops' apexes.
 - hops3_biped_planar: the biped free to pitch (planar base x, z, pitch): its COM is 13.8 mm
   behind its paws, so it pitches in a vertical jump; reported as IPOPT ends.
 - obstacle_biped_planar: the planar biped over a 1 m wall 1.5 m ahead, least electrical
@@ -198,16 +199,21 @@ def run_hops(name: str, robot, n: int = 3, seed_releases_liftoff: bool = True) -
     return row
 
 
-def run_single(name: str, hop: int, rows: dict) -> dict:
-    ref = rows.get("hops3_rig", {})
+SINGLES = {"hops3_rig": "single", "hops3_biped_rail": "biped_single"}  # hop row -> its singles' prefix
+
+
+def run_single(name: str, hop: int, rows: dict, ref_name: str = "hops3_rig") -> dict:
+    """One jump from rest of `ref_name`'s robot to that row's hop `hop` apex."""
+    ref, prefix = rows.get(ref_name, {}), SINGLES[ref_name]
     if not ref.get("success"):
-        raise SystemExit(f"{name}: needs a converged hops3_rig row first (python problems/hop_study.py --only hops3_rig)")
+        raise SystemExit(f"{name}: needs a converged {ref_name} row first (python problems/hop_study.py --only {ref_name})")
     apex = ref["hops"][hop - 1]["apex_body_height_m"]
-    for other in (f"single_{i}" for i in range(1, hop)):  # the same problem solves the same
+    for other in (f"{prefix}_{i}" for i in range(1, hop)):  # the same problem solves the same
         if rows.get(other, {}).get("success") and abs(rows[other]["min_apex_m"] - apex) < 1e-6:
             return {**rows[other], "row": name, "same_as": other}
-    robot = rig()
-    result, row = solved(name, robot, hops(robot, 1, GRAVITY, apex, terms=[posture_term(robot)]))
+    robot = rig() if ref_name == "hops3_rig" else biped("rail")
+    problem = hops(robot, 1, GRAVITY, apex, terms=[posture_term(robot)], seed_releases_liftoff=ref["seed_releases_liftoff"])
+    result, row = solved(name, robot, problem)
     row["min_apex_m"] = apex
     if result.success:
         row["hops"] = hop_report(result)
@@ -262,7 +268,7 @@ def run_bound(name: str, strides: int = 2) -> dict:
         return row
     row["electrical_energy_j"] = total_electrical_energy_j(result)
     plan = to_trajectory(result)
-    row["ocp_flight_durations_s"] = [float(ph.t[-1] - ph.t[0]) for ph in result.phases if not ph.contacts]
+    row["ocp_flight_durations_s"] = [round(float(ph.t[-1] - ph.t[0]), 4) for ph in result.phases if not ph.contacts]
 
     def each(run, prefix):
         start = row["ocp_distance_m"]
@@ -273,6 +279,15 @@ def run_bound(name: str, strides: int = 2) -> dict:
         row[f"{prefix}_contact_schedule_match"] = contact_schedule_match(result.problem, plan, run)
 
     replays(result, row, each)
+    for paw, prefix in LQR_PAWS.items():  # TVLQR through the first push, then FF+PD
+        try:
+            run, sim = replay(result, "tvlqr", paw=paw)
+        except SimulationError as exc:
+            row[f"{prefix}_error"] = str(exc)
+            continue
+        row.update({f"{prefix}_{k}": v for k, v in sim.items()})
+        row[f"{prefix}_lowest_body_height_m"] = lowest_body_height(robot, run.q)
+        each(run, prefix)
     return row
 
 
@@ -281,6 +296,9 @@ ROWS = {
     "single_1": lambda rows: run_single("single_1", 1, rows),
     "single_2": lambda rows: run_single("single_2", 2, rows),
     "single_3": lambda rows: run_single("single_3", 3, rows),
+    "biped_single_1": lambda rows: run_single("biped_single_1", 1, rows, "hops3_biped_rail"),
+    "biped_single_2": lambda rows: run_single("biped_single_2", 2, rows, "hops3_biped_rail"),
+    "biped_single_3": lambda rows: run_single("biped_single_3", 3, rows, "hops3_biped_rail"),
     # the bipeds' seeds keep the zero-force lift-offs: from the released seed both ran to the
     # iteration limit (1639 and 1666 iterations), from the copper-loss seed of the same
     # problem they converge
@@ -318,12 +336,12 @@ HOP = ["hop", "apex_body_height_m", "sim_lqr_apex_relative_error", "sim_lqr_comp
 
 
 def hop_rows(rows: dict, name: str) -> list[dict]:
-    """The row's hops, each beside its single jump from rest to the same apex (rig only)."""
+    """The row's hops, each beside its single jump from rest to the same apex (`SINGLES`)."""
     out = []
     for h in rows[name].get("hops", []):
         h = dict(h)
-        single = rows.get(f"single_{h['hop']}", {})
-        if name == "hops3_rig" and single.get("success"):
+        single = rows.get(f"{SINGLES.get(name)}_{h['hop']}", {})
+        if single.get("success"):
             s = single["hops"][0]
             h["single_motor_work_j"] = s["motor_work_j"]
             h["single_electrical_energy_j"] = s["electrical_energy_j"]
@@ -336,12 +354,13 @@ NOTES = {
     "bound_quadruped": [
         "The bound travels at least `distance` (m) in `strides` strides (rear pair, flight, front "
         "pair, flight) for the least electrical energy, the body frame at least `body_height` (m) up "
-        "(`distance`, `body_height`; `ocp_flight_durations_s` in the JSON: the least-energy "
-        "bound keeps its gathering flights at their 20 ms floor). Its replays are time-indexed FF+PD; "
-        "`contact_schedule_match` is the share of the replay's steps whose touching paws are "
-        "the plan's phase's (the near-rigid replay's front paws scuff the ground in the second "
-        "rear stance, where the plan swings them just above it); stays up: the body above half "
-        "its start height and roll, pitch within 45 deg at the end.",
+        "(`distance`, `body_height`; `ocp_flight_durations_s` in the JSON: the "
+        "durations of its flights), the swinging pair at least 3 cm up through the other pair's "
+        "stance (`swing_clearance`) and a `joint_acceleration` regulariser in the cost. Its "
+        "replays are time-indexed: FF+PD (sim_pd*), and TVLQR through the first push then FF+PD "
+        "(sim_lqr*); `contact_schedule_match` is the share of the replay's steps whose touching "
+        "paws are the plan's phase's; stays up: the body above half its start height and roll, "
+        "pitch within 45 deg at the end.",
         "",
     ],
     "obstacle_biped_planar": [
@@ -354,6 +373,22 @@ NOTES = {
         "",
     ],
 }
+
+
+BOUND_REPLAY = ["replay", "distance_m", "distance_relative_error", "stays_up", "contact_schedule_match",
+                "roll_end_deg", "pitch_end_deg", "yaw_end_deg", "lowest_body_height_m", "error"]
+REPLAY_NAMES = {"sim_pd": "FF+PD, near-rigid paw", "sim_pd_compliant_paw": "FF+PD, compliant paw",
+                "sim_lqr": "TVLQR, near-rigid paw", "sim_lqr_compliant_paw": "TVLQR, compliant paw"}
+
+
+def bound_replays(row: dict) -> list[dict]:
+    """One row per replay of the bound (its `prefix_*` keys)."""
+    out = []
+    for prefix, name in REPLAY_NAMES.items():
+        keys = {c: row.get(f"{prefix}_{c}") for c in BOUND_REPLAY[1:]}
+        if any(v is not None for v in keys.values()):
+            out.append({"replay": name, **keys})
+    return out
 
 
 def write(rows: dict) -> None:
@@ -394,16 +429,18 @@ def write(rows: dict) -> None:
     for name in ("hops3_rig", "hops3_biped_rail", "hops3_biped_planar"):
         if rows.get(name, {}).get("hops"):
             lines += [f"## {name}: per hop", "", *table(HOP, hop_rows(rows, name)), ""]
+    for name, prefix in SINGLES.items():
+        hop_row, singles = rows.get(name, {}), [rows.get(f"{prefix}_{i}", {}) for i in (1, 2, 3)]
+        if hop_row.get("success") and all(r.get("success") for r in singles):
+            seq = hop_row["electrical_energy_j"]
+            sep = sum(r["hops"][0]["electrical_energy_j"] + r["landing_electrical_energy_j"] for r in singles)
+            lines += [
+                f"{name}: three consecutive hops, the final landing to rest included: {seq:.2f} J of "
+                f"electrical energy; three separate jumps from rest to the same apexes ({prefix}_1..3), "
+                f"each landing to rest: {sep:.2f} J ({100 * (1 - seq / sep):.1f} % saved by hopping on).",
+                "",
+            ]
     rig_row = rows.get("hops3_rig", {})
-    if rig_row.get("success") and all(rows.get(f"single_{i}", {}).get("success") for i in (1, 2, 3)):
-        seq = rig_row["electrical_energy_j"]
-        sep = sum(rows[f"single_{i}"]["hops"][0]["electrical_energy_j"] + rows[f"single_{i}"]["landing_electrical_energy_j"] for i in (1, 2, 3))
-        lines += [
-            f"Three consecutive hops, the final landing to rest included: {seq:.2f} J of electrical "
-            f"energy; three separate jumps from rest to the same apexes, each landing to rest: "
-            f"{sep:.2f} J ({100 * (1 - seq / sep):.1f} % saved by hopping on).",
-            "",
-        ]
     biped_row = rows.get("hops3_biped_rail", {})
     if rig_row.get("success") and biped_row.get("success"):
         ratio = biped_row["electrical_energy_j"] / rig_row["electrical_energy_j"]
@@ -420,16 +457,15 @@ def write(rows: dict) -> None:
                                    "sim_pd_compliant_paw_clearance_m", "sim_pd_compliant_paw_distance_relative_error",
                                    "sim_pd_compliant_paw_pitch_end_deg", "sim_lqr_rigid_error", "sim_pd_error",
                                    "sim_pd_compliant_paw_error"]),
-        ("bound_quadruped", ["row", "status", "strides", "distance", "body_height", "electrical_energy_j", "ocp_distance_m",
-                             "ocp_pitch_end_deg", "sim_pd_distance_m", "sim_pd_distance_relative_error",
-                             "sim_pd_stays_up", "sim_pd_contact_schedule_match", "sim_pd_roll_end_deg",
-                             "sim_pd_pitch_end_deg", "sim_pd_yaw_end_deg", "sim_pd_lowest_body_height_m",
-                             "sim_pd_compliant_paw_distance_m", "sim_pd_compliant_paw_stays_up",
-                             "sim_pd_compliant_paw_contact_schedule_match", "energy_residue_relative",
-                             "sim_pd_error", "sim_pd_compliant_paw_error"]),
+        ("bound_quadruped", ["row", "status", "strides", "distance", "body_height", "electrical_energy_j",
+                             "ocp_distance_m", "ocp_pitch_end_deg", "ocp_flight_durations_s",
+                             "energy_residue_relative"]),
     ):  # fmt: skip
         if name in rows:
-            lines += [f"## {name}", "", *table(cols, [rows[name]]), "", *NOTES.get(name, [])]
+            lines += [f"## {name}", "", *table(cols, [rows[name]]), ""]
+            if name == "bound_quadruped" and rows[name].get("success"):
+                lines += [*table(BOUND_REPLAY, bound_replays(rows[name])), ""]
+            lines += NOTES.get(name, [])
     (OUT / "hops_study.md").write_text("\n".join(lines))
 
 

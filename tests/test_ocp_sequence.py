@@ -160,11 +160,13 @@ def test_quadruped_bound_stride_is_ballistic_in_3d_and_lands_still(quadruped, mo
     four), 0.3 m for the least copper losses on a coarse grid: IPOPT converges; checked with
     Pinocchio: in each flight the COM is on its take-off's parabola and the 3D angular
     momentum about the COM constant (1e-6); at each touchdown the arriving paws stop
-    (frame velocity 1e-6 m/s) and the body stays above 3/4 of its start height; the energy
-    audit closes within 1 % of the motor work."""
+    (frame velocity 1e-6 m/s) and the body stays above 3/4 of its start height; through the
+    front pair's stance the swinging rear paws are 3 cm above the ground (the default
+    `swing_clearance`); the energy audit closes within 1 % of the motor work."""
     monkeypatch.setenv("TRAJOPT_COMPILE", "0")  # a fresh machine would compile for minutes
+    # on 6 knots the stances on all four paws need steps of at most 50 ms (max_stand_s)
     problem = bound(quadruped, "mars", strides=1, knots=6, min_distance_m=0.3, cost="copper_energy",
-                    terms=[posture_term(quadruped)])
+                    terms=[posture_term(quadruped)], max_stand_s=0.3)
     result = solve(problem, max_iter=1000)
     assert result.success, result.status
     assert result.terms["distance"] >= 0.3 - 1e-6
@@ -192,6 +194,11 @@ def test_quadruped_bound_stride_is_ballistic_in_3d_and_lands_still(quadruped, mo
                 np.testing.assert_allclose(speed, 0.0, atol=1e-6)
             assert np.abs(ph.v[0] - ph.v_minus).max() > 0.01  # an impact
     assert flights == 2
+    rear = [c for c in quadruped.contacts if c.name.startswith("rear")]
+    for q in result.phase("front_1").q:
+        pin.framesForwardKinematics(model, data, q)
+        for c in rear:
+            assert data.oMf[c.frame_id].translation[2] - c.radius_m >= 0.03 - 1e-6
 
 
 def test_a_released_liftoff_lets_the_paw_go_loaded_and_jumps_higher(leg_rig) -> None:
@@ -346,3 +353,46 @@ def test_clearance_holds_the_wall_full_height_over_its_whole_width(planar_biped)
         over = abs(paw[0] - tr.q0[0] - d) <= w / 2
         sharp = paw[2] - radius - (h if over else 0.0)
         assert left[k] == pytest.approx(sharp, abs=0.007 * h), (k, targets[k])
+
+
+def test_swing_clearance_rows_are_the_swinging_paws_height_over_its_ramp(planar_biped) -> None:
+    """The planar biped on its left paw (the right just lifted), a flight, both paws: the
+    `swing_clearance` rows are the right paw's height (Pinocchio's, less its radius) over
+    0.05 m ramped from its lift-off over 3 knots, one per knot after the lift-off; the
+    stances on both paws add none; a sequence with no paw swinging in a stance is refused.
+    `joint_acceleration` is the sum over intervals of |v_k+1 - v_k|^2 / h over the leg joints
+    (numpy, on alternating knot velocities: the odd-even mode it suppresses)."""
+    from trajopt.ocp.sequence.solve import SequenceProblem
+    from trajopt.ocp.sequence.terms import swing_profile
+
+    both = ("left", "right")
+    phases = [ContactPhase("both", both, 4), ContactPhase("left", ("left",), 6),
+              ContactPhase("flight", (), 4), ContactPhase("land", both, 4)]
+    term = Term("swing_clearance", lower=0.0, params={"height_m": 0.05, "ramp_knots": 3})
+    smooth = Term("joint_acceleration", weight=1.0)
+    tr, exprs = build(SequenceProblem(planar_biped, phases, [term, smooth], gravity="mars"))
+    left = tr.phase("left")
+    joints = list(range(tr.fns.base_nv, tr.fns.nv))
+    wiggle = np.outer(np.ones(len(joints)), (-1.0) ** np.arange(left.knots + 1))
+    tr.opti.set_initial(left.v[joints, :], wiggle)
+    expected = 0.0
+    for ph in tr.phases:
+        v = _at_guess(tr, ph.v).reshape(tr.fns.nv, -1)[joints]
+        expected += np.sum(np.diff(v, axis=1) ** 2) / float(_at_guess(tr, ph.step)[0])
+    assert expected > 1.0
+    assert float(_at_guess(tr, exprs["joint_acceleration"])[0]) == pytest.approx(expected, rel=1e-12)
+    tr.opti.set_initial(left.q[1, 1:], tr.q0[1] + np.linspace(0.01, 0.06, left.knots))  # rising
+    rows = _at_guess(tr, exprs["swing_clearance"])
+    q = _at_guess(tr, left.q).reshape(tr.fns.nq, -1)
+    model, data = planar_biped.model, planar_biped.model.createData()
+    paw = planar_biped.contacts[1]
+    heights = []
+    for k in range(1, left.knots + 1):
+        pin.framesForwardKinematics(model, data, q[:, k])
+        heights.append(data.oMf[paw.frame_id].translation[2] - paw.radius_m)
+    wanted = np.array(heights) - 0.05 * np.minimum(1.0, np.arange(1, left.knots + 1) / 3)
+    np.testing.assert_allclose(rows, wanted, atol=1e-12)
+    assert heights[-1] - heights[0] == pytest.approx(0.05, abs=1e-9)  # the rows follow the body
+    np.testing.assert_allclose(swing_profile(6, True, True, 3), [0, 1 / 3, 2 / 3, 1, 2 / 3, 1 / 3, 0])
+    with pytest.raises(ValueError, match="swing_clearance needs a stance phase"):
+        build(SequenceProblem(planar_biped, [phases[0], phases[2], phases[3]], [term], gravity="mars"))

@@ -82,12 +82,16 @@ def check_sequence(phases: Sequence[ContactPhase], contact_names: Sequence[str])
 
 
 def bound(rear: Sequence[str], front: Sequence[str], strides: int, knots: int = 15,
-          max_phase_s: float = 0.6, flight_accel: float | None = None) -> list[ContactPhase]:
+          max_phase_s: float = 0.6, flight_accel: float | None = None,
+          max_stand_s: float = 1.0) -> list[ContactPhase]:
     """A bound: rear pair, flight, front pair, flight, ... for `strides` strides, from a stance
     on all contacts and back to it; `flight_accel`: the flights' bound on the legs'
-    accelerations (rad/s^2)."""
+    accelerations (rad/s^2); `max_stand_s`: the longest stance on all contacts at either end,
+    whose steps must resolve the springs (1 s on 6 knots: one stride's least-copper-loss
+    bound left 1.2 J of its 7 J of motor work unexplained by the energy audit, most of it in
+    the start; bounding the legs' accelerations there instead did not help)."""
     everyone = (*rear, *front)
-    phases = [ContactPhase("start", everyone, knots, 0.1, 1.0)]
+    phases = [ContactPhase("start", everyone, knots, 0.1, max_stand_s)]
     for i in range(strides):
         k = i + 1
         phases += [
@@ -96,5 +100,5 @@ def bound(rear: Sequence[str], front: Sequence[str], strides: int, knots: int = 
             ContactPhase(f"front_{k}", tuple(front), knots, 0.03, max_phase_s),
             ContactPhase(f"extend_{k}", (), knots, 0.02, max_phase_s, flight_accel),
         ]
-    phases.append(ContactPhase("end", everyone, knots, 0.1, 1.0))
+    phases.append(ContactPhase("end", everyone, knots, 0.1, max_stand_s))
     return phases

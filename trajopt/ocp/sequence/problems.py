@@ -410,6 +410,9 @@ def bound(
     flight_accel: float | None = 20.0,
     max_touchdown_tilt_deg: float | None = MAX_TOUCHDOWN_TILT_DEG,
     min_body_height_fraction: float | None = 0.75,
+    swing_clearance_m: float | None = 0.03,
+    smoothing_weight: float | None = 1e-5,
+    max_stand_s: float = 1.0,
 ) -> SequenceProblem:
     """A bound of `strides` strides (rear pair, flight, front pair, flight) from the nominal
     stance to a touchdown on every contact: at least `min_distance_m` along +x for the least
@@ -419,11 +422,18 @@ def bound(
     quadruped's least-energy bound folded its 5-bar legs over and carried the body 0.39 m
     below the ground); `flight_accel` (rad/s^2) bounds the legs' accelerations in the flights
     (unbounded, a bound exploited its coarse flights: 45 % of the motor work unexplained by
-    the energy audit). `min_distance_m=None`: the longest bound instead (no energy cost)."""
+    the energy audit); the swinging pair at least `swing_clearance_m` above the ground through
+the other pair's stance (the `swing_clearance` term: without it the least-energy bound
+skimmed its swinging paws along the ground, and its replays scuffed them and fell);
+`smoothing_weight` (J per (rad/s^2)^2 s) weighs the `joint_acceleration` regulariser, which
+removes the knot-to-knot velocity alternation an energy cost leaves free (its legs swung at
++-5 rad/s from knot to knot, and the TVLQR replays tracking it fell short).
+`max_stand_s`: the longest stance on all four paws at either end (`phases.bound`).
+`min_distance_m=None`: the longest bound instead (no energy cost)."""
     from trajopt.ocp.sequence.phases import bound as bound_phases
 
     rear, front = front_and_rear(robot, contacts)
-    phases = bound_phases(rear, front, strides, knots, flight_accel=flight_accel)
+    phases = bound_phases(rear, front, strides, knots, flight_accel=flight_accel, max_stand_s=max_stand_s)
     own = [Term("lateral_takeoff_velocity", lower=0.0, upper=0.0)]
     if min_distance_m is None:
         own.append(Term("distance", weight=-1.0))
@@ -440,6 +450,10 @@ def bound(
 
         start_m = float(body_heights(robot, [nominal_configuration(robot)])[0])
         own.append(Term("body_height", lower=min_body_height_fraction * start_m))
+    if swing_clearance_m is not None:
+        own.append(Term("swing_clearance", lower=0.0, params={"height_m": swing_clearance_m}))
+    if smoothing_weight is not None and min_distance_m is not None:
+        own.append(Term("joint_acceleration", weight=smoothing_weight))
     return SequenceProblem(
         robot, phases, own + list(terms), gravity=gravity, limits=limits or SequenceLimits(),
         name=f"bound_{strides}", takeoff_angle_guess_deg=45.0, takeoff_speed_guess_m_s=1.0,
