@@ -84,6 +84,27 @@ def _forward_free(robot):
     return forward_jump(robot, "mars", takeoff_angle_deg=None, grid=LEAN_GRID, terms=[posture_term(robot)])
 
 
+# The biped with its hip abduction joints and motors in the model, the joints held at their
+# nominal angle by a constraint: the free hips' extra degrees of freedom and motors change
+# nothing when they cannot move (hips free, the same biped jumps higher: its abduction
+# motors do work a locked hip cannot).
+HIP_HOLD_RAD = 1e-4
+
+
+def hips_held(robot) -> Term:
+    """The hip joints within HIP_HOLD_RAD of their nominal angle (0) at every knot: bounds,
+    not an equality, because a user term's rows repeat at the knot two phases share."""
+    import casadi as ca
+
+    idx = [robot.idx_q(n) for n in robot.joint_limits if n.endswith("_hip")]
+    return Term("hips_held", lower=-HIP_HOLD_RAD, upper=HIP_HOLD_RAD,
+                function=lambda k: ca.vertcat(*(k.q[i] for i in idx)))
+
+
+def _vertical_hips_held(robot):
+    return vertical_jump(robot, "mars", terms=[posture_term(robot), hips_held(robot)])
+
+
 CASES = {
     "leg_rig_vertical_mars": (leg_rig, _vertical),
     "biped_planar_vertical_mars": (planar_biped, _vertical),
@@ -91,6 +112,7 @@ CASES = {
     "quadruped_vertical_mars": (quadruped, _vertical),
     "quadruped_forward30_mars": (quadruped, _forward),
     "biped_ff_hips_free_vertical_mars": (lambda: biped(False), _vertical),
+    "biped_ff_hips_held_vertical_mars": (lambda: biped(False), _vertical_hips_held),
     "quadruped_vertical_loaded_squat_mars": (quadruped, _vertical_loaded),
     "quadruped_forward30_loaded_squat_mars": (quadruped, _forward_loaded),
     "biped_planar_forward30_mars": (planar_biped, _forward_planar),
@@ -195,6 +217,20 @@ def write(rows: dict[str, dict]) -> None:
             "biped's COM is 13.8 mm behind its paws (the hip motors sit behind the 5-bar), so "
             "on two point paws it cannot stand still, and it leaves with a horizontal velocity."
         )
+    held = rows.get("biped_ff_hips_held_vertical_mars", {}).get("ocp_apex_body_height_m")
+    free = rows.get("biped_ff_hips_free_vertical_mars", {}).get("ocp_apex_body_height_m")
+    if planar and held:
+        consistency += (
+            f" With its hip joints and motors in the model but the joints held at their nominal "
+            f"angle by a constraint (`hips_held`), it jumps {100 * (held / planar - 1):+.3f} % of "
+            "the planar biped"
+        )
+        if free:
+            consistency += (
+                f"; with them free, {100 * (free / planar - 1):+.3f} %: its abduction motors do "
+                "work that a held hip cannot (a different robot, not an inconsistency)"
+            )
+        consistency += "."
     consistency += older_forward_jumps(rows)
     write_markdown_table(
         OUT / "sequence_study.md",

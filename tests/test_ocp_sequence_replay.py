@@ -89,6 +89,39 @@ def test_pinned_dynamics_holds_three_paws_still(quadruped) -> None:
     assert np.abs(np.array(closure_acc)).max() < 1e-6
 
 
+def test_contact_chart_drops_the_rows_two_paws_repeat() -> None:
+    """The free-flyer biped with locked hips on both paws: its legs move in their sagittal
+    planes, so both paws' lateral rows are the base's (equal); the chart keeps five of the six
+    paw rows (it raised 'singular' before), its basis still spans the null space of the
+    closures and all six rows, and Gauss's principle on it holds both paws still in 3D from
+    rest; moving, the dropped row's acceleration is second order in the velocity (the paws'
+    lateral distance changes as cos of the roll): halving the velocity quarters it."""
+    robot = build_robot(OlympusParams(legs=2, base="free_flyer", lock_hips=True, name="b"))
+    q = nominal_configuration(robot)
+    paws = tuple(c.frame_id for c in robot.contacts)
+    jac, _ = _constraint_jacobian(robot, q, paws)
+    assert np.linalg.matrix_rank(jac[-6:]) == 5
+    chart = ContactChart(robot, paws, q)
+    assert len(chart.paw_pairs) == 5 and sorted(r for _, r in chart.paw_pairs) == [0, 0, 1, 2, 2]
+    basis = chart.basis(q)
+    assert np.abs(jac @ basis).max() < 1e-9
+    assert chart.ni == robot.nv - np.linalg.matrix_rank(jac)
+    sim = Simulator(robot, near_rigid_paw(LossModel()), "mars")
+    dynamics, data = PinnedDynamics(sim, chart), robot.model.createData()
+    rng = np.random.default_rng(7)
+    tau = rng.uniform(-5.0, 5.0, len(robot.actuators))
+    _, v = chart.state(q, np.zeros(robot.nv), np.concatenate([np.zeros(chart.ni), rng.uniform(-0.5, 0.5, chart.ni)]))
+
+    def paw_accelerations(v):
+        pin.forwardKinematics(robot.model, data, q, v, dynamics(q, v, tau))
+        pin.updateFramePlacements(robot.model, data)
+        return np.array([pin.getFrameClassicalAcceleration(robot.model, data, f, LWA).linear for f in paws])
+
+    assert np.abs(paw_accelerations(0.0 * v)).max() < 1e-7
+    moving, slower = np.abs(paw_accelerations(v)).max(), np.abs(paw_accelerations(0.5 * v)).max()
+    assert moving > 1e-4 and moving / slower == pytest.approx(4.0, rel=0.05)
+
+
 def test_knot_velocities_remove_the_odd_even_mode() -> None:
     """Knots moving at a steady 1 m/s with knot velocities alternating 0 / 2 m/s (the midpoint
     rule's odd-even mode: their interval means are all 1 m/s): the interior knots get 1 m/s,

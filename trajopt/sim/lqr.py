@@ -143,6 +143,7 @@ class ClosureChart:
                     f"(x, z: rail or planar, one paw), got {len(translations)}"
                 )
             dependent.extend(translations)
+        self.paw_pairs = [(k, r) for k in range(len(self.pinned_paws)) for r in self.paw_rows]
         self.dependent_v = np.array(sorted(dependent), dtype=int)
         self.independent_v = np.setdiff1d(np.arange(robot.nv), self.dependent_v)
         self.ni = len(self.independent_v)
@@ -158,17 +159,23 @@ class ClosureChart:
         model, data = self.robot.model, self._data
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
-        rows, res = [], []
-        for i, fid in enumerate(self.pinned_paws):
-            rows.append(pin.getFrameJacobian(model, data, fid, LWA)[self.paw_rows])
-            pos = data.oMf[fid].translation[self.paw_rows]
-            res.append(pos - (pos if paw_target is None else paw_target[i]))
-        return np.concatenate([r, *res]), np.vstack([jac, *rows])
+        pos = self._paw_rows_of(data)
+        res = pos - (pos if paw_target is None else paw_target)
+        return np.concatenate([r, res]), np.vstack([jac, self.paw_jacobian(model, data)])
+
+    def paw_jacobian(self, model, data) -> np.ndarray:
+        """The pinned rows (`paw_pairs`: paw index, world axis) of the paws' world-aligned
+        Jacobian (joint Jacobians and frame placements already computed in `data`)."""
+        frames = {k: pin.getFrameJacobian(model, data, self.pinned_paws[k], LWA) for k, _ in self.paw_pairs}
+        return np.array([frames[k][r] for k, r in self.paw_pairs]).reshape(-1, model.nv)
+
+    def _paw_rows_of(self, data) -> np.ndarray:
+        return np.array([data.oMf[self.pinned_paws[k]].translation[r] for k, r in self.paw_pairs])
 
     def paw_positions(self, q: np.ndarray) -> np.ndarray:
-        """(x, z) of each pinned paw at q."""
+        """The pinned rows (`paw_pairs`) of the paws' positions at q."""
         pin.framesForwardKinematics(self.robot.model, self._data, q)
-        return np.array([self._data.oMf[f].translation[self.paw_rows] for f in self.pinned_paws])
+        return self._paw_rows_of(self._data)
 
     def basis(self, q: np.ndarray) -> np.ndarray:
         """N(q), nv x ni: a basis of the null space of the constraint Jacobian whose
@@ -259,9 +266,8 @@ class PinnedDynamics:
         m, d = self.model, self.data
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
-        rows = self.chart.paw_rows
         paws = self.chart.pinned_paws
-        jac = np.vstack([pin.getFrameJacobian(m, d, f, LWA)[rows] for f in paws])
+        jac = self.chart.paw_jacobian(m, d)
         zero = np.zeros(m.nv)
         base = pin.constraintDynamics(m, d, q, zero, zero, self.cmodels, self.cdatas, self.prox)
         resp = np.column_stack(
@@ -272,11 +278,10 @@ class PinnedDynamics:
             ]
         )
         pin.forwardKinematics(m, d, q, v, a)
-        acc = np.concatenate(
-            [pin.getFrameClassicalAcceleration(m, d, f, LWA).linear[rows] for f in paws]
-        )
+        linear = [pin.getFrameClassicalAcceleration(m, d, f, LWA).linear for f in paws]
+        acc = np.array([linear[k][r] for k, r in self.chart.paw_pairs])
         lam = np.linalg.solve(jac @ resp, -acc)
-        self.force = lam  # the pinned paws' constraint force (N, world rows per paw)
+        self.force = lam  # the pinned paws' constraint force (N, one per chart.paw_pairs)
         return a + resp @ lam
 
 

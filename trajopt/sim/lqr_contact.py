@@ -58,13 +58,15 @@ BASE_LAST = 1e-3  # column scale of the base coordinates in the dependent-coordi
 
 class ContactChart(ClosureChart):
     """Tangent coordinates of the closures and of the paws `pinned_paws` (frame ids) pinned
-    in x, y, z, any base (module docstring); the dependent coordinates are chosen at `q`."""
+    in x, y, z, any base (module docstring), less the rows that constrain nothing new
+    (`paw_pairs` keeps the others); the dependent coordinates are chosen at `q`."""
 
     def __init__(self, robot: RobotModel, pinned_paws: tuple[int, ...], q: np.ndarray):
         self.robot = robot
         self.pinned_paws = tuple(pinned_paws)
         self._data = robot.model.createData()
         self.paw_rows = [0, 1, 2]
+        self.paw_pairs: list[tuple[int, int]] = []  # (paw index, world axis) of each pinned row
         dependent = []
         for j in passive_joints(robot):
             jm = robot.model.joints[j]
@@ -92,7 +94,17 @@ class ContactChart(ClosureChart):
         # a planar robot's paws never move out of its plane: those rows are not constraints
         moving = [r for r in range(3) if np.abs(reduced[r::3]).max() > 1e-9]
         self.paw_rows = moving
-        reduced = np.vstack([reduced[3 * i + r] for i in range(len(self.pinned_paws)) for r in moving])
+        pairs = [(k, r) for k in range(len(self.pinned_paws)) for r in moving]
+        reduced = np.array([reduced[3 * k + r] for k, r in pairs]).reshape(len(pairs), -1)
+        # rows that repeat others are no constraints either: a free-flyer biped with locked
+        # hips has its two paws' lateral rows equal (both legs move in their sagittal planes)
+        if pairs:
+            _, rr, piv = qr(reduced.T, pivoting=True, mode="economic")
+            diag = np.abs(np.diag(rr))
+            rank = int(np.sum(diag > 1e-9 * diag[0])) if diag.size and diag[0] > 0 else 0
+            keep = sorted(piv[:rank])
+            pairs, reduced = [pairs[i] for i in keep], reduced[keep]
+        self.paw_pairs = pairs
         base = set(base_coordinates(self.robot).idx_v)
         # the legs' joints first: a base coordinate becomes dependent only where the legs'
         # joints cannot hold the paws (e.g. a free-flyer biped with locked hips: 4 motors for
@@ -230,9 +242,8 @@ class SwitchingTvlqr:
                     dynamics, chart, ref.q[k], ref.v[k], tau, self.eps, partial(getattr, dynamics, "force")
                 )
                 dynamics(*chart.state(ref.q[k], ref.v[k], np.zeros(2 * chart.ni)), tau)
-            rows = len(chart.paw_rows)
-            normal = dynamics.force[chart.paw_rows.index(2) :: rows] if rows else np.zeros(0)
-            outputs.append((c_f, d_f, np.repeat(normal, rows)))
+            normal = {k: f for f, (k, r) in zip(dynamics.force, chart.paw_pairs, strict=True) if r == 2}
+            outputs.append((c_f, d_f, np.array([normal.get(k, 0.0) for k, _ in chart.paw_pairs])))
             ad, bd = discretise(a_c, np.column_stack([b_c, f0]), ref.period_s)
             step = chart.error(ref.q[k + 1], ref.v[k + 1], ref.q[k], ref.v[k])
             ad, bd, defect = ad, bd[:, :-1], bd[:, -1] - step
