@@ -362,8 +362,8 @@ def test_swing_clearance_rows_are_the_swinging_paws_height_over_its_ramp(planar_
     stances on both paws add none; a sequence with no paw swinging in a stance is refused.
     `joint_acceleration` is the sum over intervals of |v_k+1 - v_k|^2 / h over the leg joints
     (numpy, on alternating knot velocities: the odd-even mode it suppresses)."""
+    from trajopt.ocp.sequence.motion_terms import swing_profile
     from trajopt.ocp.sequence.solve import SequenceProblem
-    from trajopt.ocp.sequence.terms import swing_profile
 
     both = ("left", "right")
     phases = [ContactPhase("both", both, 4), ContactPhase("left", ("left",), 6),

@@ -23,10 +23,10 @@ from trajopt.ocp.sequence.audit import (
 )
 from trajopt.ocp.sequence.functions import ContactFunctions
 from trajopt.ocp.sequence.hop_replay import Fall, TouchdownSynchronised, hop_apexes, replay_hops
+from trajopt.ocp.sequence.motion_terms import free_coordinates
 from trajopt.ocp.sequence.problems import PushGrid, hops
 from trajopt.ocp.sequence.replay import IMPACT_S, body_heights, to_trajectory
 from trajopt.ocp.sequence.solve import solve
-from trajopt.ocp.sequence.terms import free_coordinates
 from trajopt.robots.olympus import posture_term
 
 ROOT = Path(__file__).resolve().parents[1]

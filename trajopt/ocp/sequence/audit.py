@@ -72,7 +72,7 @@ def energy_audit(result, fns: ContactFunctions | None = None) -> EnergyAudit:
 def electrical_energy_j(fns: ContactFunctions, ph) -> float:
     """Battery energy (J) of one solved phase: per motor max(0, tau w + copper losses), no
     regeneration; copper losses 1.5 R (tau / k_t)^2 where the actuator states its constants."""
-    from trajopt.ocp.sequence.terms import COPPER_FACTOR
+    from trajopt.ocp.sequence.effort_terms import COPPER_FACTOR
 
     h = np.diff(ph.t)
     v_mid = 0.5 * (ph.v[:-1] + ph.v[1:])

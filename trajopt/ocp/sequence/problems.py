@@ -13,9 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from trajopt.model.robot import RobotModel
+from trajopt.ocp.sequence.motion_terms import wall_reach_m
 from trajopt.ocp.sequence.phases import ContactPhase
 from trajopt.ocp.sequence.solve import SequenceProblem
-from trajopt.ocp.sequence.terms import Term, wall_reach_m
+from trajopt.ocp.sequence.terms import Term
 from trajopt.ocp.sequence.transcription import SequenceLimits
 from trajopt.units import gravity_m_s2
 
@@ -336,7 +337,7 @@ def obstacle_hop(
         Term(cost, weight=1.0),
         Term("clearance", lower=0.0, params=wall),
         Term("contact_heights", lower=0.0, upper=0.0),
-        # 5 cm beyond the reach of the term's smoothed wall (terms.clearance)
+        # 5 cm beyond the reach of the term's smoothed wall (motion_terms.clearance)
         Term("contact_travel", lower=wall_distance_m + wall_reach_m(wall_width_m, radius) + 0.05, params=heading),
         *no_lateral(robot, heading_deg),
         *no_spin(robot),
