@@ -146,11 +146,21 @@ def headline_rows() -> list[tuple[str, str, str, str]]:
             forward = "forward" in case
             value = _m(r["ocp_distance_m"] if forward else r["ocp_apex_body_height_m"])
             metric = "distance" if forward else "apex"
-            replays = ", ".join(f"{_pct(r.get(f'{tag}_{metric}_error'))} ({name})"
+            replays = ", ".join(f"{_pct(r.get(f'{tag}_{metric}_error'))} ({name}; {_attitude(r, tag)})"
                                 for tag, name in (("sim_rigid", "FF+PD"), ("sim_lqr_rigid", "TVLQR")))
             rows.append((label, value, replays, "results/ocp/sequence_study.md"))
     rows += hop_rows()
     return rows
+
+
+def _attitude(r: dict, tag: str) -> str:
+    """The replay's body attitude at its end (the apex of a vertical jump, the touchdown of a
+    forward one) against the plan's: the COM can fly right while the body turns."""
+    angles = [r.get(f"{tag}_{a}_end_deg") for a in ("roll", "pitch", "yaw")]
+    if any(a is None for a in angles):
+        return "attitude -"
+    plan = [r.get(f"ocp_{a}_end_deg", 0.0) for a in ("roll", "pitch", "yaw")]
+    return "roll/pitch/yaw " + " / ".join(str(round(a)) for a in angles) + " deg (plan " + " / ".join(str(round(a)) for a in plan) + ")"
 
 
 def _verdict_ok(r: dict) -> bool:
