@@ -119,12 +119,11 @@ def swing_clearance(tr: SequenceTranscription, term: Term) -> ca.MX:
     ramp = int(term.params.get("ramp_knots", 3))
     if not height >= 0.0 or ramp < 1:
         raise ValueError(f"swing_clearance: height_m must be >= 0 and ramp_knots >= 1, got {height}, {ramp}")
-    f, specs, rows = tr.fns, tr.specs, []
+    f, rows = tr.fns, []
     for ph in phases_of(tr, term):
         if not ph.spec.contacts:
             continue
-        before = specs[ph.index - 1].contacts if ph.index > 0 else ph.spec.contacts
-        after = specs[ph.index + 1].contacts if ph.index + 1 < len(specs) else ()
+        before, after = tr.adjacent_contacts(ph)
         for c in f.contacts:
             if c.name in ph.spec.contacts:
                 continue

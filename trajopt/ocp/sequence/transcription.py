@@ -252,8 +252,7 @@ class SequenceTranscription:
 
     def _contacts(self, ph: PhaseVariables) -> None:
         f, opti, n = self.fns, self.opti, ph.knots
-        before = self.specs[ph.index - 1].contacts if ph.index > 0 else ph.spec.contacts
-        after = self.specs[ph.index + 1].contacts if ph.index + 1 < len(self.specs) else ()
+        before, after = self.adjacent_contacts(ph)
         for c in f.contacts:
             r = f.contact_rows([c.name])
             if c.name in ph.spec.contacts:  # on the ground where the phase starts, no slip
@@ -303,6 +302,13 @@ class SequenceTranscription:
             opti.subject_to(opti.bounded(lo, ph.q[jl.idx_q, 1:], hi))
 
     # ------------------------------------------------------------------ views for terms
+    def adjacent_contacts(self, ph: PhaseVariables) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """The contacts of the phases before and after `ph` (the first phase's own before it:
+        its start is checked on the ground; none after the last)."""
+        before = self.specs[ph.index - 1].contacts if ph.index > 0 else ph.spec.contacts
+        after = self.specs[ph.index + 1].contacts if ph.index + 1 < len(self.specs) else ()
+        return before, after
+
     def phase(self, name: str | None) -> PhaseVariables:
         """The phase named `name`; None: the last phase."""
         if name is None:
