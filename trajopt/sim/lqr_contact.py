@@ -65,7 +65,6 @@ class ContactChart(ClosureChart):
         self.robot = robot
         self.pinned_paws = tuple(pinned_paws)
         self._data = robot.model.createData()
-        self.paw_rows = [0, 1, 2]
         self.paw_pairs: list[tuple[int, int]] = []  # (paw index, world axis) of each pinned row
         dependent = []
         for j in passive_joints(robot):
@@ -93,7 +92,6 @@ class ContactChart(ClosureChart):
         reduced = jac @ closure_basis
         # a planar robot's paws never move out of its plane: those rows are not constraints
         moving = [r for r in range(3) if np.abs(reduced[r::3]).max() > 1e-9]
-        self.paw_rows = moving
         pairs = [(k, r) for k in range(len(self.pinned_paws)) for r in moving]
         reduced = np.array([reduced[3 * k + r] for k, r in pairs]).reshape(len(pairs), -1)
         # rows that repeat others are no constraints either: a free-flyer biped with locked
