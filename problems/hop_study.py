@@ -150,20 +150,20 @@ def solved(name: str, robot, problem, max_iter: int = 1500, start=None):
     return result, row
 
 
-def replays(result, row: dict, each=None, synchronised: bool = False) -> None:
+def replays(result, row: dict, each=None, synchronised: bool = False, tvlqr: bool = False) -> None:
     """FF+PD replays on both paws (`synchronised`: re-timed at each touchdown, the hops', and
-    TVLQR through each push on both paws too); `each(run, prefix)` adds the row's own
-    measures."""
+    TVLQR through each push on both paws too; `tvlqr`: time-indexed TVLQR through the first
+    push on both paws too); `each(run, prefix)` adds the row's own measures."""
     robot = result.problem.robot
     runs = [("ffpd", paw, prefix) for paw, prefix in PAWS.items()]
-    if synchronised:
+    if synchronised or tvlqr:
         runs += [("tvlqr", paw, prefix) for paw, prefix in LQR_PAWS.items()]
     for mode, paw, prefix in runs:
         try:
             if synchronised:
                 run, sim, _, _ = replay_hops(result, paw=paw, mode=mode)
             else:
-                run, sim = replay(result, "ffpd", paw=paw)
+                run, sim = replay(result, mode, paw=paw)
         except SimulationError as exc:  # a diverged replay is reported, never measured
             row[f"{prefix}_error"] = str(exc)
             continue
@@ -278,16 +278,7 @@ def run_bound(name: str, strides: int = 2) -> dict:
         row[f"{prefix}_stays_up"] = bool(up and upright)
         row[f"{prefix}_contact_schedule_match"] = contact_schedule_match(result.problem, plan, run)
 
-    replays(result, row, each)
-    for paw, prefix in LQR_PAWS.items():  # TVLQR through the first push, then FF+PD
-        try:
-            run, sim = replay(result, "tvlqr", paw=paw)
-        except SimulationError as exc:
-            row[f"{prefix}_error"] = str(exc)
-            continue
-        row.update({f"{prefix}_{k}": v for k, v in sim.items()})
-        row[f"{prefix}_lowest_body_height_m"] = lowest_body_height(robot, run.q)
-        each(run, prefix)
+    replays(result, row, each, tvlqr=True)  # TVLQR through the first push, then FF+PD
     return row
 
 

@@ -423,14 +423,14 @@ def bound(
     quadruped's least-energy bound folded its 5-bar legs over and carried the body 0.39 m
     below the ground); `flight_accel` (rad/s^2) bounds the legs' accelerations in the flights
     (unbounded, a bound exploited its coarse flights: 45 % of the motor work unexplained by
-    the energy audit); the swinging pair at least `swing_clearance_m` above the ground through
-the other pair's stance (the `swing_clearance` term: without it the least-energy bound
-skimmed its swinging paws along the ground, and its replays scuffed them and fell);
-`smoothing_weight` (J per (rad/s^2)^2 s) weighs the `joint_acceleration` regulariser, which
-removes the knot-to-knot velocity alternation an energy cost leaves free (its legs swung at
-+-5 rad/s from knot to knot, and the TVLQR replays tracking it fell short).
-`max_stand_s`: the longest stance on all four paws at either end (`phases.bound`).
-`min_distance_m=None`: the longest bound instead (no energy cost)."""
+    the energy audit); the swinging pair at least `swing_clearance_m` above the ground
+    through the other pair's stance (the `swing_clearance` term: without it the least-energy
+    bound skimmed its swinging paws along the ground, and its replays scuffed them and fell);
+    `smoothing_weight` (J per (rad/s^2)^2 s) weighs the `joint_acceleration` regulariser of
+    the energy cost, which removes the knot-to-knot velocity alternation an energy cost leaves
+    free (its legs swung at +-5 rad/s from knot to knot, and the TVLQR replays tracking it fell
+    short). `max_stand_s`: the longest stance on all four paws at either end (`phases.bound`).
+    `min_distance_m=None`: the longest bound instead (no energy cost, no regulariser)."""
     from trajopt.ocp.sequence.phases import bound as bound_phases
 
     rear, front = front_and_rear(robot, contacts)
